@@ -1,0 +1,352 @@
+//! Obstacle geometry: buildings as axis-aligned boxes inflated by
+//! `delta_safe`, segment–box intersection, and obstacle-free horizontal
+//! paths (shortest path on the visibility graph of the inflated footprints).
+//!
+//! "Inside" always means the *open* interior: a path may graze an inflated
+//! box (touch its boundary) but never enter it. Callers choose a tolerance:
+//! the validator shrinks boxes by a micrometre so that round-off on a path
+//! that was built to graze does not count, and planners inflate a little
+//! more than the validator so their paths pass it robustly.
+
+use nalgebra::{Point2, Point3};
+
+/// An axis-aligned rectangle in the horizontal plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rect {
+    pub x_min: f64,
+    pub y_min: f64,
+    pub x_max: f64,
+    pub y_max: f64,
+}
+
+impl Rect {
+    pub fn new(x_min: f64, y_min: f64, x_max: f64, y_max: f64) -> Self {
+        Self { x_min, y_min, x_max, y_max }
+    }
+
+    /// The rectangle grown by `d` on every side.
+    pub fn inflate(&self, d: f64) -> Self {
+        Self::new(self.x_min - d, self.y_min - d, self.x_max + d, self.y_max + d)
+    }
+
+    /// Strictly inside, after shrinking by `tol`.
+    pub fn contains_open(&self, p: Point2<f64>, tol: f64) -> bool {
+        p.x > self.x_min + tol && p.x < self.x_max - tol && p.y > self.y_min + tol && p.y < self.y_max - tol
+    }
+
+    pub fn contains_closed(&self, p: Point2<f64>, tol: f64) -> bool {
+        p.x >= self.x_min - tol && p.x <= self.x_max + tol && p.y >= self.y_min - tol && p.y <= self.y_max + tol
+    }
+
+    pub fn corners(&self) -> [Point2<f64>; 4] {
+        [
+            Point2::new(self.x_min, self.y_min),
+            Point2::new(self.x_max, self.y_min),
+            Point2::new(self.x_max, self.y_max),
+            Point2::new(self.x_min, self.y_max),
+        ]
+    }
+}
+
+/// An obstacle: an inflated footprint that blocks everything below `top`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Obstacle {
+    pub rect: Rect,
+    /// Building height plus the safety margin.
+    pub top: f64,
+}
+
+/// Clip the parameter interval of `a + t·(b − a)` against the open slab
+/// `(lo, hi)` of one axis. Returns false when the interval becomes empty.
+#[inline]
+fn clip(a: f64, d: f64, lo: f64, hi: f64, t_lo: &mut f64, t_hi: &mut f64) -> bool {
+    if d.abs() < 1e-12 {
+        return a > lo && a < hi;
+    }
+    let (mut t1, mut t2) = ((lo - a) / d, (hi - a) / d);
+    if t1 > t2 {
+        std::mem::swap(&mut t1, &mut t2);
+    }
+    *t_lo = t_lo.max(t1);
+    *t_hi = t_hi.min(t2);
+    *t_lo < *t_hi
+}
+
+/// Does the horizontal segment `a → b` pass through the open interior of
+/// `r` shrunk by `tol`?
+pub fn segment_hits_rect(a: Point2<f64>, b: Point2<f64>, r: &Rect, tol: f64) -> bool {
+    let (mut t_lo, mut t_hi) = (0.0, 1.0);
+    clip(a.x, b.x - a.x, r.x_min + tol, r.x_max - tol, &mut t_lo, &mut t_hi)
+        && clip(a.y, b.y - a.y, r.y_min + tol, r.y_max - tol, &mut t_lo, &mut t_hi)
+}
+
+/// Does the 3D segment `a → b` pass through the open interior of the box
+/// `r × [ground, top)` shrunk by `tol`? The box extends below the ground so
+/// that a point at h = 0 inside the footprint counts as inside.
+pub fn segment_hits_box(a: Point3<f64>, b: Point3<f64>, ob: &Obstacle, tol: f64) -> bool {
+    let r = &ob.rect;
+    let (mut t_lo, mut t_hi) = (0.0, 1.0);
+    clip(a.x, b.x - a.x, r.x_min + tol, r.x_max - tol, &mut t_lo, &mut t_hi)
+        && clip(a.y, b.y - a.y, r.y_min + tol, r.y_max - tol, &mut t_lo, &mut t_hi)
+        && clip(a.z, b.z - a.z, -1.0e9, ob.top - tol, &mut t_lo, &mut t_hi)
+}
+
+/// The paper's quick estimate of a detour around blocking footprints: the
+/// Manhattan distance `|Δx| + |Δy|` (an upper bound on the free path around a
+/// single box between points on opposite sides, exact for an L-shaped
+/// corridor). Planners use it only as an estimate; the flown path comes
+/// from [`VisibilityGraph`].
+pub fn manhattan_estimate(a: Point2<f64>, b: Point2<f64>) -> f64 {
+    (b.x - a.x).abs() + (b.y - a.y).abs()
+}
+
+/// A horizontal polyline and its length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path2 {
+    pub points: Vec<Point2<f64>>,
+    pub length: f64,
+}
+
+impl Path2 {
+    pub fn straight(a: Point2<f64>, b: Point2<f64>) -> Self {
+        Self { points: vec![a, b], length: (b - a).norm() }
+    }
+}
+
+/// The visibility graph of a set of blocking rectangles: corners pushed
+/// `margin` outward, linked when the straight segment between them is free.
+/// Shortest paths on it are the shortest obstacle-free horizontal paths
+/// (up to the margin), which is what a UAV detouring at one altitude flies.
+#[derive(Clone, Debug)]
+pub struct VisibilityGraph {
+    rects: Vec<Rect>,
+    bounds: Rect,
+    nodes: Vec<Point2<f64>>,
+    /// Dense adjacency: `dist[i * n + j]`, `f64::INFINITY` if not visible.
+    dist: Vec<f64>,
+}
+
+impl VisibilityGraph {
+    /// `rects` block; paths stay inside `bounds` (the map).
+    pub fn new(rects: Vec<Rect>, bounds: Rect, margin: f64) -> Self {
+        let mut nodes = Vec::new();
+        for r in &rects {
+            for c in r.inflate(margin).corners() {
+                if bounds.contains_closed(c, 0.0) && !rects.iter().any(|o| o.contains_closed(c, 0.0)) {
+                    nodes.push(c);
+                }
+            }
+        }
+        let n = nodes.len();
+        let mut dist = vec![f64::INFINITY; n * n];
+        for i in 0..n {
+            dist[i * n + i] = 0.0;
+            for j in (i + 1)..n {
+                if Self::free_with(&rects, nodes[i], nodes[j]) {
+                    let d = (nodes[j] - nodes[i]).norm();
+                    dist[i * n + j] = d;
+                    dist[j * n + i] = d;
+                }
+            }
+        }
+        Self { rects, bounds, nodes, dist }
+    }
+
+    fn free_with(rects: &[Rect], a: Point2<f64>, b: Point2<f64>) -> bool {
+        !rects.iter().any(|r| segment_hits_rect(a, b, r, 0.0))
+    }
+
+    /// Is the straight segment free of every blocking rectangle?
+    pub fn is_free(&self, a: Point2<f64>, b: Point2<f64>) -> bool {
+        Self::free_with(&self.rects, a, b)
+    }
+
+    /// Shortest free path from `a` to `b`, or `None` if `b` cannot be reached
+    /// (enclosed, or an endpoint lies inside an obstacle or off the map).
+    pub fn shortest_path(&self, a: Point2<f64>, b: Point2<f64>) -> Option<Path2> {
+        if !self.bounds.contains_closed(a, 1e-9) || !self.bounds.contains_closed(b, 1e-9) {
+            return None;
+        }
+        if self.rects.iter().any(|r| r.contains_open(a, 0.0) || r.contains_open(b, 0.0)) {
+            return None;
+        }
+        if self.is_free(a, b) {
+            return Some(Path2::straight(a, b));
+        }
+        let n = self.nodes.len();
+        // Dense Dijkstra over the corners, with `a` as the source and `b`
+        // reached from any corner that sees it.
+        let mut best = vec![f64::INFINITY; n];
+        let mut prev = vec![usize::MAX; n];
+        let mut done = vec![false; n];
+        let to_b: Vec<f64> = self
+            .nodes
+            .iter()
+            .map(|&c| if self.is_free(c, b) { (b - c).norm() } else { f64::INFINITY })
+            .collect();
+        for (j, &c) in self.nodes.iter().enumerate() {
+            if self.is_free(a, c) {
+                best[j] = (c - a).norm();
+            }
+        }
+        let mut goal = f64::INFINITY;
+        let mut goal_from = usize::MAX;
+        loop {
+            let mut u = usize::MAX;
+            let mut du = f64::INFINITY;
+            for j in 0..n {
+                if !done[j] && best[j] < du {
+                    du = best[j];
+                    u = j;
+                }
+            }
+            if u == usize::MAX || du >= goal {
+                break;
+            }
+            done[u] = true;
+            if du + to_b[u] < goal {
+                goal = du + to_b[u];
+                goal_from = u;
+            }
+            let row = &self.dist[u * n..(u + 1) * n];
+            for j in 0..n {
+                if !done[j] {
+                    let nd = du + row[j];
+                    if nd < best[j] {
+                        best[j] = nd;
+                        prev[j] = u;
+                    }
+                }
+            }
+        }
+        if goal_from == usize::MAX {
+            return None;
+        }
+        let mut rev = vec![b];
+        let mut k = goal_from;
+        while k != usize::MAX {
+            rev.push(self.nodes[k]);
+            k = prev[k];
+        }
+        rev.push(a);
+        rev.reverse();
+        Some(Path2 { points: rev, length: goal })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(x: f64, y: f64) -> Point2<f64> {
+        Point2::new(x, y)
+    }
+
+    #[test]
+    fn segment_through_box_is_blocked() {
+        let r = Rect::new(10.0, 10.0, 20.0, 20.0);
+        assert!(segment_hits_rect(p(0.0, 15.0), p(30.0, 15.0), &r, 0.0));
+        assert!(!segment_hits_rect(p(0.0, 25.0), p(30.0, 25.0), &r, 0.0));
+        // Ends inside: blocked.
+        assert!(segment_hits_rect(p(0.0, 15.0), p(15.0, 15.0), &r, 0.0));
+        // Stops short of the box: free.
+        assert!(!segment_hits_rect(p(0.0, 15.0), p(9.99, 15.0), &r, 0.0));
+    }
+
+    #[test]
+    fn grazing_is_free_but_entering_is_not() {
+        let r = Rect::new(10.0, 10.0, 20.0, 20.0);
+        // Along the top edge exactly: grazes.
+        assert!(!segment_hits_rect(p(0.0, 20.0), p(30.0, 20.0), &r, 0.0));
+        // Through a corner diagonally: touches one point only.
+        assert!(!segment_hits_rect(p(0.0, 30.0), p(30.0, 0.0), &r, 0.0));
+        // A hair inside the edge: enters.
+        assert!(segment_hits_rect(p(0.0, 19.999), p(30.0, 19.999), &r, 0.0));
+        // ... but not once the box is shrunk by a tolerance larger than that.
+        assert!(!segment_hits_rect(p(0.0, 19.999), p(30.0, 19.999), &r, 0.01));
+    }
+
+    #[test]
+    fn box_height_matters() {
+        let ob = Obstacle { rect: Rect::new(10.0, 10.0, 20.0, 20.0), top: 100.0 };
+        let a = Point3::new(0.0, 15.0, 120.0);
+        let b = Point3::new(30.0, 15.0, 120.0);
+        assert!(!segment_hits_box(a, b, &ob, 0.0));
+        let a = Point3::new(0.0, 15.0, 99.0);
+        let b = Point3::new(30.0, 15.0, 99.0);
+        assert!(segment_hits_box(a, b, &ob, 0.0));
+        // Exactly at the top: grazes.
+        let a = Point3::new(0.0, 15.0, 100.0);
+        let b = Point3::new(30.0, 15.0, 100.0);
+        assert!(!segment_hits_box(a, b, &ob, 0.0));
+        // A vertical climb inside the footprint.
+        let a = Point3::new(15.0, 15.0, 0.0);
+        let b = Point3::new(15.0, 15.0, 150.0);
+        assert!(segment_hits_box(a, b, &ob, 0.0));
+        // A vertical climb beside it.
+        let a = Point3::new(25.0, 15.0, 0.0);
+        let b = Point3::new(25.0, 15.0, 150.0);
+        assert!(!segment_hits_box(a, b, &ob, 0.0));
+    }
+
+    #[test]
+    fn detour_around_one_box_has_the_right_length() {
+        // Box [10,20]x[0,20] blocks the line y = 10 from (0,10) to (30,10).
+        // With margin 0 the shortest path goes over the top corners
+        // (10,20) and (20,20): sqrt(10²+10²) + 10 + sqrt(10²+10²).
+        let r = Rect::new(10.0, 0.0, 20.0, 20.0);
+        let bounds = Rect::new(-100.0, -100.0, 100.0, 100.0);
+        let g = VisibilityGraph::new(vec![r], bounds, 0.0);
+        let path = g.shortest_path(p(0.0, 10.0), p(30.0, 10.0)).unwrap();
+        let expect = 2.0 * 200f64.sqrt() + 10.0;
+        assert!((path.length - expect).abs() < 1e-9, "{}", path.length);
+        assert_eq!(path.points.len(), 4);
+        // Every leg of the path is free (grazing allowed).
+        for w in path.points.windows(2) {
+            assert!(!segment_hits_rect(w[0], w[1], &r, 1e-9));
+        }
+        // The Manhattan estimate bounds the true detour from above here.
+        assert!(manhattan_estimate(p(0.0, 10.0), p(30.0, 10.0)) <= path.length + 20.0);
+    }
+
+    #[test]
+    fn detour_with_margin_stays_outside() {
+        let r = Rect::new(10.0, 0.0, 20.0, 20.0);
+        let bounds = Rect::new(-100.0, -100.0, 100.0, 100.0);
+        let g = VisibilityGraph::new(vec![r], bounds, 1.0);
+        let path = g.shortest_path(p(0.0, 10.0), p(30.0, 10.0)).unwrap();
+        for w in path.points.windows(2) {
+            assert!(!segment_hits_rect(w[0], w[1], &r.inflate(0.5), 0.0));
+        }
+        assert!(path.length > 2.0 * 200f64.sqrt() + 10.0);
+    }
+
+    #[test]
+    fn enclosed_target_is_unreachable() {
+        // Four walls around (50,50).
+        let rects = vec![
+            Rect::new(40.0, 40.0, 60.0, 42.0),
+            Rect::new(40.0, 58.0, 60.0, 60.0),
+            Rect::new(40.0, 40.0, 42.0, 60.0),
+            Rect::new(58.0, 40.0, 60.0, 60.0),
+        ];
+        let bounds = Rect::new(0.0, 0.0, 100.0, 100.0);
+        let g = VisibilityGraph::new(rects, bounds, 0.5);
+        assert!(g.shortest_path(p(5.0, 5.0), p(50.0, 50.0)).is_none());
+        assert!(g.shortest_path(p(5.0, 5.0), p(95.0, 95.0)).is_some());
+    }
+
+    #[test]
+    fn path_avoids_two_boxes() {
+        let rects = vec![Rect::new(10.0, -50.0, 20.0, 30.0), Rect::new(40.0, -30.0, 50.0, 50.0)];
+        let bounds = Rect::new(-100.0, -100.0, 100.0, 100.0);
+        let g = VisibilityGraph::new(rects.clone(), bounds, 1.0);
+        let path = g.shortest_path(p(0.0, 0.0), p(60.0, 0.0)).unwrap();
+        for w in path.points.windows(2) {
+            for r in &rects {
+                assert!(!segment_hits_rect(w[0], w[1], r, 0.0));
+            }
+        }
+        assert!(path.length > 60.0);
+    }
+}

@@ -1,0 +1,608 @@
+//! The problem instance: map, buildings, PoIs, UAVs, Type-III alerts for
+//! replay and Type-II observation histories. Versioned JSON (see
+//! `docs/scenario-format.md`). A scenario is checked once, at construction
+//! ([`Scenario::from_json`] or [`Scenario::validate`]); everything downstream
+//! may assume the invariants documented on the fields.
+
+use crate::ids::{AlertId, Mbit, PoiId, Slot, TaskId, UavId};
+use crate::params::Params;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+pub const SCENARIO_SCHEMA: &str = "fortune-scenario";
+pub const SCENARIO_VERSION: u32 = 1;
+
+/// Why a scenario was rejected: the JSON path of the first bad field and
+/// what is wrong with it, e.g. `uavs[3].battery_j: must be > 0`.
+#[derive(Debug, Error, PartialEq)]
+pub enum ScenarioError {
+    #[error("{path}: {msg}")]
+    Invalid { path: String, msg: String },
+    #[error("not valid JSON for a scenario at {path} (line {line}, column {column}): {msg}")]
+    Parse {
+        path: String,
+        line: usize,
+        column: usize,
+        msg: String,
+    },
+}
+
+impl ScenarioError {
+    pub fn invalid(path: impl Into<String>, msg: impl Into<String>) -> Self {
+        Self::Invalid {
+            path: path.into(),
+            msg: msg.into(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapSpec {
+    /// Extent along x, metres; the map is `[0, width_m] × [0, height_m]`.
+    pub width_m: f64,
+    pub height_m: f64,
+}
+
+/// An axis-aligned box standing on the ground.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Building {
+    pub x_min: f64,
+    pub y_min: f64,
+    pub x_max: f64,
+    pub y_max: f64,
+    /// Roof height above ground, metres.
+    pub height_m: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PoiKind {
+    /// Active over the whole mission `[t0, T−1]`.
+    #[serde(rename = "I")]
+    TypeI,
+    /// Active inside its windows only.
+    #[serde(rename = "II")]
+    TypeII,
+}
+
+/// One day of 5-minute counts (288 values, or fewer for the current day).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObservationDay {
+    /// ISO date `YYYY-MM-DD`.
+    pub date: String,
+    /// 1 = Monday … 7 = Sunday.
+    pub isoweekday: u8,
+    /// Vehicles counted per 5-minute step since local midnight.
+    pub counts: Vec<f64>,
+}
+
+/// The observation history of a Type-II PoI (SPEC §2): the full days before
+/// the mission day, and the mission day up to the start of the horizon.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observations {
+    /// Where the counts come from (a Basel series id, or `synthetic:…`).
+    pub series: String,
+    /// 5-minute step of the mission day at which slot 0 starts (72 = 06:00).
+    pub horizon_start_step: u32,
+    /// Slots per 5-minute forecast step (5 with one-minute slots).
+    pub slots_per_step: u32,
+    /// Activation threshold `o*` in vehicles per 5 minutes.
+    pub o_star: f64,
+    /// Full history days, oldest first.
+    pub days: Vec<ObservationDay>,
+    /// The mission day: counts before `horizon_start_step` only.
+    pub today: ObservationDay,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Poi {
+    /// Must equal the PoI's index in `pois`.
+    pub id: PoiId,
+    pub kind: PoiKind,
+    pub x: f64,
+    pub y: f64,
+    /// Lowest altitude at which this PoI may be sensed (privacy), metres.
+    pub h_poi: f64,
+    /// Data requirement `d_i` per task (per window for Type II), Mbit.
+    pub data_mbit: f64,
+    /// Base completion reward `r̃_i` per task.
+    pub reward: f64,
+    /// True activation windows `[start, end]` (inclusive slots), Type II only,
+    /// sorted and disjoint.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub windows: Vec<[u32; 2]>,
+    /// Observation history, Type II only (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observations: Option<Observations>,
+}
+
+/// A Type-III emergency, known only from slot `start` on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Alert {
+    pub id: AlertId,
+    pub x: f64,
+    pub y: f64,
+    /// Lowest sensing altitude, metres.
+    pub h: f64,
+    /// First active slot (the slot the alert appears in).
+    pub start: u32,
+    /// Last active slot (inclusive).
+    pub end: u32,
+    pub data_mbit: f64,
+    pub reward: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Uav {
+    /// Must equal the UAV's index in `uavs`.
+    pub id: UavId,
+    /// Take-off depot (x, y) on the ground.
+    pub start: [f64; 2],
+    /// Landing depot (x, y) on the ground.
+    pub end: [f64; 2],
+    /// Battery at take-off `e+`, joules.
+    pub battery_j: f64,
+    /// Data collected per whole collecting slot `d_m`, Mbit.
+    pub data_rate_mbit: f64,
+    /// Sensing capability `ρ_m`.
+    pub rho: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub schema: String,
+    pub version: u32,
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub params: Params,
+    pub map: MapSpec,
+    pub buildings: Vec<Building>,
+    pub pois: Vec<Poi>,
+    pub uavs: Vec<Uav>,
+    #[serde(default)]
+    pub alerts: Vec<Alert>,
+}
+
+/// What a task is attached to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Target {
+    Poi(PoiId),
+    Alert(AlertId),
+}
+
+/// The type of a task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TaskKind {
+    #[serde(rename = "I")]
+    TypeI,
+    #[serde(rename = "II")]
+    TypeII,
+    #[serde(rename = "III")]
+    TypeIII,
+}
+
+/// A task: one PoI window (Type II), one Type-I PoI, or one alert.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Task {
+    pub id: TaskId,
+    pub kind: TaskKind,
+    pub target: Target,
+    /// Inclusive slot window.
+    pub start: Slot,
+    pub end: Slot,
+    pub data: Mbit,
+    pub reward: f64,
+    pub x: f64,
+    pub y: f64,
+    /// Lowest legal collection altitude `max(h_min, h_poi)`.
+    pub h_collect_min: f64,
+}
+
+impl Task {
+    pub fn contains(&self, slot: u32) -> bool {
+        self.start.0 <= slot && slot <= self.end.0
+    }
+}
+
+impl Scenario {
+    /// Parse and check a scenario file. Errors name the JSON path.
+    pub fn from_json(text: &str) -> Result<Self, ScenarioError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let sc: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            ScenarioError::Parse {
+                path: if path.is_empty() { ".".into() } else { path },
+                line: inner.line(),
+                column: inner.column(),
+                msg: inner.to_string(),
+            }
+        })?;
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// Pretty JSON; generation is deterministic, so the same scenario gives
+    /// the same bytes.
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).expect("a scenario always serializes");
+        s.push('\n');
+        s
+    }
+
+    /// The offline tasks on the scenario's *true* windows: one per Type-I PoI
+    /// (over `[t0, T−1]`) and one per Type-II window, in PoI order.
+    pub fn offline_tasks(&self) -> Vec<Task> {
+        let mut windows = Vec::with_capacity(self.pois.len());
+        for poi in &self.pois {
+            match poi.kind {
+                PoiKind::TypeI => windows.push((poi.id, vec![[self.params.t0, self.params.slots - 1]])),
+                PoiKind::TypeII => windows.push((poi.id, poi.windows.clone())),
+            }
+        }
+        self.tasks_with_windows(&windows)
+    }
+
+    /// Offline tasks with the Type-II windows replaced (e.g. by forecast
+    /// windows). `windows` holds, per PoI, the windows to use; Type-I entries
+    /// are ignored (always `[t0, T−1]`). Windows are clipped to `[t0, T−1]`
+    /// and dropped when nothing is left.
+    pub fn tasks_with_windows(&self, windows: &[(PoiId, Vec<[u32; 2]>)]) -> Vec<Task> {
+        let p = &self.params;
+        let last = p.slots - 1;
+        let mut tasks = Vec::new();
+        for (poi_id, wins) in windows {
+            let poi = &self.pois[poi_id.idx()];
+            let hc = p.h_min.max(poi.h_poi);
+            let list: Vec<[u32; 2]> = match poi.kind {
+                PoiKind::TypeI => vec![[p.t0, last]],
+                PoiKind::TypeII => wins.clone(),
+            };
+            for [s, e] in list {
+                let s = s.max(p.t0);
+                let e = e.min(last);
+                if s > e {
+                    continue;
+                }
+                tasks.push(Task {
+                    id: TaskId(tasks.len() as u32),
+                    kind: match poi.kind {
+                        PoiKind::TypeI => TaskKind::TypeI,
+                        PoiKind::TypeII => TaskKind::TypeII,
+                    },
+                    target: Target::Poi(poi.id),
+                    start: Slot(s),
+                    end: Slot(e),
+                    data: Mbit(poi.data_mbit),
+                    reward: poi.reward,
+                    x: poi.x,
+                    y: poi.y,
+                    h_collect_min: hc,
+                });
+            }
+        }
+        tasks
+    }
+
+    /// The Type-III tasks, one per alert, numbered after `first_id`.
+    pub fn alert_task(&self, alert: &Alert, id: TaskId) -> Task {
+        Task {
+            id,
+            kind: TaskKind::TypeIII,
+            target: Target::Alert(alert.id),
+            start: Slot(alert.start),
+            end: Slot(alert.end),
+            data: Mbit(alert.data_mbit),
+            reward: alert.reward,
+            x: alert.x,
+            y: alert.y,
+            h_collect_min: self.params.h_min.max(alert.h),
+        }
+    }
+
+    /// Whether (x, y) lies strictly inside a building footprint inflated by
+    /// `delta_safe` (then no UAV may be there below that building's top).
+    pub fn inside_inflated_footprint(&self, x: f64, y: f64) -> Option<usize> {
+        let d = self.params.delta_safe;
+        self.buildings.iter().position(|b| {
+            x > b.x_min - d && x < b.x_max + d && y > b.y_min - d && y < b.y_max + d
+        })
+    }
+
+    /// Check every invariant; the first violation is returned with its path.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.schema != SCENARIO_SCHEMA {
+            return Err(bad("schema", format!("must be \"{SCENARIO_SCHEMA}\", got \"{}\"", self.schema)));
+        }
+        if self.version != SCENARIO_VERSION {
+            return Err(bad(
+                "version",
+                format!("unsupported version {} (this build reads {SCENARIO_VERSION})", self.version),
+            ));
+        }
+        self.validate_params()?;
+        let p = &self.params;
+        let (w, h) = (self.map.width_m, self.map.height_m);
+        positive("map.width_m", w)?;
+        positive("map.height_m", h)?;
+        if w > 1.0e6 || h > 1.0e6 {
+            return Err(bad("map", "larger than 1000 km"));
+        }
+        for (i, b) in self.buildings.iter().enumerate() {
+            let at = |f: &str| format!("buildings[{i}].{f}");
+            for (f, v) in [("x_min", b.x_min), ("y_min", b.y_min), ("x_max", b.x_max), ("y_max", b.y_max)] {
+                finite(&at(f), v)?;
+            }
+            positive(&at("height_m"), b.height_m)?;
+            if b.x_max <= b.x_min {
+                return Err(bad(at("x_max"), format!("must be > x_min ({} <= {})", b.x_max, b.x_min)));
+            }
+            if b.y_max <= b.y_min {
+                return Err(bad(at("y_max"), format!("must be > y_min ({} <= {})", b.y_max, b.y_min)));
+            }
+            if b.x_min < 0.0 || b.y_min < 0.0 || b.x_max > w || b.y_max > h {
+                return Err(bad(at("x_min"), "building outside the map"));
+            }
+        }
+        let horizon = p.slots;
+        for (i, poi) in self.pois.iter().enumerate() {
+            let at = |f: &str| format!("pois[{i}].{f}");
+            if poi.id.idx() != i {
+                return Err(bad(at("id"), format!("must equal its index {i}, got {}", poi.id)));
+            }
+            in_map(&at("x"), poi.x, w)?;
+            in_map(&at("y"), poi.y, h)?;
+            finite(&at("h_poi"), poi.h_poi)?;
+            if poi.h_poi < 0.0 || poi.h_poi > p.h_max {
+                return Err(bad(at("h_poi"), format!("must be in [0, h_max = {}], got {}", p.h_max, poi.h_poi)));
+            }
+            positive(&at("data_mbit"), poi.data_mbit)?;
+            non_negative(&at("reward"), poi.reward)?;
+            if let Some(b) = self.inside_inflated_footprint(poi.x, poi.y) {
+                return Err(bad(
+                    at("x"),
+                    format!("PoI ({}, {}) is inside building {b} (inflated by delta_safe)", poi.x, poi.y),
+                ));
+            }
+            match poi.kind {
+                PoiKind::TypeI => {
+                    if !poi.windows.is_empty() {
+                        return Err(bad(at("windows"), "a Type-I PoI has no windows (active all mission)"));
+                    }
+                    if poi.observations.is_some() {
+                        return Err(bad(at("observations"), "only Type-II PoIs carry observations"));
+                    }
+                }
+                PoiKind::TypeII => {
+                    let mut prev_end: Option<u32> = None;
+                    for (k, [s, e]) in poi.windows.iter().copied().enumerate() {
+                        let wat = format!("pois[{i}].windows[{k}]");
+                        if s > e {
+                            return Err(bad(wat, format!("start {s} after end {e}")));
+                        }
+                        if e >= horizon {
+                            return Err(bad(wat, format!("end {e} outside the horizon 0..{}", horizon - 1)));
+                        }
+                        if let Some(pe) = prev_end {
+                            if s <= pe {
+                                return Err(bad(wat, "windows must be sorted and disjoint"));
+                            }
+                        }
+                        prev_end = Some(e);
+                    }
+                    if let Some(obs) = &poi.observations {
+                        validate_observations(&at("observations"), obs)?;
+                    }
+                }
+            }
+        }
+        if self.uavs.is_empty() {
+            return Err(bad("uavs", "at least one UAV is needed"));
+        }
+        for (i, u) in self.uavs.iter().enumerate() {
+            let at = |f: &str| format!("uavs[{i}].{f}");
+            if u.id.idx() != i {
+                return Err(bad(at("id"), format!("must equal its index {i}, got {}", u.id)));
+            }
+            for (f, pt) in [("start", u.start), ("end", u.end)] {
+                in_map(&format!("uavs[{i}].{f}[0]"), pt[0], w)?;
+                in_map(&format!("uavs[{i}].{f}[1]"), pt[1], h)?;
+                if let Some(b) = self.inside_inflated_footprint(pt[0], pt[1]) {
+                    return Err(bad(at(f), format!("depot is inside building {b} (inflated by delta_safe)")));
+                }
+            }
+            positive(&at("battery_j"), u.battery_j)?;
+            positive(&at("data_rate_mbit"), u.data_rate_mbit)?;
+            positive(&at("rho"), u.rho)?;
+        }
+        for (i, a) in self.alerts.iter().enumerate() {
+            let at = |f: &str| format!("alerts[{i}].{f}");
+            if a.id.idx() != i {
+                return Err(bad(at("id"), format!("must equal its index {i}, got {}", a.id)));
+            }
+            in_map(&at("x"), a.x, w)?;
+            in_map(&at("y"), a.y, h)?;
+            finite(&at("h"), a.h)?;
+            if a.h < 0.0 || a.h > p.h_max {
+                return Err(bad(at("h"), format!("must be in [0, h_max = {}], got {}", p.h_max, a.h)));
+            }
+            if a.start > a.end {
+                return Err(bad(at("end"), format!("end {} before start {}", a.end, a.start)));
+            }
+            if a.end >= horizon {
+                return Err(bad(at("end"), format!("end {} outside the horizon 0..{}", a.end, horizon - 1)));
+            }
+            positive(&at("data_mbit"), a.data_mbit)?;
+            non_negative(&at("reward"), a.reward)?;
+            if let Some(b) = self.inside_inflated_footprint(a.x, a.y) {
+                return Err(bad(at("x"), format!("alert is inside building {b} (inflated by delta_safe)")));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_params(&self) -> Result<(), ScenarioError> {
+        let p = &self.params;
+        if p.slots == 0 || p.slots > 100_000 {
+            return Err(bad("params.slots", format!("must be in 1..=100000, got {}", p.slots)));
+        }
+        positive("params.dt_s", p.dt_s)?;
+        if p.t0 >= p.slots {
+            return Err(bad("params.t0", format!("must be < slots ({}), got {}", p.slots, p.t0)));
+        }
+        positive("params.h_min", p.h_min)?;
+        positive("params.h_max", p.h_max)?;
+        if p.h_max <= p.h_min {
+            return Err(bad("params.h_max", "must be > h_min"));
+        }
+        non_negative("params.delta_safe", p.delta_safe)?;
+        if p.speeds.is_empty() {
+            return Err(bad("params.speeds", "needs at least one speed level"));
+        }
+        for (k, v) in p.speeds.iter().enumerate() {
+            positive(&format!("params.speeds[{k}]"), *v)?;
+        }
+        positive("params.v_vertical", p.v_vertical)?;
+        positive("params.max_dv_xy", p.max_dv_xy)?;
+        positive("params.max_dv_h", p.max_dv_h)?;
+        let m = &p.power;
+        for (f, v) in [
+            ("p0_w", m.p0_w),
+            ("pi_w", m.pi_w),
+            ("u_tip", m.u_tip),
+            ("v0", m.v0),
+            ("mass_kg", m.mass_kg),
+            ("g", m.g),
+            ("eta", m.eta),
+        ] {
+            positive(&format!("params.power.{f}"), v)?;
+        }
+        for (f, v) in [("d0", m.d0), ("rho_air", m.rho_air), ("solidity", m.solidity), ("disc_area", m.disc_area)] {
+            non_negative(&format!("params.power.{f}"), v)?;
+        }
+        non_negative("params.kappa_q", p.kappa_q)?;
+        non_negative("params.delta_r", p.delta_r)?;
+        non_negative("params.eco_eps", p.eco_eps)?;
+        positive("params.eco_lambda", p.eco_lambda)?;
+        finite("params.eco_h0", p.eco_h0)?;
+        if !(p.eco_escape_frac > 0.0 && p.eco_escape_frac < 0.5) {
+            return Err(bad("params.eco_escape_frac", "must be in (0, 0.5)"));
+        }
+        positive("params.risk_lambda", p.risk_lambda)?;
+        if !(p.theta_max >= 0.0 && p.theta_max < 1.0) {
+            return Err(bad("params.theta_max", "must be in [0, 1)"));
+        }
+        non_negative("params.gamma1", p.gamma1)?;
+        non_negative("params.gamma2_per_kj", p.gamma2_per_kj)?;
+        non_negative("params.omega", p.omega)?;
+        positive("params.collect_tolerance_m", p.collect_tolerance_m)?;
+        positive("params.collect_search_step_m", p.collect_search_step_m)?;
+        Ok(())
+    }
+
+    /// Number of offline (Type I + II) tasks on the true windows.
+    pub fn n_offline_tasks(&self) -> usize {
+        self.offline_tasks().len()
+    }
+}
+
+fn validate_observations(at: &str, obs: &Observations) -> Result<(), ScenarioError> {
+    finite(&format!("{at}.o_star"), obs.o_star)?;
+    if obs.o_star < 0.0 {
+        return Err(bad(format!("{at}.o_star"), "must be >= 0"));
+    }
+    if obs.slots_per_step == 0 {
+        return Err(bad(format!("{at}.slots_per_step"), "must be > 0"));
+    }
+    if obs.horizon_start_step >= 288 {
+        return Err(bad(format!("{at}.horizon_start_step"), "must be < 288"));
+    }
+    for (d, day) in obs.days.iter().enumerate() {
+        let dat = format!("{at}.days[{d}]");
+        if day.counts.len() != 288 {
+            return Err(bad(format!("{dat}.counts"), format!("must hold 288 values, got {}", day.counts.len())));
+        }
+        check_day(&dat, day)?;
+    }
+    let tat = format!("{at}.today");
+    if day_len_ok(&obs.today, obs.horizon_start_step as usize) {
+        check_day(&tat, &obs.today)?;
+    } else {
+        return Err(bad(
+            format!("{tat}.counts"),
+            format!(
+                "must hold the {} values before the horizon start, got {}",
+                obs.horizon_start_step,
+                obs.today.counts.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn day_len_ok(day: &ObservationDay, n: usize) -> bool {
+    day.counts.len() == n
+}
+
+fn check_day(at: &str, day: &ObservationDay) -> Result<(), ScenarioError> {
+    if !(1..=7).contains(&day.isoweekday) {
+        return Err(ScenarioError::invalid(format!("{at}.isoweekday"), "must be 1..=7"));
+    }
+    for (k, c) in day.counts.iter().enumerate() {
+        if !c.is_finite() || *c < 0.0 {
+            return Err(ScenarioError::invalid(
+                format!("{at}.counts[{k}]"),
+                format!("must be a finite count >= 0, got {c}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn finite(path: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(path, format!("must be finite, got {v}")))
+    }
+}
+
+fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(path, format!("must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(path: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(path, format!("must be >= 0, got {v}")))
+    }
+}
+
+fn in_map(path: &str, v: f64, extent: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && (0.0..=extent).contains(&v) {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(path, format!("must be inside the map [0, {extent}], got {v}")))
+    }
+}
+
+fn bad(path: impl Into<String>, msg: impl Into<String>) -> ScenarioError {
+    ScenarioError::invalid(path, msg)
+}
