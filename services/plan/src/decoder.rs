@@ -1,0 +1,441 @@
+//! The hierarchical heuristic decoder (paper SubM B.2): a priority vector
+//! over the offline tasks → an executable plan for every UAV, and its
+//! fitness `R_net` (`eq:reward_net`).
+//!
+//! For each task in descending priority the decoder reads the fleet state
+//! (stop, time free, energy used), takes for every UAV the precomputed leg
+//! (Strategy 1: cruise altitude and free path; Strategy 2: collection
+//! altitude), picks the speed level by energy + lateness cost (Strategy 3),
+//! checks that the UAV can still collect and fly home (C1, C3), ranks the
+//! feasible UAVs by cost and assigns the task to the first one, or to the
+//! first few together (cooperation, at most `max_collectors` so that C2
+//! holds) until the data requirement is met inside the window. A task the
+//! fleet cannot complete is left out: partial collection earns nothing.
+
+use crate::problem::Problem;
+use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
+use fortune_model::{Target, UavId};
+
+/// In which order tasks are considered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// Descending priority weight, ties by task index (ES²A and the other
+    /// population methods).
+    Priority,
+    /// By activation slot, ties by task index (greedy baselines).
+    Activation,
+}
+
+/// How feasible UAVs are ranked for a task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rank {
+    /// Marginal cost in reward units: energy·γ2 + eco·γ1 + lateness·ω,
+    /// including the change of the flight home.
+    Cost,
+    /// Straight-line distance from the UAV's current stop (nearest first).
+    Distance,
+}
+
+/// When a UAV may set off towards a task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Depart {
+    /// As planned ahead: a UAV on the ground takes off to arrive when the
+    /// window opens; an airborne one leaves when free.
+    Planned,
+    /// The task is unknown until its window opens: nobody leaves for it
+    /// before its start slot (PureOn).
+    OnActivation,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DecoderConfig {
+    pub order: Order,
+    pub rank: Rank,
+    pub depart: Depart,
+}
+
+impl DecoderConfig {
+    pub const ES2A: Self = Self {
+        order: Order::Priority,
+        rank: Rank::Cost,
+        depart: Depart::Planned,
+    };
+}
+
+/// One UAV's share of one task.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Visit {
+    pub task: usize,
+    pub from_stop: usize,
+    pub to_stop: usize,
+    pub speed: usize,
+    /// Slots spent hovering at the previous stop before leaving.
+    pub pre_wait: u32,
+    /// Slot boundary at which the leg starts.
+    pub depart: u32,
+    /// First slot after the leg.
+    pub arrive: u32,
+    /// Counted collecting slots `first..=last`.
+    pub first: u32,
+    pub last: u32,
+}
+
+/// A decoded schedule.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Decoded {
+    pub fitness: f64,
+    pub reward: f64,
+    pub eco: f64,
+    pub visits: Vec<Vec<Visit>>,
+    /// Flight home per UAV: (from stop, speed, departure slot).
+    pub home: Vec<Option<(usize, usize, u32)>>,
+    pub assigned: Vec<bool>,
+    pub energy_j: Vec<f64>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct UavState {
+    stop: usize,
+    airborne: bool,
+    free: u32,
+    energy: f64,
+    eco: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Cand {
+    uav: usize,
+    speed: usize,
+    pre_wait: u32,
+    depart: u32,
+    arrive: u32,
+    first: u32,
+    n_max: u32,
+    cost: f64,
+    rate: f64,
+    // Filled by the group simulation.
+    last: u32,
+    counted: u32,
+}
+
+/// Reusable buffers, so decoding allocates nothing per task.
+#[derive(Default)]
+pub struct Scratch {
+    order: Vec<usize>,
+    cands: Vec<Cand>,
+    group: Vec<Cand>,
+    by_id: Vec<usize>,
+}
+
+pub struct Decoder<'a> {
+    pub problem: &'a Problem,
+    pub config: DecoderConfig,
+}
+
+impl<'a> Decoder<'a> {
+    pub fn new(problem: &'a Problem, config: DecoderConfig) -> Self {
+        Self { problem, config }
+    }
+
+    /// Decode `priority` (one weight per task; ignored for `Order::Activation`).
+    pub fn decode(&self, priority: &[f64], scratch: &mut Scratch) -> Decoded {
+        let pb = self.problem;
+        let sc = &pb.scenario;
+        let p = &sc.params;
+        let n_uav = pb.n_uav();
+        let n_task = pb.tasks.len();
+        let last_slot = p.slots - 1;
+        let g2 = p.gamma2_per_j();
+        let hover_j = pb.hover_slot_j;
+
+        let order = &mut scratch.order;
+        order.clear();
+        order.extend(0..n_task);
+        match self.config.order {
+            Order::Priority => {
+                order.sort_by(|&a, &b| {
+                    let (pa, pb_) = (priority.get(a).copied().unwrap_or(0.0), priority.get(b).copied().unwrap_or(0.0));
+                    pb_.total_cmp(&pa).then(a.cmp(&b))
+                });
+            }
+            Order::Activation => order.sort_by_key(|&t| (pb.tasks[t].start, t)),
+        }
+
+        let mut st: Vec<UavState> = (0..n_uav)
+            .map(|m| UavState {
+                stop: pb.start_stop[m],
+                airborne: false,
+                free: p.t0,
+                energy: 0.0,
+                eco: 0.0,
+            })
+            .collect();
+        let mut out = Decoded {
+            visits: vec![Vec::new(); n_uav],
+            home: vec![None; n_uav],
+            assigned: vec![false; n_task],
+            energy_j: vec![0.0; n_uav],
+            ..Default::default()
+        };
+
+        for oi in 0..order.len() {
+            let ti = order[oi];
+            let task = &pb.tasks[ti];
+            let Target::Poi(poi) = task.target else { continue };
+            let (s, e) = (task.start.0, task.end.0);
+            let need = task.data.0;
+            scratch.cands.clear();
+            for m in 0..n_uav {
+                let u = &sc.uavs[m];
+                let us = st[m];
+                let k = pb.uav_poi(m, poi.idx());
+                let to = pb.poi_stop[k];
+                let Some(leg) = pb.leg(us.stop, to) else { continue };
+                let Some(home) = pb.leg(to, pb.end_stop[m]) else { continue };
+                let Some(home_prof) = home.profiles[home.cheapest].as_ref() else { continue };
+                // Strategy 3: speed by energy + lateness cost.
+                let mut best: Option<(f64, usize, u32, u32)> = None;
+                for (j, prof) in leg.profiles.iter().enumerate() {
+                    let Some(prof) = prof else { continue };
+                    let depart = match (self.config.depart, us.airborne) {
+                        (Depart::Planned, false) => p.t0.max(s.saturating_sub(prof.slots)),
+                        (Depart::Planned, true) => us.free,
+                        (Depart::OnActivation, _) => us.free.max(s),
+                    };
+                    let arrive = depart + prof.slots;
+                    if arrive > e {
+                        continue;
+                    }
+                    let pre = if us.airborne { depart - us.free } else { 0 };
+                    let wait = s.saturating_sub(arrive) + pre;
+                    let late = arrive.saturating_sub(s);
+                    let jv = g2 * (prof.energy_j + hover_j * wait as f64) + p.omega * late as f64;
+                    if best.is_none_or(|b| jv < b.0) {
+                        best = Some((jv, j, depart, arrive));
+                    }
+                }
+                let Some((_, j, depart, arrive)) = best else { continue };
+                let prof = leg.profiles[j].as_ref().expect("chosen profile exists");
+                let first = arrive.max(s);
+                let pre_wait = if us.airborne { depart - us.free } else { 0 };
+                let wait = first - arrive + pre_wait;
+                let pre_eco = pb.stop_eco[us.stop] * pre_wait as f64;
+                // Time: the flight home must land by the end of slot T−1.
+                let Some(latest) = last_slot.checked_sub(home_prof.slots) else { continue };
+                let end_c = e.min(latest);
+                if end_c < first {
+                    continue;
+                }
+                let n_time = end_c - first + 1;
+                // Energy: leg, wait, collection and the flight home (C1).
+                let spare = u.battery_j - us.energy - prof.energy_j - hover_j * wait as f64 - home_prof.energy_j;
+                if spare < hover_j {
+                    continue;
+                }
+                let n_energy = (spare / hover_j).floor() as u32;
+                let n_need = (need / u.data_rate_mbit).ceil() as u32;
+                let n_max = n_time.min(n_energy).min(n_need.max(1));
+                let cost = match self.config.rank {
+                    Rank::Cost => {
+                        let (old_home_j, old_home_eco) = if us.airborne {
+                            match pb.leg(us.stop, pb.end_stop[m]).and_then(|l| l.profiles[l.cheapest].as_ref()) {
+                                Some(h) => (h.energy_j, h.eco),
+                                None => (0.0, 0.0),
+                            }
+                        } else {
+                            (0.0, 0.0)
+                        };
+                        g2 * (prof.energy_j + hover_j * wait as f64 + home_prof.energy_j - old_home_j)
+                            + p.gamma1
+                                * (prof.eco + pb.eco_hover[k] * (first - arrive) as f64 + pre_eco + home_prof.eco
+                                    - old_home_eco)
+                            + p.omega * arrive.saturating_sub(s) as f64
+                    }
+                    Rank::Distance => (pb.stops[to].pos - pb.stops[us.stop].pos).norm(),
+                };
+                scratch.cands.push(Cand {
+                    uav: m,
+                    speed: j,
+                    pre_wait,
+                    depart,
+                    arrive,
+                    first,
+                    n_max,
+                    cost,
+                    rate: u.data_rate_mbit,
+                    last: 0,
+                    counted: 0,
+                });
+            }
+            if scratch.cands.is_empty() {
+                continue;
+            }
+            scratch.cands.sort_by(|a, b| a.cost.total_cmp(&b.cost).then(a.uav.cmp(&b.uav)));
+            // Sequential selection: add UAVs in rank order until the group
+            // completes the task.
+            scratch.group.clear();
+            let mut done = false;
+            for ci in 0..scratch.cands.len() {
+                if scratch.group.len() as u32 >= pb.max_collectors {
+                    break;
+                }
+                scratch.group.push(scratch.cands[ci]);
+                if simulate(&mut scratch.group, &mut scratch.by_id, s, e, need) {
+                    done = true;
+                    break;
+                }
+            }
+            if !done {
+                continue;
+            }
+            out.assigned[ti] = true;
+            let mut q_sum = 0.0;
+            for c in scratch.group.iter().filter(|c| c.counted > 0) {
+                let m = c.uav;
+                let k = pb.uav_poi(m, poi.idx());
+                let to = pb.poi_stop[k];
+                let leg = pb.leg(st[m].stop, to).expect("candidate leg exists");
+                let prof = leg.profiles[c.speed].as_ref().expect("candidate profile exists");
+                let hover_slots = (c.first - c.arrive) + c.counted;
+                st[m].energy += prof.energy_j + hover_j * (hover_slots + c.pre_wait) as f64;
+                st[m].eco += prof.eco + pb.eco_hover[k] * hover_slots as f64 + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
+                q_sum += pb.quality[k] * c.counted as f64;
+                out.visits[m].push(Visit {
+                    task: ti,
+                    from_stop: st[m].stop,
+                    to_stop: to,
+                    speed: c.speed,
+                    pre_wait: c.pre_wait,
+                    depart: c.depart,
+                    arrive: c.arrive,
+                    first: c.first,
+                    last: c.last,
+                });
+                st[m].stop = to;
+                st[m].airborne = true;
+                st[m].free = c.last + 1;
+            }
+            out.reward += task.reward + p.delta_r * q_sum;
+        }
+        // Flights home.
+        for m in 0..n_uav {
+            if !st[m].airborne {
+                continue;
+            }
+            let leg = pb.leg(st[m].stop, pb.end_stop[m]).expect("home leg checked at assignment");
+            let prof = leg.profiles[leg.cheapest].as_ref().expect("home profile checked");
+            st[m].energy += prof.energy_j;
+            st[m].eco += prof.eco;
+            out.home[m] = Some((st[m].stop, leg.cheapest, st[m].free));
+        }
+        out.eco = st.iter().map(|s| s.eco).sum();
+        for (m, s) in st.iter().enumerate() {
+            out.energy_j[m] = s.energy;
+        }
+        out.fitness = out.reward - out.eco;
+        out
+    }
+
+    /// Fitness only.
+    pub fn fitness(&self, priority: &[f64], scratch: &mut Scratch) -> f64 {
+        self.decode(priority, scratch).fitness
+    }
+
+    /// The executable plan of a decoded schedule.
+    pub fn build_plan(&self, d: &Decoded, method: &str, seed: Option<u64>) -> Plan {
+        let pb = self.problem;
+        let sc = &pb.scenario;
+        let dt = sc.params.dt_s;
+        let mut plan = Plan::new(sc, method, seed);
+        for m in 0..pb.n_uav() {
+            let Some((home_from, home_speed, home_depart)) = d.home[m] else { continue };
+            let mut segs: Vec<Segment> = Vec::new();
+            let push_leg = |segs: &mut Vec<Segment>, from: usize, to: usize, speed: usize, depart: u32| {
+                let leg = pb.leg(from, to).expect("decoded leg exists");
+                let prof = leg.profiles[speed].as_ref().expect("decoded profile exists");
+                let t0 = depart as f64 * dt;
+                for s in &prof.segments {
+                    let mut s = s.clone();
+                    s.t0 += t0;
+                    s.t1 += t0;
+                    segs.push(s);
+                }
+            };
+            for v in &d.visits[m] {
+                if v.pre_wait > 0 {
+                    let stop = pb.stops[v.from_stop];
+                    let at = [stop.pos.x, stop.pos.y, stop.h];
+                    segs.push(Segment {
+                        kind: SegmentKind::Hover,
+                        t0: (v.depart - v.pre_wait) as f64 * dt,
+                        t1: v.depart as f64 * dt,
+                        from: at,
+                        to: at,
+                        speed: None,
+                        target: None,
+                    });
+                }
+                push_leg(&mut segs, v.from_stop, v.to_stop, v.speed, v.depart);
+                let stop = pb.stops[v.to_stop];
+                let at = [stop.pos.x, stop.pos.y, stop.h];
+                if v.first > v.arrive {
+                    segs.push(Segment {
+                        kind: SegmentKind::Hover,
+                        t0: v.arrive as f64 * dt,
+                        t1: v.first as f64 * dt,
+                        from: at,
+                        to: at,
+                        speed: None,
+                        target: None,
+                    });
+                }
+                segs.push(Segment {
+                    kind: SegmentKind::Collect,
+                    t0: v.first as f64 * dt,
+                    t1: (v.last + 1) as f64 * dt,
+                    from: at,
+                    to: at,
+                    speed: None,
+                    target: Some(pb.tasks[v.task].target),
+                });
+            }
+            push_leg(&mut segs, home_from, pb.end_stop[m], home_speed, home_depart);
+            plan.uavs.push(UavPlan {
+                uav: UavId(m as u32),
+                segments: segs,
+            });
+        }
+        plan
+    }
+}
+
+/// Simulate the group collecting slot by slot (UAVs present counted in id
+/// order until the requirement is met, as the evaluator counts); fill each
+/// member's counted slots. True if the task completes.
+fn simulate(group: &mut [Cand], by_id: &mut Vec<usize>, s: u32, e: u32, need: f64) -> bool {
+    by_id.clear();
+    by_id.extend(0..group.len());
+    by_id.sort_by_key(|&i| group[i].uav);
+    for c in group.iter_mut() {
+        c.counted = 0;
+        c.last = 0;
+    }
+    let mut have = 0.0;
+    for t in s..=e {
+        for &i in by_id.iter() {
+            let c = &mut group[i];
+            if t >= c.first && t < c.first + c.n_max {
+                if have >= need {
+                    return true;
+                }
+                have += c.rate;
+                c.counted += 1;
+                c.last = t;
+            }
+        }
+        if have >= need {
+            return true;
+        }
+    }
+    have >= need
+}

@@ -1,0 +1,382 @@
+//! One leg of flight between two stops, laid out in whole slots.
+//!
+//! A leg departs at a slot boundary, changes altitude at the start, cruises
+//! along an obstacle-free polyline at one speed level, changes altitude at
+//! the end and hovers out the rest of its last slot (SPEC §1: "a flight that
+//! ends mid-slot waits"); a landing leg ends on the ground instead. Because
+//! every leg starts on a slot boundary its per-slot energy and eco penalty do
+//! not depend on *when* it is flown, so they are computed once per scenario
+//! and the decoder only adds numbers.
+//!
+//! C5 (slot-average horizontal speed changes ≤ `max_dv_xy`) is met by
+//! choosing the distance flown in each slot: the first and last slot of a
+//! leg border hover/ground slots (average 0), so the per-slot distances form
+//! a sequence that starts and ends below `max_dv_xy·dt` and changes by at
+//! most that much from slot to slot. Within a slot the UAV flies at the
+//! chosen level and hovers for the remainder (the paper neglects
+//! acceleration energy; SPEC defines C5 on slot averages).
+
+use fortune_model::Params;
+use fortune_model::plan::{Segment, SegmentKind};
+use fortune_model::timeline;
+use nalgebra::Point2;
+
+/// Where a leg ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LegEnd {
+    /// Hover at the destination until the end of the last slot.
+    Hover,
+    /// Land: the sortie ends when the descent touches the ground.
+    Land,
+}
+
+/// A leg flown at one speed level, laid out from time 0 (slot boundary).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LegProfile {
+    /// Slots the leg occupies (its last slot ends with hover, or landing).
+    pub slots: u32,
+    pub energy_j: f64,
+    /// Σ over its slots of the eco penalty (airborne fraction × f_eco).
+    pub eco: f64,
+    /// Segments with times relative to the departure boundary.
+    pub segments: Vec<Segment>,
+}
+
+/// Geometry of a leg: the horizontal polyline and the altitudes.
+#[derive(Clone, Debug)]
+pub struct LegGeometry<'a> {
+    pub path: &'a [Point2<f64>],
+    pub length: f64,
+    pub h_from: f64,
+    pub h_cruise: f64,
+    pub h_to: f64,
+    pub end: LegEnd,
+}
+
+/// Safety factor on the C5 step so that round-off never trips the validator.
+const C5_SAFETY: f64 = 0.999;
+/// Largest number of slots a single leg may take.
+const MAX_LEG_SLOTS: u32 = 400;
+
+/// Per-slot distance envelope for `k` slots with capacities `caps`: the
+/// largest sequence below the caps that rises from 0 and falls back to 0 by
+/// at most `step` per slot (a Lipschitz envelope).
+fn envelope(caps: &[f64], step: f64, out: &mut Vec<f64>) {
+    let k = caps.len();
+    out.clear();
+    for s in 0..k {
+        // Virtual zero-capacity slots before (index −1) and after (index k).
+        let mut x = step * (s as f64 + 1.0);
+        x = x.min(step * (k - s) as f64);
+        for (j, &c) in caps.iter().enumerate() {
+            x = x.min(c + step * (s as f64 - j as f64).abs());
+        }
+        out.push(x.max(0.0));
+    }
+}
+
+/// Lay out a leg at speed `v`, or `None` if it cannot be flown (e.g. the
+/// vertical changes do not fit).
+pub fn layout(p: &Params, g: &LegGeometry, v: f64) -> Option<LegProfile> {
+    let dt = p.dt_s;
+    let tv0 = (g.h_cruise - g.h_from).abs() / p.v_vertical;
+    let tv1 = (g.h_cruise - g.h_to).abs() / p.v_vertical;
+    let step = p.max_dv_xy * dt * C5_SAFETY;
+    let d = g.length;
+    let mut dists = Vec::new();
+    let k: u32;
+    if d <= 1e-9 {
+        // Pure altitude change (or nothing at all).
+        if tv0 + tv1 <= 1e-12 {
+            return Some(LegProfile {
+                slots: 0,
+                energy_j: 0.0,
+                eco: 0.0,
+                segments: Vec::new(),
+            });
+        }
+        k = ((tv0 + tv1) / dt).ceil().max(1.0) as u32;
+        dists.resize(k as usize, 0.0);
+    } else {
+        let mut found = None;
+        let mut caps = Vec::new();
+        for kk in 1..=MAX_LEG_SLOTS {
+            caps.clear();
+            let n = kk as usize;
+            for s in 0..n {
+                let mut avail = dt;
+                if s == 0 {
+                    avail -= tv0;
+                }
+                if s == n - 1 {
+                    avail -= tv1;
+                }
+                caps.push((v * avail).max(0.0));
+            }
+            envelope(&caps, step, &mut dists);
+            let total: f64 = dists.iter().sum();
+            if total >= d {
+                let scale = d / total;
+                for x in &mut dists {
+                    *x *= scale;
+                }
+                found = Some(kk);
+                break;
+            }
+        }
+        k = found?;
+    }
+    let segments = build_segments(p, g, v, &dists);
+    // Per-slot energy and eco through the same accounting the evaluator uses.
+    let mut local = p.clone();
+    local.slots = k + 1;
+    let stats = timeline::slot_stats(&local, &segments);
+    let energy_j = timeline::total_energy(p, &segments);
+    let eco = stats.iter().map(|s| s.eco_penalty(p)).sum();
+    Some(LegProfile {
+        slots: k,
+        energy_j,
+        eco,
+        segments,
+    })
+}
+
+/// Walks a polyline by arc length.
+struct Walker<'a> {
+    pts: &'a [Point2<f64>],
+    seg: usize,
+    /// Distance already covered on the current polyline piece.
+    along: f64,
+}
+
+impl<'a> Walker<'a> {
+    fn new(pts: &'a [Point2<f64>]) -> Self {
+        Self { pts, seg: 0, along: 0.0 }
+    }
+
+    fn pos(&self) -> Point2<f64> {
+        if self.seg + 1 >= self.pts.len() {
+            return *self.pts.last().expect("non-empty path");
+        }
+        let a = self.pts[self.seg];
+        let b = self.pts[self.seg + 1];
+        let len = (b - a).norm();
+        if len <= 0.0 {
+            return a;
+        }
+        a + (b - a) * (self.along / len)
+    }
+
+    /// Advance by `dist`, returning the points passed (piece ends) and the
+    /// final position, so a cruise can be split at polyline corners.
+    fn advance(&mut self, mut dist: f64, out: &mut Vec<Point2<f64>>) {
+        out.clear();
+        while self.seg + 1 < self.pts.len() {
+            let a = self.pts[self.seg];
+            let b = self.pts[self.seg + 1];
+            let len = (b - a).norm();
+            let rest = len - self.along;
+            if dist < rest - 1e-9 {
+                self.along += dist;
+                out.push(self.pos());
+                return;
+            }
+            dist -= rest.max(0.0);
+            self.seg += 1;
+            self.along = 0.0;
+            out.push(b);
+            if dist <= 1e-9 {
+                return;
+            }
+        }
+    }
+}
+
+fn p3(p: Point2<f64>, h: f64) -> [f64; 3] {
+    [p.x, p.y, h]
+}
+
+fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Segment> {
+    let dt = p.dt_s;
+    let start = g.path[0];
+    let mut segs: Vec<Segment> = Vec::new();
+    let mut t = 0.0;
+    let mut pos = start;
+    let mut h = g.h_from;
+    let vertical = |segs: &mut Vec<Segment>, t: &mut f64, pos: Point2<f64>, h: &mut f64, to: f64| {
+        if (to - *h).abs() <= 1e-12 {
+            return;
+        }
+        let dur = (to - *h).abs() / p.v_vertical;
+        segs.push(Segment {
+            kind: if to > *h { SegmentKind::Climb } else { SegmentKind::Descend },
+            t0: *t,
+            t1: *t + dur,
+            from: p3(pos, *h),
+            to: p3(pos, to),
+            speed: None,
+            target: None,
+        });
+        *t += dur;
+        *h = to;
+    };
+    let hover_until = |segs: &mut Vec<Segment>, t: &mut f64, pos: Point2<f64>, h: f64, until: f64| {
+        if until - *t > 1e-9 {
+            segs.push(Segment {
+                kind: SegmentKind::Hover,
+                t0: *t,
+                t1: until,
+                from: p3(pos, h),
+                to: p3(pos, h),
+                speed: None,
+                target: None,
+            });
+        }
+        *t = until.max(*t);
+    };
+    vertical(&mut segs, &mut t, pos, &mut h, g.h_cruise);
+    let mut walker = Walker::new(g.path);
+    let mut corners = Vec::new();
+    let n = dists.len();
+    for (s, &x) in dists.iter().enumerate() {
+        let slot_end = (s + 1) as f64 * dt;
+        if x > 1e-9 {
+            walker.advance(x, &mut corners);
+            // The final corner of the last slot is the destination itself.
+            if s == n - 1 {
+                if let Some(last) = corners.last_mut() {
+                    *last = *g.path.last().expect("non-empty path");
+                }
+            }
+            for &c in &corners {
+                let len = (c - pos).norm();
+                if len <= 1e-9 {
+                    continue;
+                }
+                let dur = len / v;
+                segs.push(Segment {
+                    kind: SegmentKind::Cruise,
+                    t0: t,
+                    t1: t + dur,
+                    from: p3(pos, h),
+                    to: p3(c, h),
+                    speed: Some(v),
+                    target: None,
+                });
+                t += dur;
+                pos = c;
+            }
+        }
+        if s == n - 1 {
+            pos = *g.path.last().expect("non-empty path");
+            vertical(&mut segs, &mut t, pos, &mut h, g.h_to);
+            if g.end == LegEnd::Hover {
+                hover_until(&mut segs, &mut t, pos, h, slot_end);
+            }
+        } else {
+            hover_until(&mut segs, &mut t, pos, h, slot_end);
+        }
+    }
+    // Snap the final time onto the slot boundary for hover legs so the next
+    // stop starts exactly there.
+    if g.end == LegEnd::Hover {
+        if let Some(last) = segs.last_mut() {
+            last.t1 = n as f64 * dt;
+        }
+    }
+    segs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn geom(path: &[Point2<f64>], h_from: f64, h_cruise: f64, h_to: f64, end: LegEnd) -> LegGeometry<'_> {
+        let length = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        LegGeometry {
+            path,
+            length,
+            h_from,
+            h_cruise,
+            h_to,
+            end,
+        }
+    }
+
+    #[test]
+    fn envelope_rises_and_falls() {
+        let mut out = Vec::new();
+        envelope(&[1200.0, 1200.0, 1200.0], 720.0, &mut out);
+        assert_eq!(out, vec![720.0, 1200.0, 720.0]);
+        envelope(&[450.0, 1200.0, 1200.0], 720.0, &mut out);
+        assert_eq!(out, vec![450.0, 1170.0, 720.0]);
+    }
+
+    #[test]
+    fn leg_respects_c5_and_covers_the_distance() {
+        let p = Params::default();
+        let path = [Point2::new(0.0, 0.0), Point2::new(3000.0, 0.0), Point2::new(3000.0, 1500.0)];
+        for &v in &p.speeds {
+            let g = geom(&path, 60.0, 130.0, 55.0, LegEnd::Hover);
+            let prof = layout(&p, &g, v).unwrap();
+            let mut local = p.clone();
+            local.slots = prof.slots + 2;
+            let stats = timeline::slot_stats(&local, &prof.segments);
+            let mut prev = 0.0;
+            let mut total = 0.0;
+            for st in &stats {
+                let a = st.horiz_m / p.dt_s;
+                assert!((a - prev).abs() <= p.max_dv_xy + 1e-9, "speed {v}: {prev} -> {a}");
+                prev = a;
+                total += st.horiz_m;
+            }
+            assert!((total - 4500.0).abs() < 1e-6);
+            let last = prof.segments.last().unwrap();
+            assert_eq!(last.t1, prof.slots as f64 * p.dt_s);
+            assert_eq!(last.to, [3000.0, 1500.0, 55.0]);
+            // Contiguous.
+            for w in prof.segments.windows(2) {
+                assert!((w[0].t1 - w[1].t0).abs() < 1e-9);
+                assert_eq!(w[0].to, w[1].from);
+            }
+        }
+    }
+
+    #[test]
+    fn faster_levels_need_no_more_slots() {
+        let p = Params::default();
+        let path = [Point2::new(0.0, 0.0), Point2::new(5000.0, 0.0)];
+        let g = geom(&path, 0.0, 130.0, 60.0, LegEnd::Hover);
+        let k: Vec<u32> = p.speeds.iter().map(|&v| layout(&p, &g, v).unwrap().slots).collect();
+        assert!(k[0] >= k[1] && k[1] >= k[2], "{k:?}");
+    }
+
+    #[test]
+    fn landing_leg_ends_on_the_ground() {
+        let p = Params::default();
+        let path = [Point2::new(0.0, 0.0), Point2::new(800.0, 0.0)];
+        let g = geom(&path, 60.0, 60.0, 0.0, LegEnd::Land);
+        let prof = layout(&p, &g, 14.0).unwrap();
+        let last = prof.segments.last().unwrap();
+        assert_eq!(last.kind, SegmentKind::Descend);
+        assert_eq!(last.to[2], 0.0);
+        assert!(last.t1 <= prof.slots as f64 * p.dt_s);
+    }
+
+    #[test]
+    fn zero_leg_is_empty() {
+        let p = Params::default();
+        let path = [Point2::new(5.0, 5.0)];
+        let g = LegGeometry {
+            path: &path,
+            length: 0.0,
+            h_from: 60.0,
+            h_cruise: 60.0,
+            h_to: 60.0,
+            end: LegEnd::Hover,
+        };
+        let prof = layout(&p, &g, 8.0).unwrap();
+        assert_eq!(prof.slots, 0);
+        assert!(prof.segments.is_empty());
+    }
+}

@@ -1,0 +1,165 @@
+//! # fortune-plan
+//!
+//! Module B of FORTUNE: the hierarchical heuristic decoder (priority vector
+//! → executable plan), ES²A and the offline baselines on the same decoder
+//! and the same budget of decoder calls.
+//!
+//! ```text
+//! Scenario + tasks ──Problem::new──▶ Problem (precomputed legs)
+//!        priority ──Decoder::decode──▶ Decoded (fitness = R_net) ──build_plan──▶ Plan
+//! Optimizer (es2a | ssa | ga | pso) searches priorities; disg and pureon
+//! decode once with a fixed task order.
+//! ```
+
+pub mod decoder;
+pub mod leg;
+pub mod opt;
+pub mod problem;
+
+use decoder::{Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch};
+use fortune_model::plan::Plan;
+use opt::{Fitness, GenStats, Stopping};
+pub use problem::{Problem, ProblemError};
+use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+use std::fmt;
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+/// The offline methods (SPEC §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Es2a,
+    Ssa,
+    Ga,
+    Pso,
+    Disg,
+    Pureon,
+}
+
+impl Method {
+    pub const ALL: [Method; 6] = [Method::Es2a, Method::Ssa, Method::Ga, Method::Pso, Method::Disg, Method::Pureon];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Es2a => "es2a",
+            Method::Ssa => "ssa",
+            Method::Ga => "ga",
+            Method::Pso => "pso",
+            Method::Disg => "disg",
+            Method::Pureon => "pureon",
+        }
+    }
+
+    /// Population methods search priorities under the shared call budget.
+    pub fn is_population(self) -> bool {
+        matches!(self, Method::Es2a | Method::Ssa | Method::Ga | Method::Pso)
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown method '{s}' (expected one of es2a, ssa, ga, pso, disg, pureon)"))
+    }
+}
+
+/// The decoder as an optimizer's fitness: `R_net` of the decoded plan.
+pub struct DecoderFitness<'a> {
+    pub decoder: Decoder<'a>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+impl Fitness for DecoderFitness<'_> {
+    fn dim(&self) -> usize {
+        self.decoder.problem.tasks.len()
+    }
+    fn fitness(&self, x: &[f64]) -> f64 {
+        SCRATCH.with(|s| self.decoder.fitness(x, &mut s.borrow_mut()))
+    }
+}
+
+/// Result of one planning run.
+#[derive(Clone, Debug)]
+pub struct PlanOutcome {
+    pub method: Method,
+    pub plan: Plan,
+    pub decoded: Decoded,
+    /// Fitness of the returned plan (the decoder's `R_net` on the planning
+    /// windows).
+    pub fitness: f64,
+    pub decoder_calls: u64,
+    pub generations: u32,
+    pub trace: Vec<GenStats>,
+    pub runtime: Duration,
+    /// Best priority vector (empty for the fixed-order methods).
+    pub priority: Vec<f64>,
+}
+
+/// The decoder configuration of a method.
+pub fn decoder_config(method: Method) -> DecoderConfig {
+    match method {
+        Method::Disg => DecoderConfig {
+            order: Order::Activation,
+            rank: Rank::Distance,
+            depart: Depart::Planned,
+        },
+        Method::Pureon => DecoderConfig {
+            order: Order::Activation,
+            rank: Rank::Distance,
+            depart: Depart::OnActivation,
+        },
+        _ => DecoderConfig::ES2A,
+    }
+}
+
+/// Plan with `method` from `seed` under `stop` (population methods only).
+/// Runs fitness evaluations on the current rayon pool.
+pub fn run(
+    problem: &Problem,
+    method: Method,
+    seed: u64,
+    stop: &Stopping,
+    on_generation: &mut dyn FnMut(&GenStats),
+) -> PlanOutcome {
+    let start = Instant::now();
+    let decoder = Decoder::new(problem, decoder_config(method));
+    let mut scratch = Scratch::default();
+    let (priority, calls, generations, trace) = if method.is_population() && !problem.tasks.is_empty() {
+        let opt = opt::by_name(method.name()).expect("every population method has an optimizer");
+        let fit = DecoderFitness {
+            decoder: Decoder::new(problem, decoder_config(method)),
+        };
+        let r = opt.run(&fit, stop, seed, on_generation);
+        (r.best, r.calls, r.generations, r.trace)
+    } else {
+        // Fixed order: one decode (the task order does not depend on it).
+        (Vec::new(), 1, 0, Vec::new())
+    };
+    let decoded = decoder.decode(&priority, &mut scratch);
+    let plan = decoder.build_plan(&decoded, method.name(), Some(seed));
+    PlanOutcome {
+        method,
+        fitness: decoded.fitness,
+        plan,
+        decoded,
+        decoder_calls: calls,
+        generations,
+        trace,
+        runtime: start.elapsed(),
+        priority,
+    }
+}

@@ -1,0 +1,374 @@
+//! The planning problem, precomputed once per scenario and task set: stops
+//! (depots and PoIs at their collection altitudes), the chosen cruise
+//! altitude and obstacle-free path of every leg between stops, and every
+//! leg's slot layout at each speed level. Nothing here depends on the
+//! priority vector, so the decoder only looks numbers up.
+
+use crate::leg::{self, LegEnd, LegGeometry, LegProfile};
+use fortune_model::geometry::{Obstacle, Path2, Rect, VisibilityGraph, segment_hits_rect};
+use fortune_model::physics;
+use fortune_model::{Params, PoiId, Scenario, Target, Task};
+use nalgebra::Point2;
+use std::collections::HashMap;
+use thiserror::Error;
+
+/// Planners inflate buildings this much beyond `delta_safe`, and keep
+/// detour corners this far outside, so that their paths pass the validator
+/// with room to spare for round-off.
+const PLAN_EXTRA_INFLATE: f64 = 0.05;
+const CORNER_MARGIN: f64 = 1.0;
+/// Clearance above the tallest blocking roof for the `h_limit` candidate.
+const OVERFLY_MARGIN: f64 = 0.5;
+
+#[derive(Debug, Error, PartialEq)]
+pub enum ProblemError {
+    #[error("task {task} targets {target:?}, which is not a PoI of the scenario")]
+    BadTask { task: usize, target: Target },
+}
+
+/// A place a UAV can be between legs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stop {
+    pub pos: Point2<f64>,
+    /// Altitude there: 0 at a depot, the collection altitude at a PoI.
+    pub h: f64,
+    pub poi: Option<PoiId>,
+}
+
+/// The best way between two stops: the cruise altitude chosen by Strategy 1
+/// and the layout at every speed level (Strategy 3 picks among them).
+#[derive(Clone, Debug)]
+pub struct Leg {
+    pub h_cruise: f64,
+    pub path: Path2,
+    /// Straight-line horizontal distance between the stops.
+    pub straight_m: f64,
+    /// Per speed level (same order as `Params::speeds`); `None` if that
+    /// level cannot fly it.
+    pub profiles: Vec<Option<LegProfile>>,
+    /// Index of the least-energy profile.
+    pub cheapest: usize,
+}
+
+pub struct Problem {
+    pub scenario: Scenario,
+    pub tasks: Vec<Task>,
+    pub stops: Vec<Stop>,
+    /// Per UAV: stop of its start and end depot.
+    pub start_stop: Vec<usize>,
+    pub end_stop: Vec<usize>,
+    /// `poi_stop[uav * n_poi + poi]`.
+    pub poi_stop: Vec<usize>,
+    /// Collection altitude per (uav, poi) (Strategy 2).
+    pub h_collect: Vec<f64>,
+    /// Quality per counted collecting slot per (uav, poi).
+    pub quality: Vec<f64>,
+    /// Eco penalty of one hover/collect slot per (uav, poi).
+    pub eco_hover: Vec<f64>,
+    /// Eco penalty of one hover slot at each stop.
+    pub stop_eco: Vec<f64>,
+    /// `leg_of[from * n_stops + to]` → index into `legs`, `u32::MAX` if none.
+    leg_of: Vec<u32>,
+    pub legs: Vec<Leg>,
+    /// Energy of one hover slot, J.
+    pub hover_slot_j: f64,
+    pub max_collectors: u32,
+    n_poi: usize,
+}
+
+impl Problem {
+    /// Precompute for `tasks` (the scenario's offline tasks, or tasks on
+    /// forecast windows). Every task must target a PoI.
+    pub fn new(sc: &Scenario, tasks: Vec<Task>) -> Result<Self, ProblemError> {
+        for (i, t) in tasks.iter().enumerate() {
+            if !matches!(t.target, Target::Poi(p) if p.idx() < sc.pois.len()) {
+                return Err(ProblemError::BadTask { task: i, target: t.target });
+            }
+        }
+        let p = &sc.params;
+        let n_poi = sc.pois.len();
+        let n_uav = sc.uavs.len();
+        let mut stops: Vec<Stop> = Vec::new();
+        let mut stop_index: HashMap<(u64, u64, u64), usize> = HashMap::new();
+        let mut intern = |pos: Point2<f64>, h: f64, poi: Option<PoiId>, stops: &mut Vec<Stop>| -> usize {
+            let key = (pos.x.to_bits(), pos.y.to_bits(), h.to_bits());
+            *stop_index.entry(key).or_insert_with(|| {
+                stops.push(Stop { pos, h, poi });
+                stops.len() - 1
+            })
+        };
+        let mut start_stop = Vec::with_capacity(n_uav);
+        let mut end_stop = Vec::with_capacity(n_uav);
+        for u in &sc.uavs {
+            start_stop.push(intern(Point2::new(u.start[0], u.start[1]), 0.0, None, &mut stops));
+            end_stop.push(intern(Point2::new(u.end[0], u.end[1]), 0.0, None, &mut stops));
+        }
+        let mut poi_stop = vec![0; n_uav * n_poi];
+        let mut h_collect = vec![0.0; n_uav * n_poi];
+        let mut quality = vec![0.0; n_uav * n_poi];
+        let mut eco_hover = vec![0.0; n_uav * n_poi];
+        let h_eco = physics::h_eco(p);
+        for (m, u) in sc.uavs.iter().enumerate() {
+            for (i, poi) in sc.pois.iter().enumerate() {
+                let h = collection_altitude(p, u.rho, p.h_min.max(poi.h_poi), h_eco);
+                let k = m * n_poi + i;
+                h_collect[k] = h;
+                quality[k] = physics::quality(p, u.rho, h);
+                eco_hover[k] = physics::eco_penalty(p, h);
+                poi_stop[k] = intern(Point2::new(poi.x, poi.y), h, Some(poi.id), &mut stops);
+            }
+        }
+        let n_stops = stops.len();
+        let mut geo = GeometryCache::new(sc);
+        let mut leg_of = vec![u32::MAX; n_stops * n_stops];
+        let mut legs = Vec::new();
+        let mut want = |from: usize, to: usize, end: LegEnd, legs: &mut Vec<Leg>, geo: &mut GeometryCache| {
+            let slot = &mut leg_of[from * n_stops + to];
+            if *slot != u32::MAX {
+                return;
+            }
+            if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo) {
+                legs.push(l);
+                *slot = (legs.len() - 1) as u32;
+            } else {
+                // Remember "unreachable" too, so it is not recomputed.
+                *slot = u32::MAX - 1;
+            }
+        };
+        // Only the PoIs that some task needs.
+        let mut needed = vec![false; n_poi];
+        for t in &tasks {
+            if let Target::Poi(pid) = t.target {
+                needed[pid.idx()] = true;
+            }
+        }
+        for m in 0..n_uav {
+            for i in (0..n_poi).filter(|&i| needed[i]) {
+                let si = poi_stop[m * n_poi + i];
+                want(start_stop[m], si, LegEnd::Hover, &mut legs, &mut geo);
+                want(si, end_stop[m], LegEnd::Land, &mut legs, &mut geo);
+                for j in (0..n_poi).filter(|&j| needed[j]) {
+                    want(si, poi_stop[m * n_poi + j], LegEnd::Hover, &mut legs, &mut geo);
+                }
+            }
+        }
+        for v in &mut leg_of {
+            if *v == u32::MAX - 1 {
+                *v = u32::MAX;
+            }
+        }
+        let stop_eco = stops.iter().map(|s| physics::eco_penalty(p, s.h)).collect();
+        Ok(Self {
+            stop_eco,
+            scenario: sc.clone(),
+            tasks,
+            stops,
+            start_stop,
+            end_stop,
+            poi_stop,
+            h_collect,
+            quality,
+            eco_hover,
+            leg_of,
+            legs,
+            hover_slot_j: physics::hover_power_w(p) * p.dt_s,
+            max_collectors: physics::max_collectors(p),
+            n_poi,
+        })
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.scenario.params
+    }
+
+    pub fn n_uav(&self) -> usize {
+        self.scenario.uavs.len()
+    }
+
+    pub fn n_poi(&self) -> usize {
+        self.n_poi
+    }
+
+    #[inline]
+    pub fn leg(&self, from: usize, to: usize) -> Option<&Leg> {
+        let i = self.leg_of[from * self.stops.len() + to];
+        (i != u32::MAX).then(|| &self.legs[i as usize])
+    }
+
+    #[inline]
+    pub fn uav_poi(&self, uav: usize, poi: usize) -> usize {
+        uav * self.n_poi + poi
+    }
+}
+
+/// Strategy 2: grid search over `[h_low, h_eco]` in `collect_search_step_m`
+/// steps for the altitude maximising quality reward minus eco penalty per
+/// collecting slot minus the energy of reaching it from `h_eco` (the
+/// typical cruise altitude), all in reward units.
+fn collection_altitude(p: &Params, rho: f64, h_low: f64, h_eco: f64) -> f64 {
+    let hi = h_eco.max(h_low).min(p.h_max);
+    let mut best = h_low;
+    let mut best_val = f64::NEG_INFINITY;
+    let mut h = h_low;
+    while h <= hi + 1e-9 {
+        let climb_back = physics::climb_energy_j(p, h_eco - h); // leaving upwards
+        let val = p.delta_r * physics::quality(p, rho, h)
+            - p.gamma1 * physics::eco_penalty(p, h)
+            - p.gamma2_per_j() * climb_back;
+        if val > best_val + 1e-15 {
+            best_val = val;
+            best = h;
+        }
+        h += p.collect_search_step_m;
+    }
+    best
+}
+
+/// Planner-side obstacles and visibility graphs, per altitude band.
+struct GeometryCache {
+    obstacles: Vec<Obstacle>,
+    /// Distinct obstacle tops, ascending.
+    tops: Vec<f64>,
+    bounds: Rect,
+    graphs: HashMap<usize, VisibilityGraph>,
+}
+
+impl GeometryCache {
+    fn new(sc: &Scenario) -> Self {
+        let d = sc.params.delta_safe + PLAN_EXTRA_INFLATE;
+        let obstacles: Vec<Obstacle> = sc
+            .buildings
+            .iter()
+            .map(|b| Obstacle {
+                rect: Rect::new(b.x_min, b.y_min, b.x_max, b.y_max).inflate(d),
+                top: b.height_m + sc.params.delta_safe + PLAN_EXTRA_INFLATE,
+            })
+            .collect();
+        let mut tops: Vec<f64> = obstacles.iter().map(|o| o.top).collect();
+        tops.sort_by(f64::total_cmp);
+        tops.dedup();
+        Self {
+            obstacles,
+            tops,
+            bounds: Rect::new(0.0, 0.0, sc.map.width_m, sc.map.height_m),
+            graphs: HashMap::new(),
+        }
+    }
+
+    /// Band index of altitude `h`: obstacles with `top > h` block.
+    fn band(&self, h: f64) -> usize {
+        self.tops.partition_point(|&t| t <= h)
+    }
+
+    fn path(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64) -> Option<Path2> {
+        let blocked = self
+            .obstacles
+            .iter()
+            .any(|o| o.top > h && segment_hits_rect(a, b, &o.rect, 0.0));
+        if !blocked {
+            return Some(Path2::straight(a, b));
+        }
+        let band = self.band(h);
+        let (obstacles, bounds) = (&self.obstacles, self.bounds);
+        let g = self.graphs.entry(band).or_insert_with(|| {
+            let rects = obstacles.iter().filter(|o| o.top > h).map(|o| o.rect).collect();
+            VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
+        });
+        g.shortest_path(a, b)
+    }
+
+    /// Tallest obstacle top whose footprint the straight segment crosses.
+    fn tallest_on(&self, a: Point2<f64>, b: Point2<f64>) -> Option<f64> {
+        self.obstacles
+            .iter()
+            .filter(|o| segment_hits_rect(a, b, &o.rect, 0.0))
+            .map(|o| o.top)
+            .reduce(f64::max)
+    }
+}
+
+/// Strategy 1: among {h_ct, h_limit, h_eco, h_mid}, the cruise altitude
+/// minimising `γ1·eco + γ2·energy` (over the speed levels) of the leg, with a
+/// real obstacle-free path at that altitude.
+fn best_leg(p: &Params, from: &Stop, to: &Stop, end: LegEnd, geo: &mut GeometryCache) -> Option<Leg> {
+    let straight_m = (to.pos - from.pos).norm();
+    if straight_m <= 1e-9 {
+        // Same place: at most an altitude change.
+        let path = Path2::straight(from.pos, to.pos);
+        let g = LegGeometry {
+            path: &path.points,
+            length: 0.0,
+            h_from: from.h,
+            h_cruise: to.h,
+            h_to: to.h,
+            end,
+        };
+        let prof = leg::layout(p, &g, p.speeds[0])?;
+        let profiles = p.speeds.iter().map(|_| Some(prof.clone())).collect();
+        return Some(Leg {
+            h_cruise: to.h,
+            path,
+            straight_m,
+            profiles,
+            cheapest: 0,
+        });
+    }
+    let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
+    let mut cands = vec![clamp(from.h.max(to.h))];
+    if let Some(top) = geo.tallest_on(from.pos, to.pos) {
+        let h = top + OVERFLY_MARGIN;
+        if h <= p.h_max {
+            cands.push(clamp(h));
+        }
+    }
+    cands.push(clamp(physics::h_eco(p)));
+    cands.push(clamp(physics::h_mid(p)));
+    let mut best: Option<(f64, Leg)> = None;
+    for h in cands {
+        if best.as_ref().is_some_and(|(_, l)| l.h_cruise == h) {
+            continue;
+        }
+        let Some(path) = geo.path(from.pos, to.pos, h) else {
+            continue;
+        };
+        let g = LegGeometry {
+            path: &path.points,
+            length: path.length,
+            h_from: from.h,
+            h_cruise: h,
+            h_to: to.h,
+            end,
+        };
+        let profiles: Vec<Option<LegProfile>> = p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect();
+        let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
+        let Some((cheapest, j)) = profiles
+            .iter()
+            .enumerate()
+            .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, cost(pr))))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            continue;
+        };
+        if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
+            // Least energy (not least cost) is what the flight home uses.
+            let cheapest_energy = profiles
+                .iter()
+                .enumerate()
+                .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, pr.energy_j)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|x| x.0)
+                .unwrap_or(cheapest);
+            best = Some((
+                j,
+                Leg {
+                    h_cruise: h,
+                    path,
+                    straight_m,
+                    profiles,
+                    cheapest: cheapest_energy,
+                },
+            ));
+        }
+    }
+    best.map(|(_, l)| l)
+}
