@@ -132,7 +132,9 @@ impl VisibilityGraph {
         let mut nodes = Vec::new();
         for r in &rects {
             for c in r.inflate(margin).corners() {
-                if bounds.contains_closed(c, 0.0) && !rects.iter().any(|o| o.contains_closed(c, 0.0)) {
+                // A corner on another box's boundary is still usable (paths
+                // may graze); one strictly inside another box is not.
+                if bounds.contains_closed(c, 0.0) && !rects.iter().any(|o| o.contains_open(c, 0.0)) {
                     nodes.push(c);
                 }
             }
@@ -258,8 +260,10 @@ mod tests {
         let r = Rect::new(10.0, 10.0, 20.0, 20.0);
         // Along the top edge exactly: grazes.
         assert!(!segment_hits_rect(p(0.0, 20.0), p(30.0, 20.0), &r, 0.0));
-        // Through a corner diagonally: touches one point only.
-        assert!(!segment_hits_rect(p(0.0, 30.0), p(30.0, 0.0), &r, 0.0));
+        // Through a corner diagonally: x + y = 40 touches (20, 20) only.
+        assert!(!segment_hits_rect(p(0.0, 40.0), p(40.0, 0.0), &r, 0.0));
+        // x + y = 30 cuts the box through (15, 15).
+        assert!(segment_hits_rect(p(0.0, 30.0), p(30.0, 0.0), &r, 0.0));
         // A hair inside the edge: enters.
         assert!(segment_hits_rect(p(0.0, 19.999), p(30.0, 19.999), &r, 0.0));
         // ... but not once the box is shrunk by a tolerance larger than that.

@@ -236,10 +236,10 @@ pub fn generate(
     basel: Option<&BaselData>,
 ) -> Result<Scenario, PresetError> {
     let spec = preset.spec();
-    let basel = match (spec.windows, basel) {
-        (WindowSource::Basel, None) => return Err(PresetError::MissingBaselData),
-        (_, b) => b,
-    };
+    // Fail before any work when the data is missing.
+    if preset.needs_basel_data() && basel.is_none() {
+        return Err(PresetError::MissingBaselData);
+    }
     let params = Params {
         t0: spec.t0,
         ..Params::default()
@@ -311,6 +311,7 @@ pub fn generate(
         };
         let (windows, observations) = match kind {
             PoiKind::TypeI => (Vec::new(), None),
+            // One entry per Type-II PoI was built above.
             PoiKind::TypeII => type_ii.next().unwrap_or_default(),
         };
         pois.push(Poi {

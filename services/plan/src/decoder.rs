@@ -100,6 +100,9 @@ struct UavState {
     free: u32,
     energy: f64,
     eco: f64,
+    /// Energy and eco of the flight home from `stop` (0 on the ground).
+    home_j: f64,
+    home_eco: f64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -113,6 +116,9 @@ struct Cand {
     n_max: u32,
     cost: f64,
     rate: f64,
+    /// Flight home from the task's stop (least energy).
+    home_j: f64,
+    home_eco: f64,
     // Filled by the group simulation.
     last: u32,
     counted: u32,
@@ -168,6 +174,8 @@ impl<'a> Decoder<'a> {
                 free: p.t0,
                 energy: 0.0,
                 eco: 0.0,
+                home_j: 0.0,
+                home_eco: 0.0,
             })
             .collect();
         let mut out = Decoded {
@@ -185,50 +193,66 @@ impl<'a> Decoder<'a> {
             let (s, e) = (task.start.0, task.end.0);
             let need = task.data.0;
             scratch.cands.clear();
+            let ns = pb.n_speeds;
             for m in 0..n_uav {
                 let u = &sc.uavs[m];
                 let us = st[m];
+                // Cheap rejections first: busy past the window, or no energy
+                // left for even one slot of hover.
+                if us.airborne && us.free > e {
+                    continue;
+                }
+                if u.battery_j - us.energy < hover_j {
+                    continue;
+                }
                 let k = pb.uav_poi(m, poi.idx());
                 let to = pb.poi_stop[k];
-                let Some(leg) = pb.leg(us.stop, to) else { continue };
-                let Some(home) = pb.leg(to, pb.end_stop[m]) else { continue };
-                let Some(home_prof) = home.profiles[home.cheapest].as_ref() else { continue };
+                let Some(li) = pb.leg_index(us.stop, to) else { continue };
+                let Some(hi) = pb.leg_index(to, pb.end_stop[m]) else { continue };
+                let hc = hi * ns + pb.legs[hi].cheapest;
+                let (home_slots, home_j, home_eco) = (pb.leg_slots[hc], pb.leg_energy[hc], pb.leg_eco[hc]);
+                if home_slots == u32::MAX {
+                    continue;
+                }
                 // Strategy 3: speed by energy + lateness cost.
+                let pre_base = us.free;
                 let mut best: Option<(f64, usize, u32, u32)> = None;
-                for (j, prof) in leg.profiles.iter().enumerate() {
-                    let Some(prof) = prof else { continue };
+                for j in 0..ns {
+                    let slots = pb.leg_slots[li * ns + j];
+                    if slots == u32::MAX {
+                        continue;
+                    }
                     let depart = match (self.config.depart, us.airborne) {
-                        (Depart::Planned, false) => p.t0.max(s.saturating_sub(prof.slots)),
+                        (Depart::Planned, false) => p.t0.max(s.saturating_sub(slots)),
                         (Depart::Planned, true) => us.free,
                         (Depart::OnActivation, _) => us.free.max(s),
                     };
-                    let arrive = depart + prof.slots;
+                    let arrive = depart + slots;
                     if arrive > e {
                         continue;
                     }
-                    let pre = if us.airborne { depart - us.free } else { 0 };
+                    let pre = if us.airborne { depart - pre_base } else { 0 };
                     let wait = s.saturating_sub(arrive) + pre;
                     let late = arrive.saturating_sub(s);
-                    let jv = g2 * (prof.energy_j + hover_j * wait as f64) + p.omega * late as f64;
+                    let jv = g2 * (pb.leg_energy[li * ns + j] + hover_j * wait as f64) + p.omega * late as f64;
                     if best.is_none_or(|b| jv < b.0) {
                         best = Some((jv, j, depart, arrive));
                     }
                 }
                 let Some((_, j, depart, arrive)) = best else { continue };
-                let prof = leg.profiles[j].as_ref().expect("chosen profile exists");
+                let (leg_j, leg_eco) = (pb.leg_energy[li * ns + j], pb.leg_eco[li * ns + j]);
                 let first = arrive.max(s);
                 let pre_wait = if us.airborne { depart - us.free } else { 0 };
                 let wait = first - arrive + pre_wait;
-                let pre_eco = pb.stop_eco[us.stop] * pre_wait as f64;
                 // Time: the flight home must land by the end of slot T−1.
-                let Some(latest) = last_slot.checked_sub(home_prof.slots) else { continue };
+                let Some(latest) = last_slot.checked_sub(home_slots) else { continue };
                 let end_c = e.min(latest);
                 if end_c < first {
                     continue;
                 }
                 let n_time = end_c - first + 1;
-                // Energy: leg, wait, collection and the flight home (C1).
-                let spare = u.battery_j - us.energy - prof.energy_j - hover_j * wait as f64 - home_prof.energy_j;
+                // Energy: leg, waits, collection and the flight home (C1).
+                let spare = u.battery_j - us.energy - leg_j - hover_j * wait as f64 - home_j;
                 if spare < hover_j {
                     continue;
                 }
@@ -237,17 +261,11 @@ impl<'a> Decoder<'a> {
                 let n_max = n_time.min(n_energy).min(n_need.max(1));
                 let cost = match self.config.rank {
                     Rank::Cost => {
-                        let (old_home_j, old_home_eco) = if us.airborne {
-                            match pb.leg(us.stop, pb.end_stop[m]).and_then(|l| l.profiles[l.cheapest].as_ref()) {
-                                Some(h) => (h.energy_j, h.eco),
-                                None => (0.0, 0.0),
-                            }
-                        } else {
-                            (0.0, 0.0)
-                        };
-                        g2 * (prof.energy_j + hover_j * wait as f64 + home_prof.energy_j - old_home_j)
+                        let (old_home_j, old_home_eco) = if us.airborne { (us.home_j, us.home_eco) } else { (0.0, 0.0) };
+                        let pre_eco = pb.stop_eco[us.stop] * pre_wait as f64;
+                        g2 * (leg_j + hover_j * wait as f64 + home_j - old_home_j)
                             + p.gamma1
-                                * (prof.eco + pb.eco_hover[k] * (first - arrive) as f64 + pre_eco + home_prof.eco
+                                * (leg_eco + pb.eco_hover[k] * (first - arrive) as f64 + pre_eco + home_eco
                                     - old_home_eco)
                             + p.omega * arrive.saturating_sub(s) as f64
                     }
@@ -265,6 +283,8 @@ impl<'a> Decoder<'a> {
                     rate: u.data_rate_mbit,
                     last: 0,
                     counted: 0,
+                    home_j,
+                    home_eco,
                 });
             }
             if scratch.cands.is_empty() {
@@ -294,11 +314,12 @@ impl<'a> Decoder<'a> {
                 let m = c.uav;
                 let k = pb.uav_poi(m, poi.idx());
                 let to = pb.poi_stop[k];
-                let leg = pb.leg(st[m].stop, to).expect("candidate leg exists");
-                let prof = leg.profiles[c.speed].as_ref().expect("candidate profile exists");
+                let li = pb.leg_index(st[m].stop, to).expect("candidate leg exists") * pb.n_speeds + c.speed;
                 let hover_slots = (c.first - c.arrive) + c.counted;
-                st[m].energy += prof.energy_j + hover_j * (hover_slots + c.pre_wait) as f64;
-                st[m].eco += prof.eco + pb.eco_hover[k] * hover_slots as f64 + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
+                st[m].energy += pb.leg_energy[li] + hover_j * (hover_slots + c.pre_wait) as f64;
+                st[m].eco += pb.leg_eco[li] + pb.eco_hover[k] * hover_slots as f64 + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
+                st[m].home_j = c.home_j;
+                st[m].home_eco = c.home_eco;
                 q_sum += pb.quality[k] * c.counted as f64;
                 out.visits[m].push(Visit {
                     task: ti,

@@ -143,7 +143,14 @@ pub fn run(
         let fit = DecoderFitness {
             decoder: Decoder::new(problem, decoder_config(method)),
         };
-        let r = opt.run(&fit, stop, seed, on_generation);
+        // The GA re-evaluates only its offspring (elites keep their fitness),
+        // so a generation costs fewer calls; let the call budget bind so it
+        // gets the same number of decoder calls as the others.
+        let mut stop = stop.clone();
+        if method == Method::Ga {
+            stop.max_generations = u32::MAX;
+        }
+        let r = opt.run(&fit, &stop, seed, on_generation);
         (r.best, r.calls, r.generations, r.trace)
     } else {
         // Fixed order: one decode (the task order does not depend on it).

@@ -70,6 +70,12 @@ pub struct Problem {
     /// `leg_of[from * n_stops + to]` → index into `legs`, `u32::MAX` if none.
     leg_of: Vec<u32>,
     pub legs: Vec<Leg>,
+    /// Flat per-(leg, speed) tables for the decoder's hot loop, indexed
+    /// `leg * n_speeds + speed`: slots (`u32::MAX` if not flyable), energy, eco.
+    pub leg_slots: Vec<u32>,
+    pub leg_energy: Vec<f64>,
+    pub leg_eco: Vec<f64>,
+    pub n_speeds: usize,
     /// Energy of one hover slot, J.
     pub hover_slot_j: f64,
     pub max_collectors: u32,
@@ -158,7 +164,24 @@ impl Problem {
             }
         }
         let stop_eco = stops.iter().map(|s| physics::eco_penalty(p, s.h)).collect();
+        let n_speeds = p.speeds.len();
+        let mut leg_slots = vec![u32::MAX; legs.len() * n_speeds];
+        let mut leg_energy = vec![f64::INFINITY; legs.len() * n_speeds];
+        let mut leg_eco = vec![f64::INFINITY; legs.len() * n_speeds];
+        for (li, l) in legs.iter().enumerate() {
+            for (j, pr) in l.profiles.iter().enumerate() {
+                if let Some(pr) = pr {
+                    leg_slots[li * n_speeds + j] = pr.slots;
+                    leg_energy[li * n_speeds + j] = pr.energy_j;
+                    leg_eco[li * n_speeds + j] = pr.eco;
+                }
+            }
+        }
         Ok(Self {
+            leg_slots,
+            leg_energy,
+            leg_eco,
+            n_speeds,
             stop_eco,
             scenario: sc.clone(),
             tasks,
@@ -187,6 +210,13 @@ impl Problem {
 
     pub fn n_poi(&self) -> usize {
         self.n_poi
+    }
+
+    /// Index of the leg between two stops.
+    #[inline]
+    pub fn leg_index(&self, from: usize, to: usize) -> Option<usize> {
+        let i = self.leg_of[from * self.stops.len() + to];
+        (i != u32::MAX).then_some(i as usize)
     }
 
     #[inline]

@@ -1,0 +1,156 @@
+//! Integration tests: the Module B planner. Every decoded plan must pass the
+//! independent validator with no violation, and the decoder's fitness must
+//! equal the evaluator's `R_net` of the plan it builds — over random
+//! scenarios (preset seeds, batteries, take-off slots) and random priority
+//! vectors. Same seed ⇒ same plan on 1 and 2 threads.
+
+use fortune_model::evaluate::evaluate;
+use fortune_model::presets::{self, Preset};
+use fortune_model::validate::validate;
+use fortune_model::Scenario;
+use fortune_plan::decoder::{Decoder, DecoderConfig, Scratch};
+use fortune_plan::opt::Stopping;
+use fortune_plan::{Method, Problem, decoder_config};
+use proptest::prelude::*;
+
+fn scenario(preset: Preset, seed: u64) -> Scenario {
+    presets::generate(preset, seed, None).expect("preset generates")
+}
+
+fn check_decoded(sc: &Scenario, problem: &Problem, config: DecoderConfig, priority: &[f64]) {
+    let dec = Decoder::new(problem, config);
+    let mut scratch = Scratch::default();
+    let d = dec.decode(priority, &mut scratch);
+    let plan = dec.build_plan(&d, "test", None);
+    plan.check(sc).expect("decoder plans are structurally valid");
+    let v = validate(sc, &plan);
+    assert!(v.is_empty(), "{} violations, first: {}", v.len(), v[0]);
+    let ev = evaluate(sc, &plan);
+    assert!(
+        (ev.r_net - d.fitness).abs() < 1e-6,
+        "decoder fitness {} != evaluator R_net {}",
+        d.fitness,
+        ev.r_net
+    );
+    // Planning on the true windows: what the decoder assigns is exactly what
+    // the evaluator finds completed.
+    for (t, o) in ev.tasks.iter().take(problem.tasks.len()).enumerate() {
+        assert_eq!(d.assigned[t], o.completed, "task {t}: assigned {} completed {}", d.assigned[t], o.completed);
+    }
+    // Energy per UAV agrees too.
+    for u in &ev.uavs {
+        let de = d.energy_j[u.uav.idx()];
+        assert!((de - u.energy_j).abs() < 1e-6 * u.energy_j.max(1.0), "uav {}: {de} vs {}", u.uav, u.energy_j);
+    }
+}
+
+fn preset_strategy() -> impl Strategy<Value = Preset> {
+    prop_oneof![Just(Preset::S1), Just(Preset::S2), Just(Preset::City), Just(Preset::Stress)]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn decoded_plans_are_valid_and_scored_exactly(
+        preset in preset_strategy(),
+        seed in 0u64..10_000,
+        battery_kj in 60.0f64..400.0,
+        t0 in 0u32..40,
+        priorities in prop::collection::vec(prop::collection::vec(0.0f64..1.0, 200), 3),
+    ) {
+        let mut sc = scenario(preset, seed);
+        for u in &mut sc.uavs {
+            u.battery_j = battery_kj * 1000.0;
+        }
+        sc.params.t0 = sc.params.t0.max(t0);
+        sc.validate().expect("still a valid scenario");
+        let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+        let n = problem.tasks.len();
+        for pr in &priorities {
+            check_decoded(&sc, &problem, DecoderConfig::ES2A, &pr[..n.min(pr.len())]);
+        }
+        check_decoded(&sc, &problem, decoder_config(Method::Disg), &[]);
+        check_decoded(&sc, &problem, decoder_config(Method::Pureon), &[]);
+    }
+}
+
+fn small_budget() -> Stopping {
+    Stopping {
+        max_calls: 600,
+        max_generations: 300,
+        max_wall: None,
+    }
+}
+
+#[test]
+fn every_method_on_every_preset_has_no_violation() {
+    for preset in [Preset::S1, Preset::S2, Preset::S3, Preset::Stress, Preset::City] {
+        let sc = scenario(preset, 11);
+        let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+        for method in Method::ALL {
+            let out = fortune_plan::run(&problem, method, 5, &small_budget(), &mut |_| {});
+            let v = validate(&sc, &out.plan);
+            assert!(v.is_empty(), "{preset} {method}: {}", v[0]);
+            let ev = evaluate(&sc, &out.plan);
+            assert!((ev.r_net - out.fitness).abs() < 1e-6, "{preset} {method}");
+            if method.is_population() {
+                assert!(out.decoder_calls <= 600 && out.decoder_calls >= 550, "{method}: {} calls", out.decoder_calls);
+            }
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_plan_on_one_and_two_threads() {
+    let sc = scenario(Preset::S1, 3);
+    let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let stop = Stopping {
+        max_calls: 1500,
+        ..Stopping::default()
+    };
+    for method in [Method::Es2a, Method::Ssa, Method::Ga, Method::Pso] {
+        let run_with = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| fortune_plan::run(&problem, method, 42, &stop, &mut |_| {}))
+        };
+        let a = run_with(1);
+        let b = run_with(2);
+        assert_eq!(a.plan.to_json(), b.plan.to_json(), "{method}");
+        assert_eq!(a.trace, b.trace, "{method}");
+        let c = run_with(2);
+        assert_eq!(b.priority, c.priority, "{method}");
+    }
+}
+
+#[test]
+fn es2a_improves_on_its_initial_population() {
+    let sc = scenario(Preset::Stress, 4);
+    let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let stop = Stopping {
+        max_calls: 3000,
+        ..Stopping::default()
+    };
+    let out = fortune_plan::run(&problem, Method::Es2a, 1, &stop, &mut |_| {});
+    let first = out.trace.first().unwrap().best;
+    let last = out.trace.last().unwrap().best;
+    assert!(last >= first);
+    assert_eq!(last, out.fitness);
+    // Monotone historical best.
+    for w in out.trace.windows(2) {
+        assert!(w[1].best >= w[0].best);
+    }
+}
+
+#[test]
+fn a_uav_that_cannot_reach_home_is_not_used() {
+    // With a tiny battery nobody can fly: the plan is empty and valid.
+    let mut sc = scenario(Preset::S1, 2);
+    for u in &mut sc.uavs {
+        u.battery_j = 1000.0;
+    }
+    let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let out = fortune_plan::run(&problem, Method::Disg, 1, &small_budget(), &mut |_| {});
+    assert!(out.plan.uavs.is_empty());
+    assert_eq!(out.fitness, 0.0);
+}
