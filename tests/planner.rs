@@ -4,10 +4,10 @@
 //! scenarios (preset seeds, batteries, take-off slots) and random priority
 //! vectors. Same seed ⇒ same plan on 1 and 2 threads.
 
+use fortune_model::Scenario;
 use fortune_model::evaluate::evaluate;
 use fortune_model::presets::{self, Preset};
 use fortune_model::validate::validate;
-use fortune_model::Scenario;
 use fortune_plan::decoder::{Decoder, DecoderConfig, Scratch};
 use fortune_plan::opt::Stopping;
 use fortune_plan::{Method, Problem, decoder_config};
@@ -22,7 +22,8 @@ fn check_decoded(sc: &Scenario, problem: &Problem, config: DecoderConfig, priori
     let mut scratch = Scratch::default();
     let d = dec.decode(priority, &mut scratch);
     let plan = dec.build_plan(&d, "test", None);
-    plan.check(sc).expect("decoder plans are structurally valid");
+    plan.check(sc)
+        .expect("decoder plans are structurally valid");
     let v = validate(sc, &plan);
     assert!(v.is_empty(), "{} violations, first: {}", v.len(), v[0]);
     let ev = evaluate(sc, &plan);
@@ -35,17 +36,31 @@ fn check_decoded(sc: &Scenario, problem: &Problem, config: DecoderConfig, priori
     // Planning on the true windows: what the decoder assigns is exactly what
     // the evaluator finds completed.
     for (t, o) in ev.tasks.iter().take(problem.tasks.len()).enumerate() {
-        assert_eq!(d.assigned[t], o.completed, "task {t}: assigned {} completed {}", d.assigned[t], o.completed);
+        assert_eq!(
+            d.assigned[t], o.completed,
+            "task {t}: assigned {} completed {}",
+            d.assigned[t], o.completed
+        );
     }
     // Energy per UAV agrees too.
     for u in &ev.uavs {
         let de = d.energy_j[u.uav.idx()];
-        assert!((de - u.energy_j).abs() < 1e-6 * u.energy_j.max(1.0), "uav {}: {de} vs {}", u.uav, u.energy_j);
+        assert!(
+            (de - u.energy_j).abs() < 1e-6 * u.energy_j.max(1.0),
+            "uav {}: {de} vs {}",
+            u.uav,
+            u.energy_j
+        );
     }
 }
 
 fn preset_strategy() -> impl Strategy<Value = Preset> {
-    prop_oneof![Just(Preset::S1), Just(Preset::S2), Just(Preset::City), Just(Preset::Stress)]
+    prop_oneof![
+        Just(Preset::S1),
+        Just(Preset::S2),
+        Just(Preset::City),
+        Just(Preset::Stress)
+    ]
 }
 
 proptest! {
@@ -85,7 +100,13 @@ fn small_budget() -> Stopping {
 
 #[test]
 fn every_method_on_every_preset_has_no_violation() {
-    for preset in [Preset::S1, Preset::S2, Preset::S3, Preset::Stress, Preset::City] {
+    for preset in [
+        Preset::S1,
+        Preset::S2,
+        Preset::S3,
+        Preset::Stress,
+        Preset::City,
+    ] {
         let sc = scenario(preset, 11);
         let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
         for method in Method::ALL {
@@ -95,7 +116,11 @@ fn every_method_on_every_preset_has_no_violation() {
             let ev = evaluate(&sc, &out.plan);
             assert!((ev.r_net - out.fitness).abs() < 1e-6, "{preset} {method}");
             if method.is_population() {
-                assert!(out.decoder_calls <= 600 && out.decoder_calls >= 550, "{method}: {} calls", out.decoder_calls);
+                assert!(
+                    out.decoder_calls <= 600 && out.decoder_calls >= 550,
+                    "{method}: {} calls",
+                    out.decoder_calls
+                );
             }
         }
     }
@@ -111,7 +136,10 @@ fn same_seed_same_plan_on_one_and_two_threads() {
     };
     for method in [Method::Es2a, Method::Ssa, Method::Ga, Method::Pso] {
         let run_with = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| fortune_plan::run(&problem, method, 42, &stop, &mut |_| {}))
         };
         let a = run_with(1);

@@ -32,7 +32,11 @@ pub struct ExperimentArgs {
     #[arg(long, value_delimiter = ',', default_value = "s1,s2,s3,stress")]
     presets: Vec<Preset>,
     /// Methods to run, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "es2a,ssa,ga,pso,disg,pureon")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "es2a,ssa,ga,pso,disg,pureon"
+    )]
     methods: Vec<Method>,
     /// Folder with the Basel data (series.csv, flows_5min.csv) for the basel preset.
     #[arg(long)]
@@ -64,7 +68,11 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
         return (f64::NAN, f64::NAN);
     }
     let m = xs.iter().sum::<f64>() / n;
-    let var = if xs.len() > 1 { xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    let var = if xs.len() > 1 {
+        xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
     (m, var.sqrt())
 }
 
@@ -84,7 +92,8 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
             let sc = generate(preset, seed, a.observations.as_deref())?;
             let problem = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
             for &method in &a.methods {
-                let out = pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
+                let out =
+                    pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
                 let ev = evaluate::evaluate(&sc, &out.plan);
                 let violations = validate::validate(&sc, &out.plan).len();
                 done += 1;
@@ -108,7 +117,8 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
             }
         }
     }
-    let mut csv = String::from("preset,seed,method,off_f2,off_tcr,violations,decoder_calls,runtime_s\n");
+    let mut csv =
+        String::from("preset,seed,method,off_f2,off_tcr,violations,decoder_calls,runtime_s\n");
     for r in &rows {
         let _ = writeln!(
             csv,
@@ -123,12 +133,18 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
          ({} calls); all plans scored against the true windows. Mean ± std over seeds.\n",
         a.seeds, stop.max_calls
     );
-    let _ = writeln!(md, "| preset | method | OffF2 | OffTCR | violations | decoder calls | runtime s |");
+    let _ = writeln!(
+        md,
+        "| preset | method | OffF2 | OffTCR | violations | decoder calls | runtime s |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     let mut summary = Vec::new();
     for &preset in &a.presets {
         for &method in &a.methods {
-            let sel: Vec<&Row> = rows.iter().filter(|r| r.preset == preset && r.method == method).collect();
+            let sel: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.preset == preset && r.method == method)
+                .collect();
             let f2: Vec<f64> = sel.iter().map(|r| r.off_f2).collect();
             let tcr: Vec<f64> = sel.iter().map(|r| r.off_tcr).collect();
             let rt: Vec<f64> = sel.iter().map(|r| r.runtime_s).collect();
@@ -156,6 +172,9 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
     );
     write_text(&a.out.join("results.csv"), &csv, "results")?;
     write_text(&a.out.join("results.md"), &md, "results")?;
-    println!("{}", json!({"suite": "offline", "out": a.out.display().to_string(), "runs": rows.len(), "summary": summary}));
+    println!(
+        "{}",
+        json!({"suite": "offline", "out": a.out.display().to_string(), "runs": rows.len(), "summary": summary})
+    );
     Ok(ExitCode::SUCCESS)
 }

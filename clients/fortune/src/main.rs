@@ -8,11 +8,11 @@ mod experiment;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
+use fortune_model::Scenario;
 use fortune_model::evaluate::{self, Evaluation};
 use fortune_model::plan::Plan;
 use fortune_model::presets::{self, BaselData, Preset};
 use fortune_model::validate::{self, Violation};
-use fortune_model::Scenario;
 use fortune_plan::opt::Stopping;
 use fortune_plan::{Method, Problem};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -56,6 +56,56 @@ enum Cmd {
     /// Run the offline comparison (every method on several presets and seeds) and write
     /// results.md and results.csv.
     Experiment(experiment::ExperimentArgs),
+    /// Run a whole mission in lock-step: offline plan, then Type-III alerts decided slot by
+    /// slot by the online method, realised trajectories scored against ground truth (OffF2,
+    /// OffTCR, F3TSR, PrcNR).
+    Mission(MissionArgs),
+    /// The embedded default end to end: generate the `city` preset (no data files needed), plan
+    /// it with ES²A, validate and score the plan, print the metrics.
+    Demo(DemoArgs),
+}
+
+#[derive(Args)]
+struct MissionArgs {
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Offline method (Module B): es2a | ssa | ga | pso | disg | pureon.
+    #[arg(long, default_value = "es2a")]
+    offline: Method,
+    /// Online method (Module C): greedy | dist | reward | random | none.
+    #[arg(long, default_value = "greedy")]
+    online: fortune_adjust::OnlineMethod,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Type-III alerts from a JSONL file (one alert per line: id, x, y, h, start, end, data,
+    /// reward) instead of the scenario's own. Bad lines are reported and skipped.
+    #[arg(long)]
+    alerts: Option<PathBuf>,
+    /// Offline decoder-call budget (default 15050).
+    #[arg(long)]
+    budget: Option<u64>,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write the mission record (JSON) here.
+    #[arg(short, long)]
+    out: Option<PathBuf>,
+    /// Print the metrics as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Folder for scenario.json and plan.json.
+    #[arg(long, default_value = "fortune-demo")]
+    out: PathBuf,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the metrics as JSON on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -157,13 +207,18 @@ fn main() -> ExitCode {
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("FORTUNE_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    tracing_subscriber::fmt().with_writer(std::io::stderr).with_env_filter(filter).init();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(filter)
+        .init();
     let r = match cli.cmd {
         Cmd::Scenario(a) => cmd_scenario(a),
         Cmd::Evaluate(a) => cmd_evaluate(a),
         Cmd::Validate(a) => cmd_validate(a),
         Cmd::Plan(a) => cmd_plan(a),
         Cmd::Experiment(a) => experiment::run(a),
+        Cmd::Demo(a) => cmd_demo(a),
+        Cmd::Mission(a) => cmd_mission(a),
     };
     match r {
         Ok(code) => code,
@@ -180,18 +235,26 @@ fn main() -> ExitCode {
 }
 
 pub fn read_text(path: &Path, what: &str) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read {what} {}: {e}", path.display())))
+    std::fs::read_to_string(path)
+        .map_err(|e| bad(format!("cannot read {what} {}: {e}", path.display())))
 }
 
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
     let text = read_text(path, "scenario")?;
-    Scenario::from_json(&text).map_err(|e| bad(format!("{}: invalid scenario: {e}", path.display())))
+    Scenario::from_json(&text)
+        .map_err(|e| bad(format!("{}: invalid scenario: {e}", path.display())))
 }
 
 fn load_plan(path: &Path, sc: &Scenario) -> Result<Plan> {
     let text = read_text(path, "plan")?;
-    let plan = Plan::from_json(&text).map_err(|e| bad(format!("{}: invalid plan: {e}", path.display())))?;
-    plan.check(sc).map_err(|e| bad(format!("{}: plan does not fit the scenario: {e}", path.display())))?;
+    let plan = Plan::from_json(&text)
+        .map_err(|e| bad(format!("{}: invalid plan: {e}", path.display())))?;
+    plan.check(sc).map_err(|e| {
+        bad(format!(
+            "{}: plan does not fit the scenario: {e}",
+            path.display()
+        ))
+    })?;
     Ok(plan)
 }
 
@@ -199,7 +262,8 @@ pub fn write_text(path: &Path, text: &str, what: &str) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    std::fs::write(path, text).map_err(|e| bad(format!("cannot write {what} {}: {e}", path.display())))
+    std::fs::write(path, text)
+        .map_err(|e| bad(format!("cannot write {what} {}: {e}", path.display())))
 }
 
 pub fn load_basel(dir: &Path) -> Result<BaselData> {
@@ -219,7 +283,8 @@ pub fn generate(preset: Preset, seed: u64, observations: Option<&Path>) -> Resul
         }
         _ => None,
     };
-    presets::generate(preset, seed, data.as_ref()).map_err(|e| bad(format!("cannot generate {preset}: {e}")))
+    presets::generate(preset, seed, data.as_ref())
+        .map_err(|e| bad(format!("cannot generate {preset}: {e}")))
 }
 
 fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
@@ -255,7 +320,10 @@ fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
             }
             Err(e) => {
                 if json {
-                    println!("{}", json!({"valid": false, "file": file.display().to_string(), "error": e.to_string()}));
+                    println!(
+                        "{}",
+                        json!({"valid": false, "file": file.display().to_string(), "error": e.to_string()})
+                    );
                 }
                 eprintln!("{}: invalid scenario: {e}", file.display());
                 Ok(ExitCode::from(2))
@@ -263,7 +331,9 @@ fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
         };
     }
     let Some(preset) = a.preset else {
-        return Err(bad("give --preset NAME (s1, s2, s3, stress, city, basel) or `scenario check FILE`"));
+        return Err(bad(
+            "give --preset NAME (s1, s2, s3, stress, city, basel) or `scenario check FILE`",
+        ));
     };
     let sc = generate(preset, a.seed, a.observations.as_deref())?;
     let text = sc.to_json();
@@ -312,7 +382,14 @@ fn cmd_evaluate(a: EvalArgs) -> Result<ExitCode> {
         v["uavs"] = serde_json::to_value(&ev.uavs)?;
         println!("{v}");
     } else {
-        println!("OffF2 {:.4}  OffTCR {}  R_net {:.4}  (R+ {:.4}, R− {:.4})", ev.off_f2, fmt_opt(ev.off_tcr), ev.r_net, ev.r_plus, ev.r_minus);
+        println!(
+            "OffF2 {:.4}  OffTCR {}  R_net {:.4}  (R+ {:.4}, R− {:.4})",
+            ev.off_f2,
+            fmt_opt(ev.off_tcr),
+            ev.r_net,
+            ev.r_plus,
+            ev.r_minus
+        );
         println!(
             "Type I/II: {}/{} completed; Type III: {}/{} completed; F3TSR {}; energy {:.1} kJ; {violations} violations",
             ev.completed_type_i_ii,
@@ -333,7 +410,11 @@ fn cmd_evaluate(a: EvalArgs) -> Result<ExitCode> {
                     t.end,
                     t.collected_mbit,
                     t.required_mbit,
-                    if t.completed { "completed" } else { "incomplete" },
+                    if t.completed {
+                        "completed"
+                    } else {
+                        "incomplete"
+                    },
                     t.reward()
                 );
             }
@@ -360,7 +441,11 @@ fn cmd_validate(a: EvalArgs) -> Result<ExitCode> {
         }
         println!("{} violations", v.len());
     }
-    Ok(if v.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if v.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 pub fn stopping(budget: Option<u64>, generations: Option<u32>) -> Result<Stopping> {
@@ -429,7 +514,10 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     if let Some(path) = &a.trace {
         let mut csv = String::from("generation,calls,best,mean,diversity\n");
         for g in &out.trace {
-            csv.push_str(&format!("{},{},{},{},{}\n", g.generation, g.calls, g.best, g.mean, g.diversity));
+            csv.push_str(&format!(
+                "{},{},{},{},{}\n",
+                g.generation, g.calls, g.best, g.mean, g.diversity
+            ));
         }
         write_text(path, &csv, "trace")?;
     }
@@ -460,6 +548,136 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     }
     for x in violations.iter().take(20) {
         eprintln!("violation: {x}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
+    let sc = generate(Preset::City, a.seed, None)?;
+    let scenario_path = a.out.join("scenario.json");
+    write_text(&scenario_path, &sc.to_json(), "scenario")?;
+    eprintln!(
+        "scenario {}: {} UAVs, {} PoIs ({} offline tasks), {} buildings -> {}",
+        sc.name,
+        sc.uavs.len(),
+        sc.pois.len(),
+        sc.n_offline_tasks(),
+        sc.buildings.len(),
+        scenario_path.display()
+    );
+    let plan_path = a.out.join("plan.json");
+    cmd_plan(PlanArgs {
+        scenario: scenario_path,
+        method: Method::Es2a,
+        seed: a.seed,
+        budget: None,
+        generations: None,
+        threads: a.threads,
+        out: Some(plan_path),
+        trace: Some(a.out.join("trace.csv")),
+        json: a.json,
+    })
+}
+
+/// Replace the scenario's alerts by those of a JSONL file (ids renumbered in
+/// order of the file's ids, as the evaluator indexes alerts by position).
+pub fn load_alert_file(sc: &mut Scenario, path: &Path) -> Result<()> {
+    let text = read_text(path, "alert file")?;
+    let (mut lines, bad_lines) = fortune_adjust::parse_alert_lines(&text);
+    for e in &bad_lines {
+        eprintln!(
+            "{}:{}: alert rejected: {}",
+            path.display(),
+            e.line,
+            e.reason
+        );
+    }
+    lines.sort_by_key(|a| a.id);
+    sc.alerts = lines
+        .iter()
+        .enumerate()
+        .map(|(i, a)| fortune_model::Alert {
+            id: fortune_model::AlertId(i as u32),
+            x: a.x,
+            y: a.y,
+            h: a.h,
+            start: a.start,
+            end: a.end,
+            data_mbit: a.data,
+            reward: a.reward,
+        })
+        .collect();
+    eprintln!(
+        "{}: {} alerts read, {} lines rejected",
+        path.display(),
+        lines.len(),
+        bad_lines.len()
+    );
+    Ok(())
+}
+
+pub fn mission_json(r: &fortune_fleet::mission::MissionRecord) -> serde_json::Value {
+    let m = &r.metrics;
+    let dec: Vec<f64> = r.timings.decisions.iter().map(|d| d.compute_us).collect();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    json!({
+        "scenario": r.scenario, "offline": r.offline_method, "online": r.online_method, "seed": r.seed,
+        "off_f2": m.off_f2, "off_tcr": m.off_tcr, "f3tsr": m.f3tsr, "prc_nr": m.prc_nr,
+        "violations": m.violations, "alerts": m.alerts, "accepted": m.accepted,
+        "completed_type_iii": m.completed_type_iii, "decoder_calls": r.offline.decoder_calls,
+        "runtime_s": r.timings.offline_plan_s + r.timings.mission_s,
+        "decision_us_median": median(dec),
+    })
+}
+
+fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
+    let mut sc = load_scenario(&a.scenario)?;
+    if let Some(path) = &a.alerts {
+        load_alert_file(&mut sc, path)?;
+    }
+    let cfg = fortune_fleet::mission::MissionConfig {
+        offline: a.offline,
+        online: a.online,
+        seed: a.seed,
+        stop: stopping(a.budget, None)?,
+        adjuster: fortune_adjust::AdjusterConfig::default(),
+    };
+    let pool = thread_pool(a.threads)?;
+    let pb = progress_bar(cfg.stop.max_calls, a.offline.name());
+    let tasks = sc.offline_tasks();
+    let rec = pool
+        .install(|| {
+            fortune_fleet::mission::run_mission(&sc, tasks, &cfg, &mut |g| {
+                pb.set_position(g.calls);
+            })
+        })
+        .map_err(|e| bad(e.to_string()))?;
+    pb.finish_and_clear();
+    if let Some(path) = &a.out {
+        write_text(path, &rec.to_json(), "mission record")?;
+    }
+    let v = mission_json(&rec);
+    if a.json {
+        println!("{v}");
+    } else {
+        let m = &rec.metrics;
+        println!(
+            "{}+{} on {}: OffF2 {:.3}, OffTCR {}, F3TSR {}, PrcNR {:.3}; {}/{} alerts accepted, {} Type-III completed; {} violations",
+            rec.offline_method,
+            rec.online_method,
+            rec.scenario,
+            m.off_f2,
+            fmt_opt(m.off_tcr),
+            fmt_opt(m.f3tsr),
+            m.prc_nr,
+            m.accepted,
+            m.alerts,
+            m.completed_type_iii,
+            m.violations
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

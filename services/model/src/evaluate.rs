@@ -5,10 +5,10 @@
 //! not count towards C2).
 
 use crate::ids::{Slot, TaskId, UavId};
+use crate::physics;
 use crate::plan::{Plan, target_h_min, target_xy};
 use crate::scenario::{Scenario, Target, Task, TaskKind};
 use crate::timeline::{self, SlotStats};
-use crate::physics;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -112,7 +112,10 @@ pub fn evaluate(sc: &Scenario, plan: &Plan) -> Evaluation {
     // Index of the true task for (target, slot).
     let mut by_target: BTreeMap<TargetKey, Vec<usize>> = BTreeMap::new();
     for (i, t) in tasks.iter().enumerate() {
-        by_target.entry(TargetKey::from(t.target)).or_default().push(i);
+        by_target
+            .entry(TargetKey::from(t.target))
+            .or_default()
+            .push(i);
     }
     let find_task = |target: Target, slot: u32| -> Option<usize> {
         by_target
@@ -137,7 +140,8 @@ pub fn evaluate(sc: &Scenario, plan: &Plan) -> Evaluation {
             if let Some(c) = st.whole_collect(p) {
                 let [tx, ty] = target_xy(sc, c.target);
                 let at_target = (c.x - tx).hypot(c.y - ty) <= p.collect_tolerance_m + 1e-9;
-                let legal = c.h_low >= target_h_min(sc, c.target) - 1e-6 && c.h_high <= p.h_max + 1e-6;
+                let legal =
+                    c.h_low >= target_h_min(sc, c.target) - 1e-6 && c.h_high <= p.h_max + 1e-6;
                 if at_target && legal {
                     if let Some(ti) = find_task(c.target, k as u32) {
                         credits.entry((ti, k as u32)).or_default().push(Credit {

@@ -21,21 +21,37 @@ pub struct Rect {
 
 impl Rect {
     pub fn new(x_min: f64, y_min: f64, x_max: f64, y_max: f64) -> Self {
-        Self { x_min, y_min, x_max, y_max }
+        Self {
+            x_min,
+            y_min,
+            x_max,
+            y_max,
+        }
     }
 
     /// The rectangle grown by `d` on every side.
     pub fn inflate(&self, d: f64) -> Self {
-        Self::new(self.x_min - d, self.y_min - d, self.x_max + d, self.y_max + d)
+        Self::new(
+            self.x_min - d,
+            self.y_min - d,
+            self.x_max + d,
+            self.y_max + d,
+        )
     }
 
     /// Strictly inside, after shrinking by `tol`.
     pub fn contains_open(&self, p: Point2<f64>, tol: f64) -> bool {
-        p.x > self.x_min + tol && p.x < self.x_max - tol && p.y > self.y_min + tol && p.y < self.y_max - tol
+        p.x > self.x_min + tol
+            && p.x < self.x_max - tol
+            && p.y > self.y_min + tol
+            && p.y < self.y_max - tol
     }
 
     pub fn contains_closed(&self, p: Point2<f64>, tol: f64) -> bool {
-        p.x >= self.x_min - tol && p.x <= self.x_max + tol && p.y >= self.y_min - tol && p.y <= self.y_max + tol
+        p.x >= self.x_min - tol
+            && p.x <= self.x_max + tol
+            && p.y >= self.y_min - tol
+            && p.y <= self.y_max + tol
     }
 
     pub fn corners(&self) -> [Point2<f64>; 4] {
@@ -76,8 +92,21 @@ fn clip(a: f64, d: f64, lo: f64, hi: f64, t_lo: &mut f64, t_hi: &mut f64) -> boo
 /// `r` shrunk by `tol`?
 pub fn segment_hits_rect(a: Point2<f64>, b: Point2<f64>, r: &Rect, tol: f64) -> bool {
     let (mut t_lo, mut t_hi) = (0.0, 1.0);
-    clip(a.x, b.x - a.x, r.x_min + tol, r.x_max - tol, &mut t_lo, &mut t_hi)
-        && clip(a.y, b.y - a.y, r.y_min + tol, r.y_max - tol, &mut t_lo, &mut t_hi)
+    clip(
+        a.x,
+        b.x - a.x,
+        r.x_min + tol,
+        r.x_max - tol,
+        &mut t_lo,
+        &mut t_hi,
+    ) && clip(
+        a.y,
+        b.y - a.y,
+        r.y_min + tol,
+        r.y_max - tol,
+        &mut t_lo,
+        &mut t_hi,
+    )
 }
 
 /// Does the 3D segment `a → b` pass through the open interior of the box
@@ -86,9 +115,21 @@ pub fn segment_hits_rect(a: Point2<f64>, b: Point2<f64>, r: &Rect, tol: f64) -> 
 pub fn segment_hits_box(a: Point3<f64>, b: Point3<f64>, ob: &Obstacle, tol: f64) -> bool {
     let r = &ob.rect;
     let (mut t_lo, mut t_hi) = (0.0, 1.0);
-    clip(a.x, b.x - a.x, r.x_min + tol, r.x_max - tol, &mut t_lo, &mut t_hi)
-        && clip(a.y, b.y - a.y, r.y_min + tol, r.y_max - tol, &mut t_lo, &mut t_hi)
-        && clip(a.z, b.z - a.z, -1.0e9, ob.top - tol, &mut t_lo, &mut t_hi)
+    clip(
+        a.x,
+        b.x - a.x,
+        r.x_min + tol,
+        r.x_max - tol,
+        &mut t_lo,
+        &mut t_hi,
+    ) && clip(
+        a.y,
+        b.y - a.y,
+        r.y_min + tol,
+        r.y_max - tol,
+        &mut t_lo,
+        &mut t_hi,
+    ) && clip(a.z, b.z - a.z, -1.0e9, ob.top - tol, &mut t_lo, &mut t_hi)
 }
 
 /// The paper's quick estimate of a detour around blocking footprints: the
@@ -109,7 +150,10 @@ pub struct Path2 {
 
 impl Path2 {
     pub fn straight(a: Point2<f64>, b: Point2<f64>) -> Self {
-        Self { points: vec![a, b], length: (b - a).norm() }
+        Self {
+            points: vec![a, b],
+            length: (b - a).norm(),
+        }
     }
 }
 
@@ -134,7 +178,8 @@ impl VisibilityGraph {
             for c in r.inflate(margin).corners() {
                 // A corner on another box's boundary is still usable (paths
                 // may graze); one strictly inside another box is not.
-                if bounds.contains_closed(c, 0.0) && !rects.iter().any(|o| o.contains_open(c, 0.0)) {
+                if bounds.contains_closed(c, 0.0) && !rects.iter().any(|o| o.contains_open(c, 0.0))
+                {
                     nodes.push(c);
                 }
             }
@@ -151,7 +196,12 @@ impl VisibilityGraph {
                 }
             }
         }
-        Self { rects, bounds, nodes, dist }
+        Self {
+            rects,
+            bounds,
+            nodes,
+            dist,
+        }
     }
 
     fn free_with(rects: &[Rect], a: Point2<f64>, b: Point2<f64>) -> bool {
@@ -169,7 +219,11 @@ impl VisibilityGraph {
         if !self.bounds.contains_closed(a, 1e-9) || !self.bounds.contains_closed(b, 1e-9) {
             return None;
         }
-        if self.rects.iter().any(|r| r.contains_open(a, 0.0) || r.contains_open(b, 0.0)) {
+        if self
+            .rects
+            .iter()
+            .any(|r| r.contains_open(a, 0.0) || r.contains_open(b, 0.0))
+        {
             return None;
         }
         if self.is_free(a, b) {
@@ -184,7 +238,13 @@ impl VisibilityGraph {
         let to_b: Vec<f64> = self
             .nodes
             .iter()
-            .map(|&c| if self.is_free(c, b) { (b - c).norm() } else { f64::INFINITY })
+            .map(|&c| {
+                if self.is_free(c, b) {
+                    (b - c).norm()
+                } else {
+                    f64::INFINITY
+                }
+            })
             .collect();
         for (j, &c) in self.nodes.iter().enumerate() {
             if self.is_free(a, c) {
@@ -232,7 +292,10 @@ impl VisibilityGraph {
         }
         rev.push(a);
         rev.reverse();
-        Some(Path2 { points: rev, length: goal })
+        Some(Path2 {
+            points: rev,
+            length: goal,
+        })
     }
 }
 
@@ -267,12 +330,20 @@ mod tests {
         // A hair inside the edge: enters.
         assert!(segment_hits_rect(p(0.0, 19.999), p(30.0, 19.999), &r, 0.0));
         // ... but not once the box is shrunk by a tolerance larger than that.
-        assert!(!segment_hits_rect(p(0.0, 19.999), p(30.0, 19.999), &r, 0.01));
+        assert!(!segment_hits_rect(
+            p(0.0, 19.999),
+            p(30.0, 19.999),
+            &r,
+            0.01
+        ));
     }
 
     #[test]
     fn box_height_matters() {
-        let ob = Obstacle { rect: Rect::new(10.0, 10.0, 20.0, 20.0), top: 100.0 };
+        let ob = Obstacle {
+            rect: Rect::new(10.0, 10.0, 20.0, 20.0),
+            top: 100.0,
+        };
         let a = Point3::new(0.0, 15.0, 120.0);
         let b = Point3::new(30.0, 15.0, 120.0);
         assert!(!segment_hits_box(a, b, &ob, 0.0));
@@ -342,7 +413,10 @@ mod tests {
 
     #[test]
     fn path_avoids_two_boxes() {
-        let rects = vec![Rect::new(10.0, -50.0, 20.0, 30.0), Rect::new(40.0, -30.0, 50.0, 50.0)];
+        let rects = vec![
+            Rect::new(10.0, -50.0, 20.0, 30.0),
+            Rect::new(40.0, -30.0, 50.0, 50.0),
+        ];
         let bounds = Rect::new(-100.0, -100.0, 100.0, 100.0);
         let g = VisibilityGraph::new(rects.clone(), bounds, 1.0);
         let path = g.shortest_path(p(0.0, 0.0), p(60.0, 0.0)).unwrap();

@@ -115,7 +115,11 @@ mod tests {
         // induced = 88.63·sqrt(0.15830) = 88.63·0.39787 = 35.263
         // parasite = 0.5·0.6·1.225·0.05·0.503·1000 = 9.2426
         let expect = 81.52375 + 35.263 + 9.2426;
-        assert!((power_w(&p(), 10.0) - expect).abs() < 0.05, "{}", power_w(&p(), 10.0));
+        assert!(
+            (power_w(&p(), 10.0) - expect).abs() < 0.05,
+            "{}",
+            power_w(&p(), 10.0)
+        );
     }
 
     #[test]

@@ -155,12 +155,18 @@ impl Plan {
     /// are the validator's job.
     pub fn check(&self, sc: &Scenario) -> Result<(), PlanError> {
         if self.schema != PLAN_SCHEMA {
-            return Err(invalid("schema", format!("must be \"{PLAN_SCHEMA}\", got \"{}\"", self.schema)));
+            return Err(invalid(
+                "schema",
+                format!("must be \"{PLAN_SCHEMA}\", got \"{}\"", self.schema),
+            ));
         }
         if self.version != PLAN_VERSION {
             return Err(invalid(
                 "version",
-                format!("unsupported version {} (this build reads {PLAN_VERSION})", self.version),
+                format!(
+                    "unsupported version {} (this build reads {PLAN_VERSION})",
+                    self.version
+                ),
             ));
         }
         let mut seen = vec![false; sc.uavs.len()];
@@ -173,7 +179,10 @@ impl Plan {
                 ));
             }
             if seen[u] {
-                return Err(invalid(format!("uavs[{i}].uav"), format!("UAV {} listed twice", up.uav)));
+                return Err(invalid(
+                    format!("uavs[{i}].uav"),
+                    format!("UAV {} listed twice", up.uav),
+                ));
             }
             seen[u] = true;
             for (k, s) in up.segments.iter().enumerate() {
@@ -193,8 +202,12 @@ impl Plan {
                     (SegmentKind::Collect, None) => {
                         return Err(invalid(at("target"), "a collect segment needs a target"));
                     }
-                    (SegmentKind::Collect, Some(t)) => check_target(sc, t).map_err(|m| invalid(at("target"), m))?,
-                    (_, Some(_)) => return Err(invalid(at("target"), "only collect segments have a target")),
+                    (SegmentKind::Collect, Some(t)) => {
+                        check_target(sc, t).map_err(|m| invalid(at("target"), m))?
+                    }
+                    (_, Some(_)) => {
+                        return Err(invalid(at("target"), "only collect segments have a target"));
+                    }
                     (_, None) => {}
                 }
             }

@@ -248,7 +248,9 @@ impl Scenario {
         let mut windows = Vec::with_capacity(self.pois.len());
         for poi in &self.pois {
             match poi.kind {
-                PoiKind::TypeI => windows.push((poi.id, vec![[self.params.t0, self.params.slots - 1]])),
+                PoiKind::TypeI => {
+                    windows.push((poi.id, vec![[self.params.t0, self.params.slots - 1]]))
+                }
                 PoiKind::TypeII => windows.push((poi.id, poi.windows.clone())),
             }
         }
@@ -316,20 +318,26 @@ impl Scenario {
     /// `delta_safe` (then no UAV may be there below that building's top).
     pub fn inside_inflated_footprint(&self, x: f64, y: f64) -> Option<usize> {
         let d = self.params.delta_safe;
-        self.buildings.iter().position(|b| {
-            x > b.x_min - d && x < b.x_max + d && y > b.y_min - d && y < b.y_max + d
-        })
+        self.buildings
+            .iter()
+            .position(|b| x > b.x_min - d && x < b.x_max + d && y > b.y_min - d && y < b.y_max + d)
     }
 
     /// Check every invariant; the first violation is returned with its path.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         if self.schema != SCENARIO_SCHEMA {
-            return Err(bad("schema", format!("must be \"{SCENARIO_SCHEMA}\", got \"{}\"", self.schema)));
+            return Err(bad(
+                "schema",
+                format!("must be \"{SCENARIO_SCHEMA}\", got \"{}\"", self.schema),
+            ));
         }
         if self.version != SCENARIO_VERSION {
             return Err(bad(
                 "version",
-                format!("unsupported version {} (this build reads {SCENARIO_VERSION})", self.version),
+                format!(
+                    "unsupported version {} (this build reads {SCENARIO_VERSION})",
+                    self.version
+                ),
             ));
         }
         self.validate_params()?;
@@ -342,15 +350,26 @@ impl Scenario {
         }
         for (i, b) in self.buildings.iter().enumerate() {
             let at = |f: &str| format!("buildings[{i}].{f}");
-            for (f, v) in [("x_min", b.x_min), ("y_min", b.y_min), ("x_max", b.x_max), ("y_max", b.y_max)] {
+            for (f, v) in [
+                ("x_min", b.x_min),
+                ("y_min", b.y_min),
+                ("x_max", b.x_max),
+                ("y_max", b.y_max),
+            ] {
                 finite(&at(f), v)?;
             }
             positive(&at("height_m"), b.height_m)?;
             if b.x_max <= b.x_min {
-                return Err(bad(at("x_max"), format!("must be > x_min ({} <= {})", b.x_max, b.x_min)));
+                return Err(bad(
+                    at("x_max"),
+                    format!("must be > x_min ({} <= {})", b.x_max, b.x_min),
+                ));
             }
             if b.y_max <= b.y_min {
-                return Err(bad(at("y_max"), format!("must be > y_min ({} <= {})", b.y_max, b.y_min)));
+                return Err(bad(
+                    at("y_max"),
+                    format!("must be > y_min ({} <= {})", b.y_max, b.y_min),
+                ));
             }
             if b.x_min < 0.0 || b.y_min < 0.0 || b.x_max > w || b.y_max > h {
                 return Err(bad(at("x_min"), "building outside the map"));
@@ -360,29 +379,44 @@ impl Scenario {
         for (i, poi) in self.pois.iter().enumerate() {
             let at = |f: &str| format!("pois[{i}].{f}");
             if poi.id.idx() != i {
-                return Err(bad(at("id"), format!("must equal its index {i}, got {}", poi.id)));
+                return Err(bad(
+                    at("id"),
+                    format!("must equal its index {i}, got {}", poi.id),
+                ));
             }
             in_map(&at("x"), poi.x, w)?;
             in_map(&at("y"), poi.y, h)?;
             finite(&at("h_poi"), poi.h_poi)?;
             if poi.h_poi < 0.0 || poi.h_poi > p.h_max {
-                return Err(bad(at("h_poi"), format!("must be in [0, h_max = {}], got {}", p.h_max, poi.h_poi)));
+                return Err(bad(
+                    at("h_poi"),
+                    format!("must be in [0, h_max = {}], got {}", p.h_max, poi.h_poi),
+                ));
             }
             positive(&at("data_mbit"), poi.data_mbit)?;
             non_negative(&at("reward"), poi.reward)?;
             if let Some(b) = self.inside_inflated_footprint(poi.x, poi.y) {
                 return Err(bad(
                     at("x"),
-                    format!("PoI ({}, {}) is inside building {b} (inflated by delta_safe)", poi.x, poi.y),
+                    format!(
+                        "PoI ({}, {}) is inside building {b} (inflated by delta_safe)",
+                        poi.x, poi.y
+                    ),
                 ));
             }
             match poi.kind {
                 PoiKind::TypeI => {
                     if !poi.windows.is_empty() {
-                        return Err(bad(at("windows"), "a Type-I PoI has no windows (active all mission)"));
+                        return Err(bad(
+                            at("windows"),
+                            "a Type-I PoI has no windows (active all mission)",
+                        ));
                     }
                     if poi.observations.is_some() {
-                        return Err(bad(at("observations"), "only Type-II PoIs carry observations"));
+                        return Err(bad(
+                            at("observations"),
+                            "only Type-II PoIs carry observations",
+                        ));
                     }
                 }
                 PoiKind::TypeII => {
@@ -393,7 +427,10 @@ impl Scenario {
                             return Err(bad(wat, format!("start {s} after end {e}")));
                         }
                         if e >= horizon {
-                            return Err(bad(wat, format!("end {e} outside the horizon 0..{}", horizon - 1)));
+                            return Err(bad(
+                                wat,
+                                format!("end {e} outside the horizon 0..{}", horizon - 1),
+                            ));
                         }
                         if let Some(pe) = prev_end {
                             if s <= pe {
@@ -414,13 +451,19 @@ impl Scenario {
         for (i, u) in self.uavs.iter().enumerate() {
             let at = |f: &str| format!("uavs[{i}].{f}");
             if u.id.idx() != i {
-                return Err(bad(at("id"), format!("must equal its index {i}, got {}", u.id)));
+                return Err(bad(
+                    at("id"),
+                    format!("must equal its index {i}, got {}", u.id),
+                ));
             }
             for (f, pt) in [("start", u.start), ("end", u.end)] {
                 in_map(&format!("uavs[{i}].{f}[0]"), pt[0], w)?;
                 in_map(&format!("uavs[{i}].{f}[1]"), pt[1], h)?;
                 if let Some(b) = self.inside_inflated_footprint(pt[0], pt[1]) {
-                    return Err(bad(at(f), format!("depot is inside building {b} (inflated by delta_safe)")));
+                    return Err(bad(
+                        at(f),
+                        format!("depot is inside building {b} (inflated by delta_safe)"),
+                    ));
                 }
             }
             positive(&at("battery_j"), u.battery_j)?;
@@ -430,24 +473,39 @@ impl Scenario {
         for (i, a) in self.alerts.iter().enumerate() {
             let at = |f: &str| format!("alerts[{i}].{f}");
             if a.id.idx() != i {
-                return Err(bad(at("id"), format!("must equal its index {i}, got {}", a.id)));
+                return Err(bad(
+                    at("id"),
+                    format!("must equal its index {i}, got {}", a.id),
+                ));
             }
             in_map(&at("x"), a.x, w)?;
             in_map(&at("y"), a.y, h)?;
             finite(&at("h"), a.h)?;
             if a.h < 0.0 || a.h > p.h_max {
-                return Err(bad(at("h"), format!("must be in [0, h_max = {}], got {}", p.h_max, a.h)));
+                return Err(bad(
+                    at("h"),
+                    format!("must be in [0, h_max = {}], got {}", p.h_max, a.h),
+                ));
             }
             if a.start > a.end {
-                return Err(bad(at("end"), format!("end {} before start {}", a.end, a.start)));
+                return Err(bad(
+                    at("end"),
+                    format!("end {} before start {}", a.end, a.start),
+                ));
             }
             if a.end >= horizon {
-                return Err(bad(at("end"), format!("end {} outside the horizon 0..{}", a.end, horizon - 1)));
+                return Err(bad(
+                    at("end"),
+                    format!("end {} outside the horizon 0..{}", a.end, horizon - 1),
+                ));
             }
             positive(&at("data_mbit"), a.data_mbit)?;
             non_negative(&at("reward"), a.reward)?;
             if let Some(b) = self.inside_inflated_footprint(a.x, a.y) {
-                return Err(bad(at("x"), format!("alert is inside building {b} (inflated by delta_safe)")));
+                return Err(bad(
+                    at("x"),
+                    format!("alert is inside building {b} (inflated by delta_safe)"),
+                ));
             }
         }
         Ok(())
@@ -456,11 +514,17 @@ impl Scenario {
     fn validate_params(&self) -> Result<(), ScenarioError> {
         let p = &self.params;
         if p.slots == 0 || p.slots > 100_000 {
-            return Err(bad("params.slots", format!("must be in 1..=100000, got {}", p.slots)));
+            return Err(bad(
+                "params.slots",
+                format!("must be in 1..=100000, got {}", p.slots),
+            ));
         }
         positive("params.dt_s", p.dt_s)?;
         if p.t0 >= p.slots {
-            return Err(bad("params.t0", format!("must be < slots ({}), got {}", p.slots, p.t0)));
+            return Err(bad(
+                "params.t0",
+                format!("must be < slots ({}), got {}", p.slots, p.t0),
+            ));
         }
         positive("params.h_min", p.h_min)?;
         positive("params.h_max", p.h_max)?;
@@ -489,7 +553,12 @@ impl Scenario {
         ] {
             positive(&format!("params.power.{f}"), v)?;
         }
-        for (f, v) in [("d0", m.d0), ("rho_air", m.rho_air), ("solidity", m.solidity), ("disc_area", m.disc_area)] {
+        for (f, v) in [
+            ("d0", m.d0),
+            ("rho_air", m.rho_air),
+            ("solidity", m.solidity),
+            ("disc_area", m.disc_area),
+        ] {
             non_negative(&format!("params.power.{f}"), v)?;
         }
         non_negative("params.kappa_q", p.kappa_q)?;
@@ -532,7 +601,10 @@ fn validate_observations(at: &str, obs: &Observations) -> Result<(), ScenarioErr
     for (d, day) in obs.days.iter().enumerate() {
         let dat = format!("{at}.days[{d}]");
         if day.counts.len() != 288 {
-            return Err(bad(format!("{dat}.counts"), format!("must hold 288 values, got {}", day.counts.len())));
+            return Err(bad(
+                format!("{dat}.counts"),
+                format!("must hold 288 values, got {}", day.counts.len()),
+            ));
         }
         check_day(&dat, day)?;
     }
@@ -558,7 +630,10 @@ fn day_len_ok(day: &ObservationDay, n: usize) -> bool {
 
 fn check_day(at: &str, day: &ObservationDay) -> Result<(), ScenarioError> {
     if !(1..=7).contains(&day.isoweekday) {
-        return Err(ScenarioError::invalid(format!("{at}.isoweekday"), "must be 1..=7"));
+        return Err(ScenarioError::invalid(
+            format!("{at}.isoweekday"),
+            "must be 1..=7",
+        ));
     }
     for (k, c) in day.counts.iter().enumerate() {
         if !c.is_finite() || *c < 0.0 {
@@ -575,7 +650,10 @@ fn finite(path: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(ScenarioError::invalid(path, format!("must be finite, got {v}")))
+        Err(ScenarioError::invalid(
+            path,
+            format!("must be finite, got {v}"),
+        ))
     }
 }
 
@@ -583,7 +661,10 @@ fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(ScenarioError::invalid(path, format!("must be > 0, got {v}")))
+        Err(ScenarioError::invalid(
+            path,
+            format!("must be > 0, got {v}"),
+        ))
     }
 }
 
@@ -591,7 +672,10 @@ fn non_negative(path: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(ScenarioError::invalid(path, format!("must be >= 0, got {v}")))
+        Err(ScenarioError::invalid(
+            path,
+            format!("must be >= 0, got {v}"),
+        ))
     }
 }
 
@@ -599,7 +683,10 @@ fn in_map(path: &str, v: f64, extent: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && (0.0..=extent).contains(&v) {
         Ok(())
     } else {
-        Err(ScenarioError::invalid(path, format!("must be inside the map [0, {extent}], got {v}")))
+        Err(ScenarioError::invalid(
+            path,
+            format!("must be inside the map [0, {extent}], got {v}"),
+        ))
     }
 }
 

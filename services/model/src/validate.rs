@@ -110,7 +110,14 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn push(&mut self, c: Constraint, uav: Option<UavId>, t: Option<f64>, seg: Option<usize>, msg: String) {
+    fn push(
+        &mut self,
+        c: Constraint,
+        uav: Option<UavId>,
+        t: Option<f64>,
+        seg: Option<usize>,
+        msg: String,
+    ) {
         let slot = t.map(|t| ((t / self.sc.params.dt_s).floor().max(0.0)) as u32);
         self.out.push(Violation {
             constraint: c,
@@ -172,16 +179,41 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
             "lands at ({:.2}, {:.2}, {:.2}), own end depot is ({:.2}, {:.2}, 0)",
             last.to[0], last.to[1], last.to[2], uav.end[0], uav.end[1]
         );
-        cx.push(Constraint::C3Depot, u, Some(last.t1), Some(segs.len() - 1), msg);
+        cx.push(
+            Constraint::C3Depot,
+            u,
+            Some(last.t1),
+            Some(segs.len() - 1),
+            msg,
+        );
     }
     let t_takeoff_min = p.t0 as f64 * p.dt_s;
     if first.t0 < t_takeoff_min - TIME_EPS {
-        let msg = format!("takes off at {:.3} s, before t0 = slot {} ({t_takeoff_min} s)", first.t0, p.t0);
-        cx.push(Constraint::Horizon, u, Some(first.t0.max(0.0)), Some(0), msg);
+        let msg = format!(
+            "takes off at {:.3} s, before t0 = slot {} ({t_takeoff_min} s)",
+            first.t0, p.t0
+        );
+        cx.push(
+            Constraint::Horizon,
+            u,
+            Some(first.t0.max(0.0)),
+            Some(0),
+            msg,
+        );
     }
     if last.t1 > p.horizon_s() + TIME_EPS {
-        let msg = format!("lands at {:.3} s, after the end of slot T−1 ({} s)", last.t1, p.horizon_s());
-        cx.push(Constraint::Horizon, u, Some(p.horizon_s() - 1.0), Some(segs.len() - 1), msg);
+        let msg = format!(
+            "lands at {:.3} s, after the end of slot T−1 ({} s)",
+            last.t1,
+            p.horizon_s()
+        );
+        cx.push(
+            Constraint::Horizon,
+            u,
+            Some(p.horizon_s() - 1.0),
+            Some(segs.len() - 1),
+            msg,
+        );
     }
 
     let vmax = p.v_max();
@@ -195,7 +227,10 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
         if k > 0 {
             let prev = &segs[k - 1];
             if (s.t0 - prev.t1).abs() > TIME_EPS {
-                let msg = format!("starts at {:.6} s but the previous segment ends at {:.6} s", s.t0, prev.t1);
+                let msg = format!(
+                    "starts at {:.6} s but the previous segment ends at {:.6} s",
+                    s.t0, prev.t1
+                );
                 cx.push(Constraint::Continuity, u, t, seg, msg);
             }
             let jump = (s.from_p() - prev.to_p()).norm();
@@ -220,20 +255,38 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
         match s.kind {
             SegmentKind::Cruise => {
                 if dh.abs() > POS_EPS {
-                    cx.push(Constraint::Kind, u, t, seg, format!("cruise changes altitude by {dh:.3} m"));
+                    cx.push(
+                        Constraint::Kind,
+                        u,
+                        t,
+                        seg,
+                        format!("cruise changes altitude by {dh:.3} m"),
+                    );
                 }
                 let stated = s.speed.unwrap_or(v_h);
                 if (stated - v_h).abs() > 1e-6 * stated.max(1.0) {
-                    let msg = format!("states speed {stated} m/s but covers {dxy:.3} m in {dur:.3} s ({v_h:.4} m/s)");
+                    let msg = format!(
+                        "states speed {stated} m/s but covers {dxy:.3} m in {dur:.3} s ({v_h:.4} m/s)"
+                    );
                     cx.push(Constraint::Speed, u, t, seg, msg);
-                } else if !p.speeds.iter().any(|&l| (l - v_h).abs() <= 1e-6 * l.max(1.0)) {
+                } else if !p
+                    .speeds
+                    .iter()
+                    .any(|&l| (l - v_h).abs() <= 1e-6 * l.max(1.0))
+                {
                     let msg = format!("cruise at {v_h:.4} m/s is not a speed level {:?}", p.speeds);
                     cx.push(Constraint::Speed, u, t, seg, msg);
                 }
             }
             SegmentKind::Climb | SegmentKind::Descend => {
                 if dxy > POS_EPS {
-                    cx.push(Constraint::Kind, u, t, seg, format!("vertical segment moves {dxy:.3} m horizontally"));
+                    cx.push(
+                        Constraint::Kind,
+                        u,
+                        t,
+                        seg,
+                        format!("vertical segment moves {dxy:.3} m horizontally"),
+                    );
                 }
                 let up = s.kind == SegmentKind::Climb;
                 if (up && dh <= 0.0) || (!up && dh >= 0.0) {
@@ -258,7 +311,10 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
         }
         // Map bounds.
         for pt in [s.from, s.to] {
-            if pt[0] < -POS_EPS || pt[1] < -POS_EPS || pt[0] > sc.map.width_m + POS_EPS || pt[1] > sc.map.height_m + POS_EPS
+            if pt[0] < -POS_EPS
+                || pt[1] < -POS_EPS
+                || pt[0] > sc.map.width_m + POS_EPS
+                || pt[1] > sc.map.height_m + POS_EPS
             {
                 let msg = format!(
                     "({:.2}, {:.2}) is outside the map {} × {} m",
@@ -276,9 +332,16 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
             cx.push(Constraint::Altitude, u, t, seg, msg);
         }
         if h_lo < -POS_EPS {
-            cx.push(Constraint::Altitude, u, t, seg, format!("altitude {h_lo:.2} m below ground"));
+            cx.push(
+                Constraint::Altitude,
+                u,
+                t,
+                seg,
+                format!("altitude {h_lo:.2} m below ground"),
+            );
         }
-        let at_depot = near2([s.from[0], s.from[1]], uav.start, POS_EPS) || near2([s.from[0], s.from[1]], uav.end, POS_EPS);
+        let at_depot = near2([s.from[0], s.from[1]], uav.start, POS_EPS)
+            || near2([s.from[0], s.from[1]], uav.end, POS_EPS);
         if h_lo < p.h_min - POS_EPS {
             let low_ok = matches!(s.kind, SegmentKind::Climb | SegmentKind::Descend) && at_depot;
             if !low_ok {
@@ -293,7 +356,9 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
             if let Some(target) = s.target {
                 let hmin = target_h_min(sc, target);
                 if h_lo < hmin - POS_EPS {
-                    let msg = format!("collects at {h_lo:.2} m, below the sensing minimum {hmin:.2} m of {target:?}");
+                    let msg = format!(
+                        "collects at {h_lo:.2} m, below the sensing minimum {hmin:.2} m of {target:?}"
+                    );
                     cx.push(Constraint::Altitude, u, t, seg, msg);
                 }
                 let txy = target_xy(sc, target);
@@ -309,13 +374,27 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
         }
         // C4.
         let (a, b) = (s.from_p(), s.to_p());
-        let hit = cx.obstacles.iter().position(|ob| segment_hits_box(a, b, ob, BOX_TOL));
+        let hit = cx
+            .obstacles
+            .iter()
+            .position(|ob| segment_hits_box(a, b, ob, BOX_TOL));
         if let Some(bi) = hit {
             let bld = &sc.buildings[bi];
             let msg = format!(
                 "{:?} from ({:.1}, {:.1}, {:.1}) to ({:.1}, {:.1}, {:.1}) enters building {bi} \
                  ([{:.1}, {:.1}] × [{:.1}, {:.1}], {:.1} m tall, +{} m margin)",
-                s.kind, a.x, a.y, a.z, b.x, b.y, b.z, bld.x_min, bld.x_max, bld.y_min, bld.y_max, bld.height_m,
+                s.kind,
+                a.x,
+                a.y,
+                a.z,
+                b.x,
+                b.y,
+                b.z,
+                bld.x_min,
+                bld.x_max,
+                bld.y_min,
+                bld.y_max,
+                bld.height_m,
                 p.delta_safe
             );
             cx.push(Constraint::C4Building, u, t, seg, msg);
@@ -353,14 +432,26 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
                 "slot-average horizontal speed changes from {prev_xy:.3} to {a_xy:.3} m/s (limit {} m/s)",
                 p.max_dv_xy
             );
-            cx.push(Constraint::C5Acceleration, u, Some(k as f64 * dt), None, msg);
+            cx.push(
+                Constraint::C5Acceleration,
+                u,
+                Some(k as f64 * dt),
+                None,
+                msg,
+            );
         }
         if (a_h - prev_h).abs() > p.max_dv_h + 1e-6 {
             let msg = format!(
                 "slot-average vertical speed changes from {prev_h:.3} to {a_h:.3} m/s (limit {} m/s)",
                 p.max_dv_h
             );
-            cx.push(Constraint::C5Acceleration, u, Some(k as f64 * dt), None, msg);
+            cx.push(
+                Constraint::C5Acceleration,
+                u,
+                Some(k as f64 * dt),
+                None,
+                msg,
+            );
         }
         prev_xy = a_xy;
         prev_h = a_h;
@@ -380,7 +471,13 @@ fn check_collisions(cx: &mut Ctx, plan: &Plan) {
                 "{n} UAVs {:?} collect for {:?} (task {}) in one slot: θ = {theta:.4} > θ_max = {}",
                 c.uavs, t.target, t.task, p.theta_max
             );
-            cx.push(Constraint::C2Collision, None, Some(c.slot.0 as f64 * p.dt_s), None, msg);
+            cx.push(
+                Constraint::C2Collision,
+                None,
+                Some(c.slot.0 as f64 * p.dt_s),
+                None,
+                msg,
+            );
         }
     }
 }

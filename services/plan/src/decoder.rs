@@ -13,7 +13,8 @@
 //! fleet cannot complete is left out: partial collection earns nothing.
 
 use crate::problem::Problem;
-use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
+use crate::route::Route;
+use fortune_model::plan::{Plan, UavPlan};
 use fortune_model::{Target, UavId};
 
 /// In which order tasks are considered.
@@ -127,6 +128,7 @@ struct Cand {
 /// Reusable buffers, so decoding allocates nothing per task.
 #[derive(Default)]
 pub struct Scratch {
+    st: Vec<UavState>,
     order: Vec<usize>,
     cands: Vec<Cand>,
     group: Vec<Cand>,
@@ -145,6 +147,29 @@ impl<'a> Decoder<'a> {
 
     /// Decode `priority` (one weight per task; ignored for `Order::Activation`).
     pub fn decode(&self, priority: &[f64], scratch: &mut Scratch) -> Decoded {
+        let n_uav = self.problem.n_uav();
+        let mut out = Decoded {
+            visits: vec![Vec::new(); n_uav],
+            home: vec![None; n_uav],
+            assigned: vec![false; self.problem.tasks.len()],
+            energy_j: vec![0.0; n_uav],
+            ..Default::default()
+        };
+        self.decode_impl(priority, scratch, Some(&mut out));
+        out
+    }
+
+    /// Fitness only; allocation-free once `scratch` has grown.
+    pub fn fitness(&self, priority: &[f64], scratch: &mut Scratch) -> f64 {
+        self.decode_impl(priority, scratch, None)
+    }
+
+    fn decode_impl(
+        &self,
+        priority: &[f64],
+        scratch: &mut Scratch,
+        mut rec: Option<&mut Decoded>,
+    ) -> f64 {
         let pb = self.problem;
         let sc = &pb.scenario;
         let p = &sc.params;
@@ -160,36 +185,35 @@ impl<'a> Decoder<'a> {
         match self.config.order {
             Order::Priority => {
                 order.sort_by(|&a, &b| {
-                    let (pa, pb_) = (priority.get(a).copied().unwrap_or(0.0), priority.get(b).copied().unwrap_or(0.0));
+                    let (pa, pb_) = (
+                        priority.get(a).copied().unwrap_or(0.0),
+                        priority.get(b).copied().unwrap_or(0.0),
+                    );
                     pb_.total_cmp(&pa).then(a.cmp(&b))
                 });
             }
             Order::Activation => order.sort_by_key(|&t| (pb.tasks[t].start, t)),
         }
 
-        let mut st: Vec<UavState> = (0..n_uav)
-            .map(|m| UavState {
-                stop: pb.start_stop[m],
-                airborne: false,
-                free: p.t0,
-                energy: 0.0,
-                eco: 0.0,
-                home_j: 0.0,
-                home_eco: 0.0,
-            })
-            .collect();
-        let mut out = Decoded {
-            visits: vec![Vec::new(); n_uav],
-            home: vec![None; n_uav],
-            assigned: vec![false; n_task],
-            energy_j: vec![0.0; n_uav],
-            ..Default::default()
-        };
+        let st = &mut scratch.st;
+        st.clear();
+        st.extend((0..n_uav).map(|m| UavState {
+            stop: pb.start_stop[m],
+            airborne: false,
+            free: p.t0,
+            energy: 0.0,
+            eco: 0.0,
+            home_j: 0.0,
+            home_eco: 0.0,
+        }));
+        let mut reward = 0.0;
 
         for oi in 0..order.len() {
             let ti = order[oi];
             let task = &pb.tasks[ti];
-            let Target::Poi(poi) = task.target else { continue };
+            let Target::Poi(poi) = task.target else {
+                continue;
+            };
             let (s, e) = (task.start.0, task.end.0);
             let need = task.data.0;
             scratch.cands.clear();
@@ -207,10 +231,15 @@ impl<'a> Decoder<'a> {
                 }
                 let k = pb.uav_poi(m, poi.idx());
                 let to = pb.poi_stop[k];
-                let Some(li) = pb.leg_index(us.stop, to) else { continue };
-                let Some(hi) = pb.leg_index(to, pb.end_stop[m]) else { continue };
-                let hc = hi * ns + pb.legs[hi].cheapest;
-                let (home_slots, home_j, home_eco) = (pb.leg_slots[hc], pb.leg_energy[hc], pb.leg_eco[hc]);
+                let Some(li) = pb.leg_index(us.stop, to) else {
+                    continue;
+                };
+                let Some(hi) = pb.leg_index(to, pb.end_stop[m]) else {
+                    continue;
+                };
+                let hc = hi * ns + pb.leg_cheapest[hi] as usize;
+                let (home_slots, home_j, home_eco) =
+                    (pb.leg_slots[hc], pb.leg_energy[hc], pb.leg_eco[hc]);
                 if home_slots == u32::MAX {
                     continue;
                 }
@@ -234,18 +263,23 @@ impl<'a> Decoder<'a> {
                     let pre = if us.airborne { depart - pre_base } else { 0 };
                     let wait = s.saturating_sub(arrive) + pre;
                     let late = arrive.saturating_sub(s);
-                    let jv = g2 * (pb.leg_energy[li * ns + j] + hover_j * wait as f64) + p.omega * late as f64;
+                    let jv = g2 * (pb.leg_energy[li * ns + j] + hover_j * wait as f64)
+                        + p.omega * late as f64;
                     if best.is_none_or(|b| jv < b.0) {
                         best = Some((jv, j, depart, arrive));
                     }
                 }
-                let Some((_, j, depart, arrive)) = best else { continue };
+                let Some((_, j, depart, arrive)) = best else {
+                    continue;
+                };
                 let (leg_j, leg_eco) = (pb.leg_energy[li * ns + j], pb.leg_eco[li * ns + j]);
                 let first = arrive.max(s);
                 let pre_wait = if us.airborne { depart - us.free } else { 0 };
                 let wait = first - arrive + pre_wait;
                 // Time: the flight home must land by the end of slot T−1.
-                let Some(latest) = last_slot.checked_sub(home_slots) else { continue };
+                let Some(latest) = last_slot.checked_sub(home_slots) else {
+                    continue;
+                };
                 let end_c = e.min(latest);
                 if end_c < first {
                     continue;
@@ -261,11 +295,18 @@ impl<'a> Decoder<'a> {
                 let n_max = n_time.min(n_energy).min(n_need.max(1));
                 let cost = match self.config.rank {
                     Rank::Cost => {
-                        let (old_home_j, old_home_eco) = if us.airborne { (us.home_j, us.home_eco) } else { (0.0, 0.0) };
+                        let (old_home_j, old_home_eco) = if us.airborne {
+                            (us.home_j, us.home_eco)
+                        } else {
+                            (0.0, 0.0)
+                        };
                         let pre_eco = pb.stop_eco[us.stop] * pre_wait as f64;
                         g2 * (leg_j + hover_j * wait as f64 + home_j - old_home_j)
                             + p.gamma1
-                                * (leg_eco + pb.eco_hover[k] * (first - arrive) as f64 + pre_eco + home_eco
+                                * (leg_eco
+                                    + pb.eco_hover[k] * (first - arrive) as f64
+                                    + pre_eco
+                                    + home_eco
                                     - old_home_eco)
                             + p.omega * arrive.saturating_sub(s) as f64
                     }
@@ -290,7 +331,9 @@ impl<'a> Decoder<'a> {
             if scratch.cands.is_empty() {
                 continue;
             }
-            scratch.cands.sort_by(|a, b| a.cost.total_cmp(&b.cost).then(a.uav.cmp(&b.uav)));
+            scratch
+                .cands
+                .sort_by(|a, b| a.cost.total_cmp(&b.cost).then(a.uav.cmp(&b.uav)));
             // Sequential selection: add UAVs in rank order until the group
             // completes the task.
             scratch.group.clear();
@@ -308,123 +351,82 @@ impl<'a> Decoder<'a> {
             if !done {
                 continue;
             }
-            out.assigned[ti] = true;
+            if let Some(o) = rec.as_deref_mut() {
+                o.assigned[ti] = true;
+            }
             let mut q_sum = 0.0;
             for c in scratch.group.iter().filter(|c| c.counted > 0) {
                 let m = c.uav;
                 let k = pb.uav_poi(m, poi.idx());
                 let to = pb.poi_stop[k];
-                let li = pb.leg_index(st[m].stop, to).expect("candidate leg exists") * pb.n_speeds + c.speed;
+                let li = pb.leg_index(st[m].stop, to).expect("candidate leg exists") * pb.n_speeds
+                    + c.speed;
                 let hover_slots = (c.first - c.arrive) + c.counted;
                 st[m].energy += pb.leg_energy[li] + hover_j * (hover_slots + c.pre_wait) as f64;
-                st[m].eco += pb.leg_eco[li] + pb.eco_hover[k] * hover_slots as f64 + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
+                st[m].eco += pb.leg_eco[li]
+                    + pb.eco_hover[k] * hover_slots as f64
+                    + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
                 st[m].home_j = c.home_j;
                 st[m].home_eco = c.home_eco;
                 q_sum += pb.quality[k] * c.counted as f64;
-                out.visits[m].push(Visit {
-                    task: ti,
-                    from_stop: st[m].stop,
-                    to_stop: to,
-                    speed: c.speed,
-                    pre_wait: c.pre_wait,
-                    depart: c.depart,
-                    arrive: c.arrive,
-                    first: c.first,
-                    last: c.last,
-                });
+                if let Some(o) = rec.as_deref_mut() {
+                    o.visits[m].push(Visit {
+                        task: ti,
+                        from_stop: st[m].stop,
+                        to_stop: to,
+                        speed: c.speed,
+                        pre_wait: c.pre_wait,
+                        depart: c.depart,
+                        arrive: c.arrive,
+                        first: c.first,
+                        last: c.last,
+                    });
+                }
                 st[m].stop = to;
                 st[m].airborne = true;
                 st[m].free = c.last + 1;
             }
-            out.reward += task.reward + p.delta_r * q_sum;
+            reward += task.reward + p.delta_r * q_sum;
         }
-        // Flights home.
+        // Flights home: their cost was recorded at the last assignment.
+        let mut eco = 0.0;
         for m in 0..n_uav {
-            if !st[m].airborne {
-                continue;
+            if st[m].airborne {
+                st[m].energy += st[m].home_j;
+                st[m].eco += st[m].home_eco;
             }
-            let leg = pb.leg(st[m].stop, pb.end_stop[m]).expect("home leg checked at assignment");
-            let prof = leg.profiles[leg.cheapest].as_ref().expect("home profile checked");
-            st[m].energy += prof.energy_j;
-            st[m].eco += prof.eco;
-            out.home[m] = Some((st[m].stop, leg.cheapest, st[m].free));
+            eco += st[m].eco;
         }
-        out.eco = st.iter().map(|s| s.eco).sum();
-        for (m, s) in st.iter().enumerate() {
-            out.energy_j[m] = s.energy;
+        let fitness = reward - eco;
+        if let Some(o) = rec {
+            for (m, s) in st.iter().enumerate() {
+                o.energy_j[m] = s.energy;
+                if s.airborne {
+                    let li = pb
+                        .leg_index(s.stop, pb.end_stop[m])
+                        .expect("home leg checked at assignment");
+                    o.home[m] = Some((s.stop, pb.legs[li].cheapest, s.free));
+                }
+            }
+            o.reward = reward;
+            o.eco = eco;
+            o.fitness = fitness;
         }
-        out.fitness = out.reward - out.eco;
-        out
-    }
-
-    /// Fitness only.
-    pub fn fitness(&self, priority: &[f64], scratch: &mut Scratch) -> f64 {
-        self.decode(priority, scratch).fitness
+        fitness
     }
 
     /// The executable plan of a decoded schedule.
     pub fn build_plan(&self, d: &Decoded, method: &str, seed: Option<u64>) -> Plan {
         let pb = self.problem;
-        let sc = &pb.scenario;
-        let dt = sc.params.dt_s;
-        let mut plan = Plan::new(sc, method, seed);
-        for m in 0..pb.n_uav() {
-            let Some((home_from, home_speed, home_depart)) = d.home[m] else { continue };
-            let mut segs: Vec<Segment> = Vec::new();
-            let push_leg = |segs: &mut Vec<Segment>, from: usize, to: usize, speed: usize, depart: u32| {
-                let leg = pb.leg(from, to).expect("decoded leg exists");
-                let prof = leg.profiles[speed].as_ref().expect("decoded profile exists");
-                let t0 = depart as f64 * dt;
-                for s in &prof.segments {
-                    let mut s = s.clone();
-                    s.t0 += t0;
-                    s.t1 += t0;
-                    segs.push(s);
-                }
-            };
-            for v in &d.visits[m] {
-                if v.pre_wait > 0 {
-                    let stop = pb.stops[v.from_stop];
-                    let at = [stop.pos.x, stop.pos.y, stop.h];
-                    segs.push(Segment {
-                        kind: SegmentKind::Hover,
-                        t0: (v.depart - v.pre_wait) as f64 * dt,
-                        t1: v.depart as f64 * dt,
-                        from: at,
-                        to: at,
-                        speed: None,
-                        target: None,
-                    });
-                }
-                push_leg(&mut segs, v.from_stop, v.to_stop, v.speed, v.depart);
-                let stop = pb.stops[v.to_stop];
-                let at = [stop.pos.x, stop.pos.y, stop.h];
-                if v.first > v.arrive {
-                    segs.push(Segment {
-                        kind: SegmentKind::Hover,
-                        t0: v.arrive as f64 * dt,
-                        t1: v.first as f64 * dt,
-                        from: at,
-                        to: at,
-                        speed: None,
-                        target: None,
-                    });
-                }
-                segs.push(Segment {
-                    kind: SegmentKind::Collect,
-                    t0: v.first as f64 * dt,
-                    t1: (v.last + 1) as f64 * dt,
-                    from: at,
-                    to: at,
-                    speed: None,
-                    target: Some(pb.tasks[v.task].target),
+        let mut plan = Plan::new(&pb.scenario, method, seed);
+        for r in Route::from_decoded(pb, d) {
+            let segments = r.segments(pb);
+            if !segments.is_empty() {
+                plan.uavs.push(UavPlan {
+                    uav: UavId(r.uav as u32),
+                    segments,
                 });
             }
-            push_leg(&mut segs, home_from, pb.end_stop[m], home_speed, home_depart);
-            plan.uavs.push(UavPlan {
-                uav: UavId(m as u32),
-                segments: segs,
-            });
         }
         plan
     }

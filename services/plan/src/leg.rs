@@ -151,7 +151,11 @@ struct Walker<'a> {
 
 impl<'a> Walker<'a> {
     fn new(pts: &'a [Point2<f64>]) -> Self {
-        Self { pts, seg: 0, along: 0.0 }
+        Self {
+            pts,
+            seg: 0,
+            along: 0.0,
+        }
     }
 
     fn pos(&self) -> Point2<f64> {
@@ -203,37 +207,43 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
     let mut t = 0.0;
     let mut pos = start;
     let mut h = g.h_from;
-    let vertical = |segs: &mut Vec<Segment>, t: &mut f64, pos: Point2<f64>, h: &mut f64, to: f64| {
-        if (to - *h).abs() <= 1e-12 {
-            return;
-        }
-        let dur = (to - *h).abs() / p.v_vertical;
-        segs.push(Segment {
-            kind: if to > *h { SegmentKind::Climb } else { SegmentKind::Descend },
-            t0: *t,
-            t1: *t + dur,
-            from: p3(pos, *h),
-            to: p3(pos, to),
-            speed: None,
-            target: None,
-        });
-        *t += dur;
-        *h = to;
-    };
-    let hover_until = |segs: &mut Vec<Segment>, t: &mut f64, pos: Point2<f64>, h: f64, until: f64| {
-        if until - *t > 1e-9 {
+    let vertical =
+        |segs: &mut Vec<Segment>, t: &mut f64, pos: Point2<f64>, h: &mut f64, to: f64| {
+            if (to - *h).abs() <= 1e-12 {
+                return;
+            }
+            let dur = (to - *h).abs() / p.v_vertical;
             segs.push(Segment {
-                kind: SegmentKind::Hover,
+                kind: if to > *h {
+                    SegmentKind::Climb
+                } else {
+                    SegmentKind::Descend
+                },
                 t0: *t,
-                t1: until,
-                from: p3(pos, h),
-                to: p3(pos, h),
+                t1: *t + dur,
+                from: p3(pos, *h),
+                to: p3(pos, to),
                 speed: None,
                 target: None,
             });
-        }
-        *t = until.max(*t);
-    };
+            *t += dur;
+            *h = to;
+        };
+    let hover_until =
+        |segs: &mut Vec<Segment>, t: &mut f64, pos: Point2<f64>, h: f64, until: f64| {
+            if until - *t > 1e-9 {
+                segs.push(Segment {
+                    kind: SegmentKind::Hover,
+                    t0: *t,
+                    t1: until,
+                    from: p3(pos, h),
+                    to: p3(pos, h),
+                    speed: None,
+                    target: None,
+                });
+            }
+            *t = until.max(*t);
+        };
     vertical(&mut segs, &mut t, pos, &mut h, g.h_cruise);
     let mut walker = Walker::new(g.path);
     let mut corners = Vec::new();
@@ -291,7 +301,13 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
 mod tests {
     use super::*;
 
-    fn geom(path: &[Point2<f64>], h_from: f64, h_cruise: f64, h_to: f64, end: LegEnd) -> LegGeometry<'_> {
+    fn geom(
+        path: &[Point2<f64>],
+        h_from: f64,
+        h_cruise: f64,
+        h_to: f64,
+        end: LegEnd,
+    ) -> LegGeometry<'_> {
         let length = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
         LegGeometry {
             path,
@@ -315,7 +331,11 @@ mod tests {
     #[test]
     fn leg_respects_c5_and_covers_the_distance() {
         let p = Params::default();
-        let path = [Point2::new(0.0, 0.0), Point2::new(3000.0, 0.0), Point2::new(3000.0, 1500.0)];
+        let path = [
+            Point2::new(0.0, 0.0),
+            Point2::new(3000.0, 0.0),
+            Point2::new(3000.0, 1500.0),
+        ];
         for &v in &p.speeds {
             let g = geom(&path, 60.0, 130.0, 55.0, LegEnd::Hover);
             let prof = layout(&p, &g, v).unwrap();
@@ -326,7 +346,10 @@ mod tests {
             let mut total = 0.0;
             for st in &stats {
                 let a = st.horiz_m / p.dt_s;
-                assert!((a - prev).abs() <= p.max_dv_xy + 1e-9, "speed {v}: {prev} -> {a}");
+                assert!(
+                    (a - prev).abs() <= p.max_dv_xy + 1e-9,
+                    "speed {v}: {prev} -> {a}"
+                );
                 prev = a;
                 total += st.horiz_m;
             }
@@ -347,7 +370,11 @@ mod tests {
         let p = Params::default();
         let path = [Point2::new(0.0, 0.0), Point2::new(5000.0, 0.0)];
         let g = geom(&path, 0.0, 130.0, 60.0, LegEnd::Hover);
-        let k: Vec<u32> = p.speeds.iter().map(|&v| layout(&p, &g, v).unwrap().slots).collect();
+        let k: Vec<u32> = p
+            .speeds
+            .iter()
+            .map(|&v| layout(&p, &g, v).unwrap().slots)
+            .collect();
         assert!(k[0] >= k[1] && k[1] >= k[2], "{k:?}");
     }
 

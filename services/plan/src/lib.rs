@@ -15,6 +15,7 @@ pub mod decoder;
 pub mod leg;
 pub mod opt;
 pub mod problem;
+pub mod route;
 
 use decoder::{Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch};
 use fortune_model::plan::Plan;
@@ -39,7 +40,14 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 6] = [Method::Es2a, Method::Ssa, Method::Ga, Method::Pso, Method::Disg, Method::Pureon];
+    pub const ALL: [Method; 6] = [
+        Method::Es2a,
+        Method::Ssa,
+        Method::Ga,
+        Method::Pso,
+        Method::Disg,
+        Method::Pureon,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -70,7 +78,9 @@ impl FromStr for Method {
         Method::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown method '{s}' (expected one of es2a, ssa, ga, pso, disg, pureon)"))
+            .ok_or_else(|| {
+                format!("unknown method '{s}' (expected one of es2a, ssa, ga, pso, disg, pureon)")
+            })
     }
 }
 
@@ -138,7 +148,9 @@ pub fn run(
     let start = Instant::now();
     let decoder = Decoder::new(problem, decoder_config(method));
     let mut scratch = Scratch::default();
-    let (priority, calls, generations, trace) = if method.is_population() && !problem.tasks.is_empty() {
+    let (priority, calls, generations, trace) = if method.is_population()
+        && !problem.tasks.is_empty()
+    {
         let opt = opt::by_name(method.name()).expect("every population method has an optimizer");
         let fit = DecoderFitness {
             decoder: Decoder::new(problem, decoder_config(method)),

@@ -10,6 +10,7 @@ use fortune_model::physics;
 use fortune_model::{Params, PoiId, Scenario, Target, Task};
 use nalgebra::Point2;
 use std::collections::HashMap;
+use std::sync::Mutex;
 use thiserror::Error;
 
 /// Planners inflate buildings this much beyond `delta_safe`, and keep
@@ -76,10 +77,15 @@ pub struct Problem {
     pub leg_energy: Vec<f64>,
     pub leg_eco: Vec<f64>,
     pub n_speeds: usize,
+    /// `Leg::cheapest` per leg, flat.
+    pub leg_cheapest: Vec<u8>,
     /// Energy of one hover slot, J.
     pub hover_slot_j: f64,
     pub max_collectors: u32,
     n_poi: usize,
+    /// Obstacles and per-band visibility graphs, kept for legs to places
+    /// that are not known in advance (Type-III alerts).
+    geo: Mutex<GeometryCache>,
 }
 
 impl Problem {
@@ -88,7 +94,10 @@ impl Problem {
     pub fn new(sc: &Scenario, tasks: Vec<Task>) -> Result<Self, ProblemError> {
         for (i, t) in tasks.iter().enumerate() {
             if !matches!(t.target, Target::Poi(p) if p.idx() < sc.pois.len()) {
-                return Err(ProblemError::BadTask { task: i, target: t.target });
+                return Err(ProblemError::BadTask {
+                    task: i,
+                    target: t.target,
+                });
             }
         }
         let p = &sc.params;
@@ -96,18 +105,29 @@ impl Problem {
         let n_uav = sc.uavs.len();
         let mut stops: Vec<Stop> = Vec::new();
         let mut stop_index: HashMap<(u64, u64, u64), usize> = HashMap::new();
-        let mut intern = |pos: Point2<f64>, h: f64, poi: Option<PoiId>, stops: &mut Vec<Stop>| -> usize {
-            let key = (pos.x.to_bits(), pos.y.to_bits(), h.to_bits());
-            *stop_index.entry(key).or_insert_with(|| {
-                stops.push(Stop { pos, h, poi });
-                stops.len() - 1
-            })
-        };
+        let mut intern =
+            |pos: Point2<f64>, h: f64, poi: Option<PoiId>, stops: &mut Vec<Stop>| -> usize {
+                let key = (pos.x.to_bits(), pos.y.to_bits(), h.to_bits());
+                *stop_index.entry(key).or_insert_with(|| {
+                    stops.push(Stop { pos, h, poi });
+                    stops.len() - 1
+                })
+            };
         let mut start_stop = Vec::with_capacity(n_uav);
         let mut end_stop = Vec::with_capacity(n_uav);
         for u in &sc.uavs {
-            start_stop.push(intern(Point2::new(u.start[0], u.start[1]), 0.0, None, &mut stops));
-            end_stop.push(intern(Point2::new(u.end[0], u.end[1]), 0.0, None, &mut stops));
+            start_stop.push(intern(
+                Point2::new(u.start[0], u.start[1]),
+                0.0,
+                None,
+                &mut stops,
+            ));
+            end_stop.push(intern(
+                Point2::new(u.end[0], u.end[1]),
+                0.0,
+                None,
+                &mut stops,
+            ));
         }
         let mut poi_stop = vec![0; n_uav * n_poi];
         let mut h_collect = vec![0.0; n_uav * n_poi];
@@ -128,19 +148,20 @@ impl Problem {
         let mut geo = GeometryCache::new(sc);
         let mut leg_of = vec![u32::MAX; n_stops * n_stops];
         let mut legs = Vec::new();
-        let mut want = |from: usize, to: usize, end: LegEnd, legs: &mut Vec<Leg>, geo: &mut GeometryCache| {
-            let slot = &mut leg_of[from * n_stops + to];
-            if *slot != u32::MAX {
-                return;
-            }
-            if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo) {
-                legs.push(l);
-                *slot = (legs.len() - 1) as u32;
-            } else {
-                // Remember "unreachable" too, so it is not recomputed.
-                *slot = u32::MAX - 1;
-            }
-        };
+        let mut want =
+            |from: usize, to: usize, end: LegEnd, legs: &mut Vec<Leg>, geo: &mut GeometryCache| {
+                let slot = &mut leg_of[from * n_stops + to];
+                if *slot != u32::MAX {
+                    return;
+                }
+                if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo) {
+                    legs.push(l);
+                    *slot = (legs.len() - 1) as u32;
+                } else {
+                    // Remember "unreachable" too, so it is not recomputed.
+                    *slot = u32::MAX - 1;
+                }
+            };
         // Only the PoIs that some task needs.
         let mut needed = vec![false; n_poi];
         for t in &tasks {
@@ -154,7 +175,13 @@ impl Problem {
                 want(start_stop[m], si, LegEnd::Hover, &mut legs, &mut geo);
                 want(si, end_stop[m], LegEnd::Land, &mut legs, &mut geo);
                 for j in (0..n_poi).filter(|&j| needed[j]) {
-                    want(si, poi_stop[m * n_poi + j], LegEnd::Hover, &mut legs, &mut geo);
+                    want(
+                        si,
+                        poi_stop[m * n_poi + j],
+                        LegEnd::Hover,
+                        &mut legs,
+                        &mut geo,
+                    );
                 }
             }
         }
@@ -177,7 +204,9 @@ impl Problem {
                 }
             }
         }
+        let leg_cheapest = legs.iter().map(|l| l.cheapest as u8).collect();
         Ok(Self {
+            leg_cheapest,
             leg_slots,
             leg_energy,
             leg_eco,
@@ -197,6 +226,7 @@ impl Problem {
             hover_slot_j: physics::hover_power_w(p) * p.dt_s,
             max_collectors: physics::max_collectors(p),
             n_poi,
+            geo: Mutex::new(geo),
         })
     }
 
@@ -228,6 +258,25 @@ impl Problem {
     #[inline]
     pub fn uav_poi(&self, uav: usize, poi: usize) -> usize {
         uav * self.n_poi + poi
+    }
+
+    /// Strategy 2 for a place that is not a precomputed stop (an alert):
+    /// the collection altitude of `uav` above the sensing minimum `h_low`.
+    pub fn collection_altitude_for(&self, uav: usize, h_low: f64) -> f64 {
+        let p = self.params();
+        collection_altitude(
+            p,
+            self.scenario.uavs[uav].rho,
+            p.h_min.max(h_low),
+            physics::h_eco(p),
+        )
+    }
+
+    /// Strategy 1 between two arbitrary places (same rules as the
+    /// precomputed legs); `None` if no free path exists.
+    pub fn adhoc_leg(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<Leg> {
+        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        best_leg(self.params(), from, to, end, &mut geo)
     }
 }
 
@@ -301,7 +350,11 @@ impl GeometryCache {
         let band = self.band(h);
         let (obstacles, bounds) = (&self.obstacles, self.bounds);
         let g = self.graphs.entry(band).or_insert_with(|| {
-            let rects = obstacles.iter().filter(|o| o.top > h).map(|o| o.rect).collect();
+            let rects = obstacles
+                .iter()
+                .filter(|o| o.top > h)
+                .map(|o| o.rect)
+                .collect();
             VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
         });
         g.shortest_path(a, b)
@@ -320,7 +373,13 @@ impl GeometryCache {
 /// Strategy 1: among {h_ct, h_limit, h_eco, h_mid}, the cruise altitude
 /// minimising `γ1·eco + γ2·energy` (over the speed levels) of the leg, with a
 /// real obstacle-free path at that altitude.
-fn best_leg(p: &Params, from: &Stop, to: &Stop, end: LegEnd, geo: &mut GeometryCache) -> Option<Leg> {
+fn best_leg(
+    p: &Params,
+    from: &Stop,
+    to: &Stop,
+    end: LegEnd,
+    geo: &mut GeometryCache,
+) -> Option<Leg> {
     let straight_m = (to.pos - from.pos).norm();
     if straight_m <= 1e-9 {
         // Same place: at most an altitude change.
@@ -369,7 +428,8 @@ fn best_leg(p: &Params, from: &Stop, to: &Stop, end: LegEnd, geo: &mut GeometryC
             h_to: to.h,
             end,
         };
-        let profiles: Vec<Option<LegProfile>> = p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect();
+        let profiles: Vec<Option<LegProfile>> =
+            p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect();
         let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
         let Some((cheapest, j)) = profiles
             .iter()

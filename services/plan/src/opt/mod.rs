@@ -104,7 +104,13 @@ pub trait Optimizer {
     fn name(&self) -> &'static str;
     /// Maximise `f` from `seed`; `on_generation` is called after the initial
     /// population and after every generation (for progress bars).
-    fn run(&self, f: &dyn Fitness, stop: &Stopping, seed: u64, on_generation: &mut dyn FnMut(&GenStats)) -> RunResult;
+    fn run(
+        &self,
+        f: &dyn Fitness,
+        stop: &Stopping,
+        seed: u64,
+        on_generation: &mut dyn FnMut(&GenStats),
+    ) -> RunResult;
 }
 
 /// Evaluate a population in parallel; order of results = order of `pop`.
@@ -128,7 +134,13 @@ pub fn diversity(pop: &[Vec<f64>]) -> f64 {
         *ci /= pop.len() as f64;
     }
     pop.iter()
-        .map(|x| x.iter().zip(&c).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt())
+        .map(|x| {
+            x.iter()
+                .zip(&c)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt()
+        })
         .sum::<f64>()
         / pop.len() as f64
 }
@@ -167,12 +179,22 @@ impl Tracker {
             && stop.max_wall.is_none_or(|w| self.start.elapsed() < w)
     }
 
-    pub fn record(&mut self, generation: u32, best: f64, fit: &[f64], pop: &[Vec<f64>]) -> GenStats {
+    pub fn record(
+        &mut self,
+        generation: u32,
+        best: f64,
+        fit: &[f64],
+        pop: &[Vec<f64>],
+    ) -> GenStats {
         let g = GenStats {
             generation,
             calls: self.calls,
             best,
-            mean: if fit.is_empty() { f64::NAN } else { fit.iter().sum::<f64>() / fit.len() as f64 },
+            mean: if fit.is_empty() {
+                f64::NAN
+            } else {
+                fit.iter().sum::<f64>() / fit.len() as f64
+            },
             diversity: diversity(pop),
         };
         self.trace.push(g.clone());

@@ -1,0 +1,75 @@
+//! Planner benchmarks (issue: Module B targets on the 2-core CI machine):
+//! one decoder call on s1 and s3 (target ≥ 20 000 calls/s per core on s1),
+//! and a full default ES²A run (15 050 decoder calls) on s1 and s3 with 1 and
+//! 2 threads (target ≤ 1.5 s wall on s3 with 2 threads).
+//!
+//! Run: `cargo bench -p fortune-benches --bench planner`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use fortune_model::presets::{self, Preset};
+use fortune_plan::decoder::{Decoder, DecoderConfig, Scratch};
+use fortune_plan::opt::Stopping;
+use fortune_plan::{Method, Problem};
+use rand::{Rng, SeedableRng};
+use std::hint::black_box;
+use std::time::Duration;
+
+fn problem(preset: Preset) -> Problem {
+    let sc = presets::generate(preset, 1, None).expect("preset");
+    Problem::new(&sc, sc.offline_tasks()).expect("problem")
+}
+
+fn decoder_call(c: &mut Criterion) {
+    let mut g = c.benchmark_group("decoder_call");
+    for preset in [Preset::S1, Preset::S3] {
+        let pb = problem(preset);
+        let dec = Decoder::new(&pb, DecoderConfig::ES2A);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let xs: Vec<Vec<f64>> = (0..64)
+            .map(|_| (0..pb.tasks.len()).map(|_| rng.random::<f64>()).collect())
+            .collect();
+        let mut scratch = Scratch::default();
+        let mut i = 0;
+        g.bench_function(preset.to_string(), |b| {
+            b.iter(|| {
+                i = (i + 1) % xs.len();
+                black_box(dec.fitness(black_box(&xs[i]), &mut scratch))
+            })
+        });
+    }
+    g.finish();
+}
+
+fn es2a_run(c: &mut Criterion) {
+    let mut g = c.benchmark_group("es2a_default_run");
+    g.sample_size(10).measurement_time(Duration::from_secs(20));
+    for preset in [Preset::S1, Preset::S3] {
+        let pb = problem(preset);
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            g.bench_function(format!("{preset}/{threads}t"), |b| {
+                b.iter(|| {
+                    pool.install(|| {
+                        black_box(
+                            fortune_plan::run(
+                                &pb,
+                                Method::Es2a,
+                                1,
+                                &Stopping::default(),
+                                &mut |_| {},
+                            )
+                            .fitness,
+                        )
+                    })
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, decoder_call, es2a_run);
+criterion_main!(benches);

@@ -1,0 +1,794 @@
+//! The online adjuster: keeps every UAV's route and inserts Type-III visits.
+
+use crate::alert::{AlertCheck, check_alert};
+use fortune_model::plan::{Plan, UavPlan};
+use fortune_model::{Alert, AlertId, Target, UavId, physics};
+use fortune_plan::leg::LegEnd;
+use fortune_plan::problem::{Leg, Problem, Stop};
+use fortune_plan::route::{LegSource, Place, Route, RouteVisit, TaskRef};
+use nalgebra::Point2;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::fmt;
+use std::str::FromStr;
+
+/// The online methods (SPEC §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnlineMethod {
+    /// Module C: feasible set, cooperative groups under C2, net benefit,
+    /// insert if ΔJ > 0.
+    Greedy,
+    /// On-DistG: the nearest feasible UAVs, no net-benefit test.
+    Dist,
+    /// On-RewdG: alerts of a slot by descending reward, nearest feasible
+    /// UAVs, the rest reassigned when an alert's group is full (C2).
+    Reward,
+    /// On-RandA: feasible UAVs in random (seeded) order.
+    Random,
+    /// Reject every alert.
+    None,
+}
+
+impl OnlineMethod {
+    pub const ALL: [OnlineMethod; 5] = [
+        Self::Greedy,
+        Self::Dist,
+        Self::Reward,
+        Self::Random,
+        Self::None,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Greedy => "greedy",
+            Self::Dist => "dist",
+            Self::Reward => "reward",
+            Self::Random => "random",
+            Self::None => "none",
+        }
+    }
+}
+
+impl fmt::Display for OnlineMethod {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for OnlineMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown online method '{s}' (expected greedy, dist, reward, random or none)"
+                )
+            })
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdjusterConfig {
+    /// UAVs kept after the cheap screening (nearest by estimated arrival)
+    /// for exact legs and group enumeration; bounds the work per alert so it
+    /// stays fast for large fleets.
+    pub candidates: usize,
+}
+
+impl Default for AdjusterConfig {
+    fn default() -> Self {
+        Self { candidates: 8 }
+    }
+}
+
+/// Why an alert was rejected.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RejectReason {
+    /// The alert itself is malformed or already over.
+    Invalid(AlertCheck),
+    /// The online method is `none`.
+    Disabled,
+    /// No UAV can arrive before the deadline and still finish its plan.
+    NoFeasibleUav,
+    /// No group of at most `max_collectors` UAVs can collect `d_i` in time.
+    NoCoveringGroup,
+    /// The best group's net benefit is not positive.
+    NotWorthIt,
+}
+
+impl fmt::Display for RejectReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Invalid(c) => write!(f, "invalid alert: {c:?}"),
+            Self::Disabled => f.write_str("online adjustment disabled"),
+            Self::NoFeasibleUav => {
+                f.write_str("no UAV can reach it in time and still finish its plan")
+            }
+            Self::NoCoveringGroup => {
+                f.write_str("no group within the collision limit can collect the data in time")
+            }
+            Self::NotWorthIt => f.write_str("net benefit of the best group is not positive"),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "decision", rename_all = "snake_case")]
+pub enum Decision {
+    Accepted {
+        group: Vec<UavId>,
+        delta_j: f64,
+    },
+    Rejected {
+        reason: RejectReason,
+        delta_j: Option<f64>,
+    },
+}
+
+/// One alert and what was decided (compute time lives elsewhere, so that
+/// records of two runs compare equal).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DecisionRecord {
+    pub alert: AlertId,
+    pub slot: u32,
+    #[serde(flatten)]
+    pub decision: Decision,
+    /// Human-readable reason.
+    pub reason: String,
+}
+
+impl DecisionRecord {
+    pub fn accepted(&self) -> bool {
+        matches!(self.decision, Decision::Accepted { .. })
+    }
+}
+
+/// A UAV that could take the alert after its current visit.
+#[derive(Clone, Debug)]
+struct Cand {
+    uav: usize,
+    /// Insertion index in its route.
+    k: usize,
+    speed: usize,
+    depart: u32,
+    arrive: u32,
+    /// First possible collecting slot.
+    c0: u32,
+    rate: f64,
+    q: f64,
+    /// Trial results per number of collecting slots (index n − 1).
+    trials: Vec<Option<Option<Trial>>>,
+}
+
+#[derive(Clone, Debug)]
+struct Trial {
+    route: Route,
+    d_energy: f64,
+    d_eco: f64,
+    /// Pre-planned data lost (Mbit), per task already in the plan.
+    lost: Vec<(TaskRef, f64)>,
+}
+
+/// Legs known to the adjuster: the precomputed ones plus legs to alerts.
+struct View<'a> {
+    pb: &'a Problem,
+    legs: &'a HashMap<(Place, Place), Leg>,
+    stops: &'a HashMap<Place, Stop>,
+}
+
+impl LegSource for View<'_> {
+    fn problem(&self) -> &Problem {
+        self.pb
+    }
+    fn leg(&self, from: Place, to: Place) -> Option<&Leg> {
+        match (from, to) {
+            (Place::Stop(a), Place::Stop(b)) => self.pb.leg(a, b),
+            _ => self.legs.get(&(from, to)),
+        }
+    }
+    fn stop(&self, place: Place) -> Stop {
+        match place {
+            Place::Stop(s) => self.pb.stops[s],
+            Place::Alert { .. } => self.stops[&place],
+        }
+    }
+}
+
+pub struct Adjuster<'a> {
+    pb: &'a Problem,
+    method: OnlineMethod,
+    config: AdjusterConfig,
+    routes: Vec<Route>,
+    /// Planned data supply per offline task (Σ rate × collecting slots).
+    supply: Vec<f64>,
+    /// Planned value per offline task (completion + quality reward).
+    value: Vec<f64>,
+    /// Accepted alerts: (data supply, requirement, value).
+    alert_supply: HashMap<AlertId, (f64, f64, f64)>,
+    legs: HashMap<(Place, Place), Leg>,
+    stops: HashMap<Place, Stop>,
+    rng: ChaCha8Rng,
+    decided: HashMap<AlertId, DecisionRecord>,
+}
+
+impl<'a> Adjuster<'a> {
+    pub fn new(
+        pb: &'a Problem,
+        routes: Vec<Route>,
+        method: OnlineMethod,
+        config: AdjusterConfig,
+        seed: u64,
+    ) -> Self {
+        let mut a = Self {
+            pb,
+            method,
+            config,
+            routes,
+            supply: vec![0.0; pb.tasks.len()],
+            value: vec![0.0; pb.tasks.len()],
+            alert_supply: HashMap::new(),
+            legs: HashMap::new(),
+            stops: HashMap::new(),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
+            decided: HashMap::new(),
+        };
+        a.refresh_supply();
+        a
+    }
+
+    pub fn routes(&self) -> &[Route] {
+        &self.routes
+    }
+
+    pub fn method(&self) -> OnlineMethod {
+        self.method
+    }
+
+    fn view(&self) -> View<'_> {
+        View {
+            pb: self.pb,
+            legs: &self.legs,
+            stops: &self.stops,
+        }
+    }
+
+    fn refresh_supply(&mut self) {
+        let p = self.pb.params();
+        self.supply.iter_mut().for_each(|s| *s = 0.0);
+        let mut qsum = vec![0.0; self.pb.tasks.len()];
+        for v in self.alert_supply.values_mut() {
+            v.0 = 0.0;
+        }
+        for r in &self.routes {
+            let u = &self.pb.scenario.uavs[r.uav];
+            for v in &r.visits {
+                if let TaskRef::Alert(id) = v.task {
+                    if let Some(e) = self.alert_supply.get_mut(&id) {
+                        e.0 += u.data_rate_mbit * v.slots() as f64;
+                    }
+                }
+                if let TaskRef::Offline(t) = v.task {
+                    self.supply[t] += u.data_rate_mbit * v.slots() as f64;
+                    if let Target::Poi(poi) = v.target {
+                        qsum[t] +=
+                            self.pb.quality[self.pb.uav_poi(r.uav, poi.idx())] * v.slots() as f64;
+                    }
+                }
+            }
+        }
+        for (t, task) in self.pb.tasks.iter().enumerate() {
+            self.value[t] = task.reward + p.delta_r * qsum[t];
+        }
+    }
+
+    /// The current plan of every UAV.
+    pub fn plan(&self, method: &str, seed: Option<u64>) -> Plan {
+        let view = self.view();
+        let mut plan = Plan::new(&self.pb.scenario, method, seed);
+        for r in &self.routes {
+            let segments = r.segments(&view);
+            if !segments.is_empty() {
+                plan.uavs.push(UavPlan {
+                    uav: UavId(r.uav as u32),
+                    segments,
+                });
+            }
+        }
+        plan
+    }
+
+    /// Decide `alerts` appearing at slot `now` (in the method's order: id
+    /// order, or by descending reward for `reward`). Decisions are idempotent
+    /// by alert id: an alert decided before gets its earlier decision.
+    pub fn decide_slot(&mut self, alerts: &[Alert], now: u32) -> Vec<DecisionRecord> {
+        self.slot_order(alerts)
+            .into_iter()
+            .map(|a| self.decide(a, now))
+            .collect()
+    }
+
+    /// The order in which this method decides the alerts of one slot.
+    pub fn slot_order<'b>(&self, alerts: &'b [Alert]) -> Vec<&'b Alert> {
+        let mut order: Vec<&Alert> = alerts.iter().collect();
+        match self.method {
+            OnlineMethod::Reward => {
+                order.sort_by(|a, b| b.reward.total_cmp(&a.reward).then(a.id.cmp(&b.id)))
+            }
+            _ => order.sort_by_key(|a| a.id),
+        }
+        order
+    }
+
+    /// UAVs whose route the last accepted decision changed.
+    pub fn route_of(&self, uav: usize) -> &Route {
+        &self.routes[uav]
+    }
+
+    /// Segments of one UAV's current route.
+    pub fn segments_of(&self, uav: usize) -> Vec<fortune_model::plan::Segment> {
+        self.routes[uav].segments(&self.view())
+    }
+
+    /// Decide one alert at slot `now`.
+    pub fn decide(&mut self, alert: &Alert, now: u32) -> DecisionRecord {
+        if let Some(d) = self.decided.get(&alert.id) {
+            return d.clone();
+        }
+        let decision = self.decide_inner(alert, now);
+        let reason = match &decision {
+            Decision::Accepted { group, delta_j } => {
+                format!("accepted: {} UAV(s), net benefit {delta_j:.4}", group.len())
+            }
+            Decision::Rejected { reason, .. } => reason.to_string(),
+        };
+        let rec = DecisionRecord {
+            alert: alert.id,
+            slot: now,
+            decision,
+            reason,
+        };
+        self.decided.insert(alert.id, rec.clone());
+        rec
+    }
+
+    fn decide_inner(&mut self, a: &Alert, now: u32) -> Decision {
+        let reject = |reason| Decision::Rejected {
+            reason,
+            delta_j: None,
+        };
+        if let Err(c) = check_alert(&self.pb.scenario, a, now) {
+            return reject(RejectReason::Invalid(c));
+        }
+        if self.method == OnlineMethod::None {
+            return reject(RejectReason::Disabled);
+        }
+        let (best, mut cands) = match self.method {
+            OnlineMethod::Greedy => {
+                let mut cands = self.greedy_candidates(a, now);
+                if cands.is_empty() {
+                    return reject(RejectReason::NoFeasibleUav);
+                }
+                (self.best_group(a, &mut cands), cands)
+            }
+            _ => {
+                let mut cands = Vec::new();
+                let best = self.sequential_group(a, now, &mut cands);
+                if cands.is_empty() {
+                    return reject(RejectReason::NoFeasibleUav);
+                }
+                (best, cands)
+            }
+        };
+        let cands = &mut cands;
+        match best {
+            None => reject(RejectReason::NoCoveringGroup),
+            Some((group, dj)) => {
+                if self.method == OnlineMethod::Greedy && dj <= 0.0 {
+                    return Decision::Rejected {
+                        reason: RejectReason::NotWorthIt,
+                        delta_j: Some(dj),
+                    };
+                }
+                let mut ids = Vec::new();
+                let group_quality: f64 = group.iter().map(|&(ci, n)| cands[ci].q * n as f64).sum();
+                for (ci, n) in group {
+                    let c = &cands[ci];
+                    let trial = c.trials[n as usize - 1]
+                        .clone()
+                        .flatten()
+                        .expect("chosen trials are feasible");
+                    ids.push(UavId(c.uav as u32));
+                    self.routes[c.uav] = trial.route;
+                }
+                ids.sort();
+                let q: f64 = self.pb.params().delta_r * group_quality;
+                self.alert_supply
+                    .insert(a.id, (0.0, a.data_mbit, a.reward + q));
+                self.refresh_supply();
+                Decision::Accepted {
+                    group: ids,
+                    delta_j: dj,
+                }
+            }
+        }
+    }
+
+    /// SubM C.1, cheap part: the UAVs that could reach the alert after their
+    /// current visit, by straight-line arrival estimate, nearest first (random
+    /// order for `random`).
+    fn prescreen(&mut self, a: &Alert, now: u32) -> Vec<Pre> {
+        let pb = self.pb;
+        let p = pb.params();
+        let dt = p.dt_s;
+        let apos = Point2::new(a.x, a.y);
+        let mut pre: Vec<Pre> = Vec::new();
+        for (m, r) in self.routes.iter().enumerate() {
+            let k = r.visits.iter().take_while(|v| v.depart < now).count();
+            let (prev, free) = if k == 0 {
+                if r.home.is_some_and(|(_, d)| d < now) && r.visits.is_empty() {
+                    continue;
+                }
+                (Place::Stop(pb.start_stop[m]), None)
+            } else {
+                let v = &r.visits[k - 1];
+                if k == r.visits.len() && r.home.is_some_and(|(_, d)| d < now) {
+                    continue; // on its way home or landed
+                }
+                (v.place, Some(v.last + 1))
+            };
+            let from = self.view().stop(prev).pos;
+            let dist = (apos - from).norm();
+            let start = free.unwrap_or(now).max(now);
+            let est = start + (dist / (p.v_max() * dt)).ceil() as u32 + 1;
+            if est > a.end {
+                continue;
+            }
+            pre.push(Pre {
+                est,
+                dist,
+                uav: m,
+                k,
+                prev,
+                free,
+            });
+        }
+        match self.method {
+            OnlineMethod::Random => pre.shuffle(&mut self.rng),
+            _ => pre.sort_by(|x, y| {
+                x.est
+                    .cmp(&y.est)
+                    .then(x.dist.total_cmp(&y.dist))
+                    .then(x.uav.cmp(&y.uav))
+            }),
+        }
+        pre
+    }
+
+    /// SubM C.1, exact part: legs to the alert and on to the next visit and
+    /// home, Strategy 3 timing, first collecting slot.
+    fn exact(&mut self, a: &Alert, now: u32, pr: &Pre) -> Option<Cand> {
+        let pb = self.pb;
+        let p = pb.params();
+        let m = pr.uav;
+        let place = Place::Alert {
+            alert: a.id.0,
+            uav: m as u32,
+        };
+        self.ensure_stop(a, m, place);
+        self.ensure_leg(pr.prev, place, LegEnd::Hover);
+        if let Some(n) = self.routes[m].visits.get(pr.k).map(|v| v.place) {
+            self.ensure_leg(place, n, LegEnd::Hover);
+        }
+        self.ensure_leg(place, Place::Stop(pb.end_stop[m]), LegEnd::Land);
+        let view = self.view();
+        let (speed, depart, arrive) =
+            Route::leg_timing(&view, pr.prev, place, pr.free, now, (a.start, a.end))?;
+        let c0 = arrive.max(a.start);
+        if c0 > a.end {
+            return None;
+        }
+        let h = self.stops[&place].h;
+        let u = &pb.scenario.uavs[m];
+        Some(Cand {
+            uav: m,
+            k: pr.k,
+            speed,
+            depart,
+            arrive,
+            c0,
+            rate: u.data_rate_mbit,
+            q: physics::quality(p, u.rho, h),
+            trials: vec![None; (a.end - c0 + 1) as usize],
+        })
+    }
+
+    /// Greedy's candidate set: the first `config.candidates` UAVs (nearest
+    /// first) that can take at least one collecting slot and still finish.
+    fn greedy_candidates(&mut self, a: &Alert, now: u32) -> Vec<Cand> {
+        let pres = self.prescreen(a, now);
+        let mut cands: Vec<Cand> = Vec::new();
+        for pr in &pres {
+            if cands.len() >= self.config.candidates.max(1) {
+                break;
+            }
+            if let Some(c) = self.exact(a, now, pr) {
+                cands.push(c);
+                let i = cands.len() - 1;
+                // One slot is the least it can give; if even that does not
+                // fit its energy and time, no more will.
+                if self.trial(a, i, &mut cands, 1).is_none() {
+                    cands.pop();
+                }
+            }
+        }
+        cands
+    }
+
+    fn ensure_stop(&mut self, a: &Alert, m: usize, place: Place) {
+        if !self.stops.contains_key(&place) {
+            let h = self.pb.collection_altitude_for(m, a.h);
+            self.stops.insert(
+                place,
+                Stop {
+                    pos: Point2::new(a.x, a.y),
+                    h,
+                    poi: None,
+                },
+            );
+        }
+    }
+
+    fn ensure_leg(&mut self, from: Place, to: Place, end: LegEnd) {
+        if matches!((from, to), (Place::Stop(_), Place::Stop(_)))
+            || self.legs.contains_key(&(from, to))
+        {
+            return;
+        }
+        let (fs, ts) = {
+            let v = self.view();
+            (v.stop(from), v.stop(to))
+        };
+        if let Some(l) = self.pb.adhoc_leg(&fs, &ts, end) {
+            self.legs.insert((from, to), l);
+        }
+    }
+
+    /// The route of candidate `c` with the alert inserted for `n` collecting
+    /// slots from `c.c0`, the rest re-timed; `None` if infeasible.
+    fn trial(&mut self, a: &Alert, ci: usize, cands: &mut [Cand], n: u32) -> Option<Trial> {
+        if let Some(t) = &cands[ci].trials[n as usize - 1] {
+            return t.clone();
+        }
+        let c = &cands[ci];
+        let pb = self.pb;
+        let view = self.view();
+        let old = &self.routes[c.uav];
+        let old_cost = old.cost(&view);
+        let mut r = old.clone();
+        let tail = r.visits.split_off(c.k);
+        let wanted: Vec<u32> = tail.iter().map(|v| v.slots()).collect();
+        r.visits.push(RouteVisit {
+            place: Place::Alert {
+                alert: a.id.0,
+                uav: c.uav as u32,
+            },
+            target: Target::Alert(a.id),
+            task: TaskRef::Alert(a.id),
+            window: (a.start, a.end),
+            speed: c.speed,
+            depart: c.depart,
+            arrive: c.arrive,
+            first: c.c0,
+            last: c.c0 + n - 1,
+        });
+        r.visits.extend(tail.iter().copied());
+        let ok = r.retime_tail(&view, c.k + 1, &wanted, 0);
+        let result = (|| {
+            if !ok {
+                return None;
+            }
+            let new_cost = r.cost(&view)?;
+            if new_cost.energy_j > pb.scenario.uavs[c.uav].battery_j + 1e-6 {
+                return None;
+            }
+            let old_cost = old_cost?;
+            // Slots lost per pre-planned task.
+            let rate = pb.scenario.uavs[c.uav].data_rate_mbit;
+            let mut lost: Vec<(TaskRef, f64)> = Vec::new();
+            for ov in &tail {
+                let kept: u32 = r.visits[c.k + 1..]
+                    .iter()
+                    .filter(|v| v.task == ov.task && v.place == ov.place)
+                    .map(|v| v.slots())
+                    .sum();
+                if kept < ov.slots() {
+                    lost.push((ov.task, rate * (ov.slots() - kept) as f64));
+                }
+            }
+            Some(Trial {
+                d_energy: new_cost.energy_j - old_cost.energy_j,
+                d_eco: new_cost.eco - old_cost.eco,
+                lost,
+                route: r.clone(),
+            })
+        })();
+        cands[ci].trials[n as usize - 1] = Some(result.clone());
+        result
+    }
+
+    /// Collecting slots per member when `members` collect together (counted
+    /// in UAV-id order until the requirement is met, as the evaluator counts);
+    /// `None` if they cannot complete it or a member would collect nothing.
+    fn simulate(a: &Alert, cands: &[Cand], members: &[usize]) -> Option<Vec<u32>> {
+        let mut order: Vec<usize> = (0..members.len()).collect();
+        order.sort_by_key(|&i| cands[members[i]].uav);
+        let mut n = vec![0u32; members.len()];
+        let mut have = 0.0;
+        'slots: for t in a.start..=a.end {
+            for &i in &order {
+                let c = &cands[members[i]];
+                if t >= c.c0 {
+                    if have >= a.data_mbit {
+                        break 'slots;
+                    }
+                    have += c.rate;
+                    n[i] += 1;
+                }
+            }
+            if have >= a.data_mbit {
+                break;
+            }
+        }
+        (have >= a.data_mbit && n.iter().all(|&x| x > 0)).then_some(n)
+    }
+
+    /// Net benefit of a group with the given slot counts, or `None` if a
+    /// member's trial is infeasible.
+    fn group_value(
+        &mut self,
+        a: &Alert,
+        cands: &mut [Cand],
+        members: &[usize],
+        n: &[u32],
+    ) -> Option<f64> {
+        let p = self.pb.params();
+        let (g1, g2) = (p.gamma1, p.gamma2_per_j());
+        let mut reward = a.reward;
+        let mut cost = 0.0;
+        let mut lost: HashMap<TaskRef, f64> = HashMap::new();
+        for (&ci, &ni) in members.iter().zip(n) {
+            let t = self.trial(a, ci, cands, ni)?;
+            reward += p.delta_r * cands[ci].q * ni as f64;
+            // C_fly + C_hov + energy part of C_dist, and C_eco.
+            cost += g2 * t.d_energy + g1 * t.d_eco;
+            for (task, mbit) in t.lost {
+                *lost.entry(task).or_default() += mbit;
+            }
+        }
+        // Plan disturbance: value of pre-planned tasks that drop below
+        // their requirement.
+        let mut lost: Vec<(TaskRef, f64)> = lost.into_iter().collect();
+        lost.sort_by_key(|x| match x.0 {
+            TaskRef::Offline(t) => (0, t as u32),
+            TaskRef::Alert(a) => (1, a.0),
+        });
+        for (task, mbit) in lost {
+            let (supply, need, value) = match task {
+                TaskRef::Offline(t) => (self.supply[t], self.pb.tasks[t].data.0, self.value[t]),
+                TaskRef::Alert(id) => self
+                    .alert_supply
+                    .get(&id)
+                    .copied()
+                    .unwrap_or((0.0, 0.0, 0.0)),
+            };
+            if supply >= need && supply - mbit < need {
+                cost += value;
+            }
+        }
+        Some(reward - cost)
+    }
+
+    /// Greedy (Module C): enumerate groups of the screened candidates up to
+    /// the collision limit, keep those whose available data covers the
+    /// requirement, and return the one with the largest net benefit.
+    fn best_group(&mut self, a: &Alert, cands: &mut [Cand]) -> Option<(Vec<(usize, u32)>, f64)> {
+        let kmax = self.pb.max_collectors as usize;
+        let nc = cands.len();
+        let mut best: Option<(Vec<(usize, u32)>, f64)> = None;
+        let mut members = Vec::with_capacity(kmax);
+        // Subsets in increasing size, lexicographic: deterministic ties.
+        for size in 1..=kmax.min(nc) {
+            let mut idx: Vec<usize> = (0..size).collect();
+            loop {
+                members.clear();
+                members.extend(idx.iter().copied());
+                let avail: f64 = members
+                    .iter()
+                    .map(|&i| cands[i].rate * (a.end - cands[i].c0 + 1) as f64)
+                    .sum();
+                if avail >= a.data_mbit {
+                    if let Some(n) = Self::simulate(a, cands, &members) {
+                        if let Some(v) = self.group_value(a, cands, &members, &n) {
+                            if best.as_ref().is_none_or(|b| v > b.1 + 1e-12) {
+                                best = Some((members.iter().copied().zip(n).collect(), v));
+                            }
+                        }
+                    }
+                }
+                // Next combination.
+                let mut i = size;
+                while i > 0 && idx[i - 1] == nc - size + i - 1 {
+                    i -= 1;
+                }
+                if i == 0 {
+                    break;
+                }
+                idx[i - 1] += 1;
+                for j in i..size {
+                    idx[j] = idx[j - 1] + 1;
+                }
+            }
+        }
+        best
+    }
+
+    /// Baselines: go through the UAVs in their order (nearest, or random),
+    /// take each that can join while still finishing all of its own
+    /// pre-planned visits, until the group covers the requirement; no
+    /// net-benefit test.
+    fn sequential_group(
+        &mut self,
+        a: &Alert,
+        now: u32,
+        cands: &mut Vec<Cand>,
+    ) -> Option<(Vec<(usize, u32)>, f64)> {
+        let kmax = self.pb.max_collectors as usize;
+        let pres = self.prescreen(a, now);
+        let mut members: Vec<usize> = Vec::new();
+        for pr in &pres {
+            if members.len() >= kmax {
+                break;
+            }
+            let Some(c) = self.exact(a, now, pr) else {
+                continue;
+            };
+            cands.push(c);
+            let ci = cands.len() - 1;
+            let keeps_plan = self
+                .trial(a, ci, cands, 1)
+                .is_some_and(|t| t.lost.is_empty());
+            if !keeps_plan {
+                continue;
+            }
+            members.push(ci);
+            if let Some(n) = Self::simulate(a, cands, &members) {
+                let ok = members.iter().zip(&n).all(|(&c, &k)| {
+                    self.trial(a, c, cands, k)
+                        .is_some_and(|t| t.lost.is_empty())
+                });
+                if ok {
+                    let v = self.group_value(a, cands, &members, &n)?;
+                    return Some((members.iter().copied().zip(n).collect(), v));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// A UAV that passed the cheap screening.
+#[derive(Clone, Debug)]
+struct Pre {
+    est: u32,
+    dist: f64,
+    uav: usize,
+    k: usize,
+    prev: Place,
+    free: Option<u32>,
+}

@@ -1,0 +1,96 @@
+//! Checks on an alert before the adjuster looks at it: an alert from the
+//! wire or a file may be malformed, and must be rejected with a reason, never
+//! misread.
+
+use fortune_model::{Alert, Scenario};
+use serde::{Deserialize, Serialize};
+
+/// Why an alert cannot be considered at all.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlertCheck {
+    /// A coordinate, altitude, data or reward is NaN or infinite.
+    NotFinite,
+    /// Outside the map.
+    OutOfMap,
+    /// Its window ends before it starts.
+    EndBeforeStart,
+    /// Its window is already over (or ends after the horizon).
+    WindowPast,
+    /// Inside a building's inflated footprint.
+    InsideBuilding,
+    /// Data requirement not positive, reward negative, altitude out of band.
+    BadValue,
+}
+
+/// Check `a` at slot `now`.
+pub fn check_alert(sc: &Scenario, a: &Alert, now: u32) -> Result<(), AlertCheck> {
+    let vals = [a.x, a.y, a.h, a.data_mbit, a.reward];
+    if vals.iter().any(|v| !v.is_finite()) {
+        return Err(AlertCheck::NotFinite);
+    }
+    if a.x < 0.0 || a.y < 0.0 || a.x > sc.map.width_m || a.y > sc.map.height_m {
+        return Err(AlertCheck::OutOfMap);
+    }
+    if a.end < a.start {
+        return Err(AlertCheck::EndBeforeStart);
+    }
+    if a.end < now || a.end >= sc.params.slots {
+        return Err(AlertCheck::WindowPast);
+    }
+    if a.data_mbit <= 0.0 || a.reward < 0.0 || a.h < 0.0 || a.h > sc.params.h_max {
+        return Err(AlertCheck::BadValue);
+    }
+    if sc.inside_inflated_footprint(a.x, a.y).is_some() {
+        return Err(AlertCheck::InsideBuilding);
+    }
+    Ok(())
+}
+
+/// One line of a JSONL alert stream (the injector's format):
+/// `{"id": 7, "x": 1200.0, "y": 800.0, "h": 60.0, "start": 12, "end": 19, "data": 80.0, "reward": 6.5}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlertLine {
+    pub id: u32,
+    pub x: f64,
+    pub y: f64,
+    pub h: f64,
+    pub start: u32,
+    pub end: u32,
+    pub data: f64,
+    pub reward: f64,
+}
+
+/// A line that could not be read.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LineError {
+    /// 1-based line number.
+    pub line: usize,
+    pub reason: String,
+}
+
+/// Parse a JSONL alert stream. Bad lines are reported with their number and
+/// reason; the others are returned (blank lines and `#` comments skipped).
+pub fn parse_alert_lines(text: &str) -> (Vec<AlertLine>, Vec<LineError>) {
+    let mut ok: Vec<AlertLine> = Vec::new();
+    let mut bad = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        match serde_json::from_str::<AlertLine>(line) {
+            Ok(a) if ok.iter().any(|o| o.id == a.id) => bad.push(LineError {
+                line: i + 1,
+                reason: format!("duplicate alert id {}", a.id),
+            }),
+            Ok(a) => ok.push(a),
+            Err(e) => bad.push(LineError {
+                line: i + 1,
+                reason: e.to_string(),
+            }),
+        }
+    }
+    (ok, bad)
+}

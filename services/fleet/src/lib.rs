@@ -1,0 +1,15 @@
+//! # fortune-fleet
+//!
+//! The fleet executor ([`Fleet`]) runs a plan slot by slot: it reports every
+//! UAV's position, energy and activity at each slot boundary and accepts
+//! path updates that take effect at a slot boundary (the past cannot be
+//! rewritten). [`mission::run_mission`] drives a whole mission in lock-step:
+//! offline plan (Module B), then for every slot the alerts that appear are
+//! decided by the online adjuster (Module C) before the slot runs, in the
+//! method's order; the realised trajectories are scored against ground
+//! truth (true Type-II windows and Type-III arrivals).
+
+mod executor;
+pub mod mission;
+
+pub use executor::{Activity, Fleet, FleetState, UavState, UpdateError};

@@ -1,0 +1,241 @@
+//! Lock-step mission driver (SPEC §5): the offline plan, then slot by slot
+//! the alerts that appear are decided before the slot runs, accepted ones
+//! update the fleet's paths at that slot boundary, and at the end the
+//! realised trajectories are scored against ground truth.
+
+use crate::executor::{Fleet, UpdateError};
+use fortune_adjust::{Adjuster, AdjusterConfig, DecisionRecord, OnlineMethod};
+use fortune_model::evaluate::{TaskOutcome, evaluate};
+use fortune_model::plan::Plan;
+use fortune_model::validate::validate;
+use fortune_model::{Scenario, Target, Task, UavId};
+use fortune_plan::opt::{GenStats, Stopping};
+use fortune_plan::route::Route;
+use fortune_plan::{Method, Problem, ProblemError};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+use thiserror::Error;
+
+pub const MISSION_SCHEMA: &str = "fortune-mission";
+pub const MISSION_VERSION: u32 = 1;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MissionConfig {
+    pub offline: Method,
+    pub online: OnlineMethod,
+    pub seed: u64,
+    pub stop: Stopping,
+    pub adjuster: AdjusterConfig,
+}
+
+#[derive(Debug, Error)]
+pub enum MissionError {
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    #[error("internal error applying a path update: {0}")]
+    Update(#[from] UpdateError),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MissionMetrics {
+    /// OffF2 and OffTCR of the offline plan (before any adjustment).
+    pub off_f2: f64,
+    pub off_tcr: Option<f64>,
+    /// F3TSR: completed / generated Type-III tasks appearing at t0.
+    pub f3tsr: Option<f64>,
+    /// PrcNR: realised `R_net` of the whole mission.
+    pub prc_nr: f64,
+    pub r_plus: f64,
+    pub r_minus: f64,
+    /// Validator violations of the realised trajectories.
+    pub violations: usize,
+    pub alerts: usize,
+    pub accepted: usize,
+    pub completed_type_iii: usize,
+    pub completed_type_i_ii: usize,
+    pub tasks_type_i_ii: usize,
+    pub energy_j: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OfflineSummary {
+    pub method: String,
+    pub fitness: f64,
+    pub decoder_calls: u64,
+    pub generations: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AlertRecord {
+    #[serde(flatten)]
+    pub decision: DecisionRecord,
+    pub start: u32,
+    pub end: u32,
+    pub data_mbit: f64,
+    pub reward: f64,
+    /// Whether the realised mission completed it.
+    pub completed: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DecisionTiming {
+    pub alert: u32,
+    pub accepted: bool,
+    pub compute_us: f64,
+}
+
+/// Wall-clock figures: kept apart so that two runs of one seed compare equal
+/// without them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    pub offline_plan_s: f64,
+    pub mission_s: f64,
+    pub decisions: Vec<DecisionTiming>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MissionRecord {
+    pub schema: String,
+    pub version: u32,
+    pub scenario: String,
+    pub offline_method: String,
+    pub online_method: String,
+    pub seed: u64,
+    pub metrics: MissionMetrics,
+    pub offline: OfflineSummary,
+    pub alerts: Vec<AlertRecord>,
+    pub tasks: Vec<TaskOutcome>,
+    /// Every UAV's trajectory as flown.
+    pub realised: Plan,
+    pub timings: Timings,
+}
+
+impl MissionRecord {
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).expect("a mission record serializes");
+        s.push('\n');
+        s
+    }
+
+    /// The record without its timings section, for comparing runs.
+    pub fn without_timings(&self) -> Self {
+        Self {
+            timings: Timings::default(),
+            ..self.clone()
+        }
+    }
+}
+
+/// Run a whole mission on `sc` (its alerts are the ground truth of Type III)
+/// planning offline on `tasks` (true or forecast windows).
+pub fn run_mission(
+    sc: &Scenario,
+    tasks: Vec<Task>,
+    cfg: &MissionConfig,
+    on_generation: &mut dyn FnMut(&GenStats),
+) -> Result<MissionRecord, MissionError> {
+    let t_start = Instant::now();
+    let pb = Problem::new(sc, tasks)?;
+    let off = fortune_plan::run(&pb, cfg.offline, cfg.seed, &cfg.stop, on_generation);
+    let offline_plan_s = t_start.elapsed().as_secs_f64();
+    let off_eval = evaluate(sc, &off.plan);
+    let routes = Route::from_decoded(&pb, &off.decoded);
+    let mut fleet = Fleet::new(sc, &off.plan);
+    let mut adj = Adjuster::new(&pb, routes, cfg.online, cfg.adjuster.clone(), cfg.seed);
+    let p = &sc.params;
+    let mut decisions: Vec<(DecisionRecord, usize)> = Vec::new();
+    let mut timings = Vec::new();
+    let t_mission = Instant::now();
+    for t in p.t0..p.slots {
+        // Alerts of slot t (those announced before take-off are decided at t0).
+        let due: Vec<_> = sc
+            .alerts
+            .iter()
+            .filter(|a| a.start.max(p.t0) == t)
+            .cloned()
+            .collect();
+        for a in adj
+            .slot_order(&due)
+            .into_iter()
+            .cloned()
+            .collect::<Vec<_>>()
+        {
+            let clock = Instant::now();
+            let rec = adj.decide(&a, t);
+            let us = clock.elapsed().as_secs_f64() * 1e6;
+            if let fortune_adjust::Decision::Accepted { group, .. } = &rec.decision {
+                for &UavId(m) in group {
+                    fleet.apply_update(UavId(m), t, adj.segments_of(m as usize))?;
+                }
+            }
+            timings.push(DecisionTiming {
+                alert: a.id.0,
+                accepted: rec.accepted(),
+                compute_us: us,
+            });
+            decisions.push((rec, a.id.idx()));
+        }
+        fleet.advance();
+    }
+    let mission_s = t_mission.elapsed().as_secs_f64();
+    let realised = fleet.realised(&format!("{}+{}", cfg.offline, cfg.online), Some(cfg.seed));
+    let ev = evaluate(sc, &realised);
+    let violations = validate(sc, &realised).len();
+    let completed = |alert: usize| {
+        ev.tasks
+            .iter()
+            .any(|o| o.target == Target::Alert(fortune_model::AlertId(alert as u32)) && o.completed)
+    };
+    let alerts: Vec<AlertRecord> = decisions
+        .into_iter()
+        .map(|(d, i)| {
+            let a = &sc.alerts[i];
+            AlertRecord {
+                decision: d,
+                start: a.start,
+                end: a.end,
+                data_mbit: a.data_mbit,
+                reward: a.reward,
+                completed: completed(i),
+            }
+        })
+        .collect();
+    let accepted = alerts.iter().filter(|a| a.decision.accepted()).count();
+    Ok(MissionRecord {
+        schema: MISSION_SCHEMA.into(),
+        version: MISSION_VERSION,
+        scenario: sc.name.clone(),
+        offline_method: cfg.offline.to_string(),
+        online_method: cfg.online.to_string(),
+        seed: cfg.seed,
+        metrics: MissionMetrics {
+            off_f2: off_eval.off_f2,
+            off_tcr: off_eval.off_tcr,
+            f3tsr: ev.f3tsr,
+            prc_nr: ev.r_net,
+            r_plus: ev.r_plus,
+            r_minus: ev.r_minus,
+            violations,
+            alerts: alerts.len(),
+            accepted,
+            completed_type_iii: ev.completed_type_iii,
+            completed_type_i_ii: ev.completed_type_i_ii,
+            tasks_type_i_ii: ev.tasks_type_i_ii,
+            energy_j: ev.energy_j,
+        },
+        offline: OfflineSummary {
+            method: cfg.offline.to_string(),
+            fitness: off.fitness,
+            decoder_calls: off.decoder_calls,
+            generations: off.generations,
+        },
+        alerts,
+        tasks: ev.tasks,
+        realised,
+        timings: Timings {
+            offline_plan_s,
+            mission_s,
+            decisions: timings,
+        },
+    })
+}
