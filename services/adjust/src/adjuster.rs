@@ -672,7 +672,7 @@ impl<'a> Adjuster<'a> {
             }
         }
         // Plan disturbance: value of pre-planned tasks that drop below
-        // their requirement.
+        // their requirement (accepted alerts may not drop at all).
         let mut lost: Vec<(TaskRef, f64)> = lost.into_iter().collect();
         lost.sort_by_key(|x| match x.0 {
             TaskRef::Offline(t) => (0, t as u32),
@@ -688,6 +688,10 @@ impl<'a> Adjuster<'a> {
                     .unwrap_or((0.0, 0.0, 0.0)),
             };
             if supply >= need && supply - mbit < need {
+                // An accepted alert is a commitment: never traded away.
+                if matches!(task, TaskRef::Alert(_)) {
+                    return None;
+                }
                 cost += value;
             }
         }
