@@ -152,6 +152,10 @@ impl DecisionRecord {
 /// A UAV that could take the alert after its current visit.
 #[derive(Clone, Debug)]
 struct Cand {
+    /// The alert as a place for this UAV.
+    place: Place,
+    /// Cost of its current route (before the insertion).
+    old_cost: Option<fortune_plan::route::RouteCost>,
     uav: usize,
     /// Insertion index in its route.
     k: usize,
@@ -200,6 +204,7 @@ impl LegSource for View<'_> {
     }
 }
 
+#[derive(Clone)]
 pub struct Adjuster<'a> {
     pb: &'a Problem,
     method: OnlineMethod,
@@ -211,6 +216,7 @@ pub struct Adjuster<'a> {
     value: Vec<f64>,
     /// Accepted alerts: (data supply, requirement, value).
     alert_supply: HashMap<AlertId, (f64, f64, f64)>,
+
     legs: HashMap<(Place, Place), Leg>,
     stops: HashMap<Place, Stop>,
     rng: ChaCha8Rng,
@@ -233,6 +239,7 @@ impl<'a> Adjuster<'a> {
             supply: vec![0.0; pb.tasks.len()],
             value: vec![0.0; pb.tasks.len()],
             alert_supply: HashMap::new(),
+
             legs: HashMap::new(),
             stops: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
@@ -260,6 +267,7 @@ impl<'a> Adjuster<'a> {
 
     fn refresh_supply(&mut self) {
         let p = self.pb.params();
+
         self.supply.iter_mut().for_each(|s| *s = 0.0);
         let mut qsum = vec![0.0; self.pb.tasks.len()];
         for v in self.alert_supply.values_mut() {
@@ -476,11 +484,7 @@ impl<'a> Adjuster<'a> {
         let pb = self.pb;
         let p = pb.params();
         let m = pr.uav;
-        let place = Place::Alert {
-            alert: a.id.0,
-            uav: m as u32,
-        };
-        self.ensure_stop(a, m, place);
+        let place = self.alert_place(a, m);
         self.ensure_leg(pr.prev, place, LegEnd::Hover);
         if let Some(n) = self.routes[m].visits.get(pr.k).map(|v| v.place) {
             self.ensure_leg(place, n, LegEnd::Hover);
@@ -495,7 +499,10 @@ impl<'a> Adjuster<'a> {
         }
         let h = self.stops[&place].h;
         let u = &pb.scenario.uavs[m];
+        let old_cost = self.routes[m].cost(&view);
         Some(Cand {
+            place,
+            old_cost,
             uav: m,
             k: pr.k,
             speed,
@@ -530,18 +537,33 @@ impl<'a> Adjuster<'a> {
         cands
     }
 
-    fn ensure_stop(&mut self, a: &Alert, m: usize, place: Place) {
-        if !self.stops.contains_key(&place) {
-            let h = self.pb.collection_altitude_for(m, a.h);
-            self.stops.insert(
-                place,
-                Stop {
-                    pos: Point2::new(a.x, a.y),
-                    h,
-                    poi: None,
-                },
-            );
+    /// The alert as a place for UAV `m`: at `m`'s collection altitude, shared
+    /// by every UAV with the same altitude so that legs to and from it are
+    /// computed once (UAVs often start from the same depot or PoI).
+    fn alert_place(&mut self, a: &Alert, m: usize) -> Place {
+        let h = self.pb.collection_altitude_for(m, a.h);
+        let existing = self
+            .stops
+            .iter()
+            .filter(|(pl, s)| matches!(pl, Place::Alert { alert, .. } if *alert == a.id.0) && s.h == h)
+            .map(|(pl, _)| *pl)
+            .min();
+        if let Some(pl) = existing {
+            return pl;
         }
+        let place = Place::Alert {
+            alert: a.id.0,
+            uav: m as u32,
+        };
+        self.stops.insert(
+            place,
+            Stop {
+                pos: Point2::new(a.x, a.y),
+                h,
+                poi: None,
+            },
+        );
+        place
     }
 
     fn ensure_leg(&mut self, from: Place, to: Place, end: LegEnd) {
@@ -569,15 +591,12 @@ impl<'a> Adjuster<'a> {
         let pb = self.pb;
         let view = self.view();
         let old = &self.routes[c.uav];
-        let old_cost = old.cost(&view);
+        let old_cost = c.old_cost;
         let mut r = old.clone();
         let tail = r.visits.split_off(c.k);
         let wanted: Vec<u32> = tail.iter().map(|v| v.slots()).collect();
         r.visits.push(RouteVisit {
-            place: Place::Alert {
-                alert: a.id.0,
-                uav: c.uav as u32,
-            },
+            place: c.place,
             target: Target::Alert(a.id),
             task: TaskRef::Alert(a.id),
             window: (a.start, a.end),
@@ -661,19 +680,21 @@ impl<'a> Adjuster<'a> {
         let (g1, g2) = (p.gamma1, p.gamma2_per_j());
         let mut reward = a.reward;
         let mut cost = 0.0;
-        let mut lost: HashMap<TaskRef, f64> = HashMap::new();
+        let mut lost: Vec<(TaskRef, f64)> = Vec::new();
         for (&ci, &ni) in members.iter().zip(n) {
             let t = self.trial(a, ci, cands, ni)?;
             reward += p.delta_r * cands[ci].q * ni as f64;
             // C_fly + C_hov + energy part of C_dist, and C_eco.
             cost += g2 * t.d_energy + g1 * t.d_eco;
             for (task, mbit) in t.lost {
-                *lost.entry(task).or_default() += mbit;
+                match lost.iter_mut().find(|x| x.0 == task) {
+                    Some(x) => x.1 += mbit,
+                    None => lost.push((task, mbit)),
+                }
             }
         }
         // Plan disturbance: value of pre-planned tasks that drop below
         // their requirement (accepted alerts may not drop at all).
-        let mut lost: Vec<(TaskRef, f64)> = lost.into_iter().collect();
         lost.sort_by_key(|x| match x.0 {
             TaskRef::Offline(t) => (0, t as u32),
             TaskRef::Alert(a) => (1, a.0),

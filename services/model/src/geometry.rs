@@ -91,6 +91,14 @@ fn clip(a: f64, d: f64, lo: f64, hi: f64, t_lo: &mut f64, t_hi: &mut f64) -> boo
 /// Does the horizontal segment `a → b` pass through the open interior of
 /// `r` shrunk by `tol`?
 pub fn segment_hits_rect(a: Point2<f64>, b: Point2<f64>, r: &Rect, tol: f64) -> bool {
+    // Bounding-box rejection first: most pairs are far apart.
+    if a.x.max(b.x) <= r.x_min + tol
+        || a.x.min(b.x) >= r.x_max - tol
+        || a.y.max(b.y) <= r.y_min + tol
+        || a.y.min(b.y) >= r.y_max - tol
+    {
+        return false;
+    }
     let (mut t_lo, mut t_hi) = (0.0, 1.0);
     clip(
         a.x,
@@ -230,22 +238,13 @@ impl VisibilityGraph {
             return Some(Path2::straight(a, b));
         }
         let n = self.nodes.len();
-        // Dense Dijkstra over the corners, with `a` as the source and `b`
-        // reached from any corner that sees it.
+        // A* over the corners (straight-line distance to `b` is an admissible
+        // heuristic), with `a` as the source and `b` reached from any corner
+        // that sees it; visibility to `b` is tested only for settled corners.
         let mut best = vec![f64::INFINITY; n];
         let mut prev = vec![usize::MAX; n];
         let mut done = vec![false; n];
-        let to_b: Vec<f64> = self
-            .nodes
-            .iter()
-            .map(|&c| {
-                if self.is_free(c, b) {
-                    (b - c).norm()
-                } else {
-                    f64::INFINITY
-                }
-            })
-            .collect();
+        let h: Vec<f64> = self.nodes.iter().map(|&c| (b - c).norm()).collect();
         for (j, &c) in self.nodes.iter().enumerate() {
             if self.is_free(a, c) {
                 best[j] = (c - a).norm();
@@ -255,19 +254,20 @@ impl VisibilityGraph {
         let mut goal_from = usize::MAX;
         loop {
             let mut u = usize::MAX;
-            let mut du = f64::INFINITY;
+            let mut fu = f64::INFINITY;
             for j in 0..n {
-                if !done[j] && best[j] < du {
-                    du = best[j];
+                if !done[j] && best[j] + h[j] < fu {
+                    fu = best[j] + h[j];
                     u = j;
                 }
             }
-            if u == usize::MAX || du >= goal {
+            if u == usize::MAX || fu >= goal {
                 break;
             }
             done[u] = true;
-            if du + to_b[u] < goal {
-                goal = du + to_b[u];
+            let du = best[u];
+            if du + h[u] < goal && self.is_free(self.nodes[u], b) {
+                goal = du + h[u];
                 goal_from = u;
             }
             let row = &self.dist[u * n..(u + 1) * n];

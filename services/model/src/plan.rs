@@ -59,7 +59,10 @@ impl Segment {
         Point3::new(self.to[0], self.to[1], self.to[2])
     }
     pub fn horizontal_len(&self) -> f64 {
-        (self.to[0] - self.from[0]).hypot(self.to[1] - self.from[1])
+        // Coordinates are metres within a city map: no overflow to guard
+        // against, and `hypot` is several times slower.
+        let (dx, dy) = (self.to[0] - self.from[0], self.to[1] - self.from[1]);
+        (dx * dx + dy * dy).sqrt()
     }
     pub fn dh(&self) -> f64 {
         self.to[2] - self.from[2]

@@ -72,7 +72,11 @@ pub fn segment_energy(p: &Params, s: &Segment) -> f64 {
 /// Per-slot statistics over the horizon `0..T`; parts of segments outside
 /// the horizon are not counted here (the validator flags them).
 pub fn slot_stats(p: &Params, segments: &[Segment]) -> Vec<SlotStats> {
-    let n = p.slots as usize;
+    slot_stats_n(p, segments, p.slots as usize)
+}
+
+/// [`slot_stats`] over the first `n` slots.
+pub fn slot_stats_n(p: &Params, segments: &[Segment], n: usize) -> Vec<SlotStats> {
     let dt = p.dt_s;
     let mut out = vec![SlotStats::default(); n];
     for s in segments {

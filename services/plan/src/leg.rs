@@ -128,9 +128,7 @@ pub fn layout(p: &Params, g: &LegGeometry, v: f64) -> Option<LegProfile> {
     }
     let segments = build_segments(p, g, v, &dists);
     // Per-slot energy and eco through the same accounting the evaluator uses.
-    let mut local = p.clone();
-    local.slots = k + 1;
-    let stats = timeline::slot_stats(&local, &segments);
+    let stats = timeline::slot_stats_n(p, &segments, k as usize + 1);
     let energy_j = timeline::total_energy(p, &segments);
     let eco = stats.iter().map(|s| s.eco_penalty(p)).sum();
     Some(LegProfile {

@@ -20,6 +20,8 @@ const PLAN_EXTRA_INFLATE: f64 = 0.05;
 const CORNER_MARGIN: f64 = 1.0;
 /// Clearance above the tallest blocking roof for the `h_limit` candidate.
 const OVERFLY_MARGIN: f64 = 0.5;
+/// Step to which the current-or-target altitude candidate is rounded up.
+const CT_STEP_M: f64 = 10.0;
 
 #[derive(Debug, Error, PartialEq)]
 pub enum ProblemError {
@@ -403,7 +405,11 @@ fn best_leg(
         });
     }
     let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
-    let mut cands = vec![clamp(from.h.max(to.h))];
+    // h_ct is rounded up to whole CT_STEP_M metres: at most a few metres of
+    // extra climb, but few distinct altitude bands, so the visibility graphs
+    // of the bands are built once and shared by every leg (online legs too).
+    let h_ct = ((from.h.max(to.h) / CT_STEP_M).ceil() * CT_STEP_M).min(p.h_max);
+    let mut cands = vec![clamp(h_ct)];
     if let Some(top) = geo.tallest_on(from.pos, to.pos) {
         let h = top + OVERFLY_MARGIN;
         if h <= p.h_max {
@@ -412,42 +418,57 @@ fn best_leg(
     }
     cands.push(clamp(physics::h_eco(p)));
     cands.push(clamp(physics::h_mid(p)));
-    let mut best: Option<(f64, Leg)> = None;
-    for h in cands {
-        if best.as_ref().is_some_and(|(_, l)| l.h_cruise == h) {
-            continue;
-        }
-        let Some(path) = geo.path(from.pos, to.pos, h) else {
-            continue;
-        };
+    cands.dedup();
+    let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
+    let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
         let g = LegGeometry {
-            path: &path.points,
-            length: path.length,
+            path,
+            length,
             h_from: from.h,
             h_cruise: h,
             h_to: to.h,
             end,
         };
-        let profiles: Vec<Option<LegProfile>> =
-            p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect();
-        let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
-        let Some((cheapest, j)) = profiles
+        p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect()
+    };
+    let best_cost = |profiles: &[Option<LegProfile>]| {
+        profiles
             .iter()
             .enumerate()
             .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, cost(pr))))
             .min_by(|a, b| a.1.total_cmp(&b.1))
-        else {
+    };
+    // A detour is never shorter than the straight line, so the straight-line
+    // cost bounds each candidate from below: try the cheapest bound first
+    // and skip candidates that cannot win (saves most detour searches).
+    let straight = [from.pos, to.pos];
+    let mut bounded: Vec<(f64, usize, f64)> = cands
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &h)| best_cost(&layouts(&straight, straight_m, h)).map(|(_, j)| (j, i, h)))
+        .collect();
+    bounded.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut best: Option<(f64, Leg)> = None;
+    for (bound, _, h) in bounded {
+        if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
+            continue;
+        }
+        let Some(path) = geo.path(from.pos, to.pos, h) else {
+            continue;
+        };
+        let profiles = layouts(&path.points, path.length, h);
+        let Some((_, j)) = best_cost(&profiles) else {
             continue;
         };
         if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
             // Least energy (not least cost) is what the flight home uses.
-            let cheapest_energy = profiles
+            let cheapest = profiles
                 .iter()
                 .enumerate()
                 .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, pr.energy_j)))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map(|x| x.0)
-                .unwrap_or(cheapest);
+                .unwrap_or(0);
             best = Some((
                 j,
                 Leg {
@@ -455,7 +476,7 @@ fn best_leg(
                     path,
                     straight_m,
                     profiles,
-                    cheapest: cheapest_energy,
+                    cheapest,
                 },
             ));
         }

@@ -1,0 +1,58 @@
+//! Module C benchmark: one online decision on s3 (40 UAVs) from a fixed
+//! mid-mission fleet state (ES²A plan, every alert before slot 60 already
+//! decided), for the next 10 pending alerts; accepted and rejected alerts
+//! reported separately (a rejection can be cheap). Target: ≤ 200 µs median
+//! for an accepted one.
+//!
+//! Run: `cargo bench -p fortune-benches --bench adjust`.
+
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod};
+use fortune_model::presets::{self, Preset};
+use fortune_plan::opt::Stopping;
+use fortune_plan::route::Route;
+use fortune_plan::{Method, Problem};
+use std::hint::black_box;
+
+fn decision(c: &mut Criterion) {
+    let sc = presets::generate(Preset::S3, 1, None).expect("preset");
+    let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+    let off = fortune_plan::run(&pb, Method::Es2a, 1, &Stopping::default(), &mut |_| {});
+    let mut adj = Adjuster::new(&pb, Route::from_decoded(&pb, &off.decoded), OnlineMethod::Greedy, AdjusterConfig::default(), 1);
+    let mid = 60;
+    for a in sc.alerts.iter().filter(|a| a.start < mid) {
+        adj.decide(a, a.start.max(sc.params.t0));
+    }
+    let pending: Vec<_> = sc.alerts.iter().filter(|a| a.start >= mid).take(10).cloned().collect();
+    let (mut accepted, mut rejected) = (Vec::new(), Vec::new());
+    for a in &pending {
+        let mut probe = adj.clone();
+        if probe.decide(a, a.start).accepted() {
+            accepted.push(a.clone());
+        } else {
+            rejected.push(a.clone());
+        }
+    }
+    eprintln!("s3 at slot {mid}: {} pending alerts, {} accepted, {} rejected", pending.len(), accepted.len(), rejected.len());
+    let mut g = c.benchmark_group("module_c_decision_s3");
+    for (name, list) in [("accepted", &accepted), ("rejected", &rejected)] {
+        if list.is_empty() {
+            continue;
+        }
+        let mut i = 0;
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || {
+                    i = (i + 1) % list.len();
+                    (adj.clone(), list[i].clone())
+                },
+                |(mut adj, a)| black_box(adj.decide(&a, a.start)),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, decision);
+criterion_main!(benches);
