@@ -216,6 +216,8 @@ pub struct Adjuster<'a> {
     value: Vec<f64>,
     /// Accepted alerts: (data supply, requirement, value).
     alert_supply: HashMap<AlertId, (f64, f64, f64)>,
+    /// Least propulsion energy per metre over the speed levels, J/m.
+    j_per_m_min: f64,
 
     legs: HashMap<(Place, Place), Leg>,
     stops: HashMap<Place, Stop>,
@@ -239,7 +241,12 @@ impl<'a> Adjuster<'a> {
             supply: vec![0.0; pb.tasks.len()],
             value: vec![0.0; pb.tasks.len()],
             alert_supply: HashMap::new(),
-
+            j_per_m_min: pb
+                .params()
+                .speeds
+                .iter()
+                .map(|&v| physics::power_w(pb.params(), v) / v)
+                .fold(f64::INFINITY, f64::min),
             legs: HashMap::new(),
             stops: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
@@ -455,6 +462,15 @@ impl<'a> Adjuster<'a> {
             let start = free.unwrap_or(now).max(now);
             let est = start + (dist / (p.v_max() * dt)).ceil() as u32 + 1;
             if est > a.end {
+                continue;
+            }
+            // Sound energy bound: what it has used by then, one collecting
+            // slot, and the straight line to the alert and home at the most
+            // economical speed (dropping later visits can only save energy).
+            let home = self.view().stop(Place::Stop(pb.end_stop[m])).pos;
+            let used = r.prefix_energy(&self.view(), k).unwrap_or(f64::INFINITY);
+            let lb = used + pb.hover_slot_j + self.j_per_m_min * (dist + (home - apos).norm());
+            if lb > pb.scenario.uavs[m].battery_j {
                 continue;
             }
             pre.push(Pre {

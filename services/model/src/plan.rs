@@ -127,7 +127,10 @@ impl Plan {
     pub fn from_json(text: &str) -> Result<Self, PlanError> {
         let de = &mut serde_json::Deserializer::from_str(text);
         serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
+            // serde_path_to_error writes "?" for a segment it could not name
+            // (e.g. inside a truncated object): report the known parent.
+            let raw = e.path().to_string();
+            let path = raw.trim_end_matches('?').trim_end_matches('.').to_string();
             let inner = e.into_inner();
             PlanError::Parse {
                 path: if path.is_empty() { ".".into() } else { path },

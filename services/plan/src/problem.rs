@@ -25,6 +25,14 @@ const CT_STEP_M: f64 = 10.0;
 
 #[derive(Debug, Error, PartialEq)]
 pub enum ProblemError {
+    /// The slot layout of legs (vertical changes at the start and end of a
+    /// leg, C5 on slot averages) needs slots long enough to climb from the
+    /// ground to `h_max` and to change the vertical slot average from a full
+    /// climb to a full descent within `max_dv_h`.
+    #[error(
+        "the planner needs params.dt_s >= {min_dt_s:.1} s (h_max / v_vertical and 2·h_max / max_dv_h), got {dt_s} s"
+    )]
+    UnsupportedSlotLength { dt_s: f64, min_dt_s: f64 },
     #[error("task {task} targets {target:?}, which is not a PoI of the scenario")]
     BadTask { task: usize, target: Target },
 }
@@ -94,6 +102,11 @@ impl Problem {
     /// Precompute for `tasks` (the scenario's offline tasks, or tasks on
     /// forecast windows). Every task must target a PoI.
     pub fn new(sc: &Scenario, tasks: Vec<Task>) -> Result<Self, ProblemError> {
+        let p = &sc.params;
+        let min_dt_s = (p.h_max / p.v_vertical).max(2.0 * p.h_max / p.max_dv_h);
+        if p.dt_s + 1e-9 < min_dt_s {
+            return Err(ProblemError::UnsupportedSlotLength { dt_s: p.dt_s, min_dt_s });
+        }
         for (i, t) in tasks.iter().enumerate() {
             if !matches!(t.target, Target::Poi(p) if p.idx() < sc.pois.len()) {
                 return Err(ProblemError::BadTask {

@@ -137,6 +137,23 @@ impl Route {
         }
     }
 
+    /// Energy of the first `k` visits (their legs, waits and collection), J:
+    /// what the UAV has used when it is free after visit `k − 1`.
+    pub fn prefix_energy(&self, legs: &dyn LegSource, k: usize) -> Option<f64> {
+        let pb = legs.problem();
+        let hover = pb.hover_slot_j;
+        let mut energy = 0.0;
+        for (i, v) in self.visits.iter().take(k).enumerate() {
+            let (prev, free) = self.before(pb, i);
+            if let Some(free) = free {
+                energy += hover * v.depart.saturating_sub(free) as f64;
+            }
+            let prof = legs.leg(prev, v.place)?.profiles[v.speed].as_ref()?;
+            energy += prof.energy_j + hover * (v.first - v.arrive + v.slots()) as f64;
+        }
+        Some(energy)
+    }
+
     /// Energy and eco penalty of the whole route, or `None` if a leg is
     /// missing.
     pub fn cost(&self, legs: &dyn LegSource) -> Option<RouteCost> {

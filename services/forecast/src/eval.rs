@@ -1,0 +1,227 @@
+//! Test-split MSE of a forecaster on the Basel data, reproducing
+//! `tools/forecast/export.py` / fcommon (`windows_for_split`,
+//! `last_day_windows`, `busy_series`, `mse`):
+//!
+//! * **(a)** every test day (day index ≥ n_train + n_val) that is not an
+//!   outage and whose previous calendar day is present and not an outage,
+//!   origins 72, 80, …, 248;
+//! * **(b)** the 06:00 window of each series' last day unless it is an
+//!   outage, with the previous-day fallback where needed;
+//! * **busy** subsets: series with ≥ 8 days, no outage on the last day, and
+//!   a mean ≥ 10 over steps 72..112 of the non-outage days before the last;
+//! * MSE = mean over windows and the 40 steps of `(y_pred − y_true)²` with
+//!   `y_true = f32(norm(count))` (Python stores targets as float32);
+//! * also `val` (validation days, same origins as (a)) for comparison with
+//!   `metrics.json`.
+//!
+//! Series are grouped by the `series` column of `flows_5min.csv`, as
+//! fcommon does (two ids cover two campaigns each and stay one series with
+//! a calendar gap).
+
+use crate::features::{DayRef, SeriesStats, build_features, n_train, n_val, parse_iso_date, usable_prev};
+use crate::{ForecastError, ForecastInput, Forecaster, L_PRED, PLANNER_ORIGIN};
+use fortune_model::flows::{HORIZON_START_STEP, HORIZON_STEPS, STEPS_PER_DAY, is_outage_day};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Origin stride of the validation and (a) windows.
+pub const EVAL_STRIDE: usize = 8;
+const FLOWS_FILE: &str = "flows_5min.csv";
+
+/// One MSE figure and the number of windows it averages over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct MseStat {
+    pub mse: f64,
+    pub windows: usize,
+}
+
+/// The model-card figures of one forecaster (keys as in `metrics.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EvalStats {
+    pub forecaster: String,
+    pub val: MseStat,
+    pub val_busy: MseStat,
+    /// (a)
+    pub test_all: MseStat,
+    pub test_all_busy: MseStat,
+    /// (b)
+    pub test_last_0600: MseStat,
+    pub test_last_0600_busy: MseStat,
+    /// (b) windows that used the previous-day fallback.
+    pub last_day_fallback_count: usize,
+    pub n_series: usize,
+    pub n_busy_series: usize,
+}
+
+struct Series {
+    days: Vec<(i64, u8, Vec<f64>)>,
+}
+
+/// Parse `flows_5min.csv` into series sorted by name, days by date.
+fn load_flows(flows_csv: &str) -> Result<Vec<Series>, ForecastError> {
+    let csv_err = |line: usize, msg: String| ForecastError::Csv {
+        file: FLOWS_FILE,
+        line,
+        msg,
+    };
+    let mut lines = flows_csv.lines().enumerate();
+    let (_, header) = lines.next().ok_or_else(|| csv_err(1, "empty file".into()))?;
+    let cols: Vec<&str> = header.trim_end_matches('\r').split(',').collect();
+    if cols.len() != 3 + STEPS_PER_DAY || cols[..3] != ["series", "date", "isoweekday"] {
+        return Err(csv_err(1, "header must be series,date,isoweekday,s000..s287".into()));
+    }
+    let mut by_name: BTreeMap<String, Vec<(i64, u8, Vec<f64>)>> = BTreeMap::new();
+    for (i, line) in lines {
+        let ln = i + 1;
+        let line = line.trim_end_matches('\r');
+        if line.is_empty() {
+            continue;
+        }
+        // Series ids and dates hold no commas or quotes, so a plain split
+        // is exact for this file.
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != cols.len() {
+            return Err(csv_err(ln, format!("{} fields, expected {}", f.len(), cols.len())));
+        }
+        let day = parse_iso_date(f[1]).ok_or_else(|| csv_err(ln, format!("bad date {:?}", f[1])))?;
+        let wd: u8 = f[2]
+            .parse()
+            .ok()
+            .filter(|w| (1..=7).contains(w))
+            .ok_or_else(|| csv_err(ln, format!("bad isoweekday {:?}", f[2])))?;
+        let mut counts = Vec::with_capacity(STEPS_PER_DAY);
+        for (k, v) in f[3..].iter().enumerate() {
+            let c: f64 = v
+                .parse()
+                .ok()
+                .filter(|c: &f64| c.is_finite() && *c >= 0.0)
+                .ok_or_else(|| csv_err(ln, format!("s{k:03}: {v:?} is not a count >= 0")))?;
+            counts.push(c);
+        }
+        by_name.entry(f[0].to_string()).or_default().push((day, wd, counts));
+    }
+    let mut out = Vec::with_capacity(by_name.len());
+    for (name, mut days) in by_name {
+        days.sort_by_key(|d| d.0);
+        if days.windows(2).any(|w| w[0].0 == w[1].0) {
+            return Err(csv_err(0, format!("series {name:?} has two rows for one date")));
+        }
+        out.push(Series { days });
+    }
+    Ok(out)
+}
+
+#[derive(Default)]
+struct Acc {
+    inputs: Vec<ForecastInput>,
+    targets: Vec<[f64; L_PRED]>,
+    busy: Vec<bool>,
+}
+
+impl Acc {
+    fn push(&mut self, input: ForecastInput, stats: &SeriesStats, day: &DayRef, o: usize, busy: bool) {
+        // Python keeps targets as float32.
+        let t = std::array::from_fn(|h| stats.norm(day.counts[o + h]) as f32 as f64);
+        self.inputs.push(input);
+        self.targets.push(t);
+        self.busy.push(busy);
+    }
+
+    fn score<F: Forecaster + ?Sized>(&self, f: &F) -> Result<(MseStat, MseStat), ForecastError> {
+        let preds = f.predict(&self.inputs)?;
+        let (mut all, mut busy) = ((0.0, 0usize), (0.0, 0usize));
+        for ((p, t), &b) in preds.iter().zip(&self.targets).zip(&self.busy) {
+            let se: f64 = p.iter().zip(t).map(|(p, t)| (p - t) * (p - t)).sum();
+            all = (all.0 + se, all.1 + 1);
+            if b {
+                busy = (busy.0 + se, busy.1 + 1);
+            }
+        }
+        let stat = |(s, n): (f64, usize)| MseStat {
+            mse: if n == 0 { f64::NAN } else { s / (n * L_PRED) as f64 },
+            windows: n,
+        };
+        Ok((stat(all), stat(busy)))
+    }
+}
+
+/// export.py `busy_series`.
+fn is_busy(days: &[DayRef]) -> bool {
+    let n = days.len();
+    if n < 8 || is_outage_day(days[n - 1].counts) {
+        return false;
+    }
+    let hist: Vec<&DayRef> = days[..n - 1].iter().filter(|d| !is_outage_day(d.counts)).collect();
+    if hist.is_empty() {
+        return false;
+    }
+    let h = HORIZON_START_STEP..HORIZON_START_STEP + HORIZON_STEPS;
+    let sum: f64 = hist.iter().flat_map(|d| d.counts[h.clone()].iter()).sum();
+    sum / (hist.len() * HORIZON_STEPS) as f64 >= 10.0
+}
+
+/// Validation, test (a) and test (b) MSE of `forecaster` on the Basel data.
+///
+/// `_series_csv` (`series.csv`) is accepted for symmetry with the `basel`
+/// preset loader but not needed: like fcommon, series are the distinct
+/// values of the `series` column of `flows_csv`.
+pub fn evaluate_test_split<F: Forecaster + ?Sized>(
+    _series_csv: &str,
+    flows_csv: &str,
+    forecaster: &F,
+) -> Result<EvalStats, ForecastError> {
+    let series = load_flows(flows_csv)?;
+    let (mut val, mut a, mut b) = (Acc::default(), Acc::default(), Acc::default());
+    let mut fallback = 0;
+    let mut n_busy = 0;
+    for s in &series {
+        let days: Vec<DayRef> = s
+            .days
+            .iter()
+            .map(|(d, w, c)| DayRef {
+                day: *d,
+                isoweekday: *w,
+                counts: c,
+            })
+            .collect();
+        let n = days.len();
+        let stats = SeriesStats::from_days(&days, n)?;
+        let busy = is_busy(&days);
+        n_busy += usize::from(busy);
+        let first_test = n_train(n) + n_val(n);
+        for (i, d) in days.iter().enumerate() {
+            if i < n_train(n) || is_outage_day(d.counts) {
+                continue;
+            }
+            let Some(prev) = usable_prev(&days, i) else {
+                continue;
+            };
+            let acc = if i < first_test { &mut val } else { &mut a };
+            for o in (PLANNER_ORIGIN..=STEPS_PER_DAY - L_PRED).step_by(EVAL_STRIDE) {
+                acc.push(build_features(&stats, d, Some(prev), o)?, &stats, d, o, busy);
+            }
+        }
+        let last = &days[n - 1];
+        if !is_outage_day(last.counts) {
+            let prev = usable_prev(&days, n - 1);
+            fallback += usize::from(prev.is_none());
+            let inp = build_features(&stats, last, prev, PLANNER_ORIGIN)?;
+            b.push(inp, &stats, last, PLANNER_ORIGIN, busy);
+        }
+    }
+    let (val, val_busy) = val.score(forecaster)?;
+    let (test_all, test_all_busy) = a.score(forecaster)?;
+    let (test_last_0600, test_last_0600_busy) = b.score(forecaster)?;
+    Ok(EvalStats {
+        forecaster: forecaster.name().to_string(),
+        val,
+        val_busy,
+        test_all,
+        test_all_busy,
+        test_last_0600,
+        test_last_0600_busy,
+        last_day_fallback_count: fallback,
+        n_series: series.len(),
+        n_busy_series: n_busy,
+    })
+}
