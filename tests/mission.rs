@@ -40,16 +40,29 @@ fn mission(sc: &Scenario, offline: Method, online: OnlineMethod, seed: u64) -> M
     .expect("mission runs")
 }
 
+/// The real Basel data (`../shared/data/basel-radar`), required under CI.
+fn basel_data() -> Option<presets::BaselData> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/basel-radar");
+    match (std::fs::read_to_string(dir.join("series.csv")), std::fs::read_to_string(dir.join("flows_5min.csv"))) {
+        (Ok(s), Ok(f)) => Some(presets::BaselData::from_csv(&s, &f).expect("Basel data parses")),
+        _ if std::env::var_os("CI").is_some() => panic!("{} is missing", dir.display()),
+        _ => {
+            eprintln!("skipping basel: {} not found", dir.display());
+            None
+        }
+    }
+}
+
 #[test]
 fn every_offline_and_online_combination_flies_without_violation() {
-    for preset in [
-        Preset::S1,
-        Preset::S2,
-        Preset::S3,
-        Preset::Stress,
-        Preset::City,
-    ] {
-        let sc = presets::generate(preset, 21, None).unwrap();
+    let mut scenarios: Vec<(Preset, Scenario)> = [Preset::S1, Preset::S2, Preset::S3, Preset::Stress, Preset::City]
+        .into_iter()
+        .map(|p| (p, presets::generate(p, 21, None).unwrap()))
+        .collect();
+    if let Some(data) = basel_data() {
+        scenarios.push((Preset::Basel, presets::generate(Preset::Basel, 21, Some(&data)).unwrap()));
+    }
+    for (preset, sc) in scenarios {
         for offline in Method::ALL {
             for online in OnlineMethod::ALL {
                 let r = mission(&sc, offline, online, 3);
