@@ -18,12 +18,24 @@ fn decision(c: &mut Criterion) {
     let sc = presets::generate(Preset::S3, 1, None).expect("preset");
     let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
     let off = fortune_plan::run(&pb, Method::Es2a, 1, &Stopping::default(), &mut |_| {});
-    let mut adj = Adjuster::new(&pb, Route::from_decoded(&pb, &off.decoded), OnlineMethod::Greedy, AdjusterConfig::default(), 1);
+    let mut adj = Adjuster::new(
+        &pb,
+        Route::from_decoded(&pb, &off.decoded),
+        OnlineMethod::Greedy,
+        AdjusterConfig::default(),
+        1,
+    );
     let mid = 60;
     for a in sc.alerts.iter().filter(|a| a.start < mid) {
         adj.decide(a, a.start.max(sc.params.t0));
     }
-    let pending: Vec<_> = sc.alerts.iter().filter(|a| a.start >= mid).take(10).cloned().collect();
+    let pending: Vec<_> = sc
+        .alerts
+        .iter()
+        .filter(|a| a.start >= mid)
+        .take(10)
+        .cloned()
+        .collect();
     let (mut accepted, mut rejected) = (Vec::new(), Vec::new());
     for a in &pending {
         let mut probe = adj.clone();
@@ -33,7 +45,12 @@ fn decision(c: &mut Criterion) {
             rejected.push(a.clone());
         }
     }
-    eprintln!("s3 at slot {mid}: {} pending alerts, {} accepted, {} rejected", pending.len(), accepted.len(), rejected.len());
+    eprintln!(
+        "s3 at slot {mid}: {} pending alerts, {} accepted, {} rejected",
+        pending.len(),
+        accepted.len(),
+        rejected.len()
+    );
     let mut g = c.benchmark_group("module_c_decision_s3");
     for (name, list) in [("accepted", &accepted), ("rejected", &rejected)] {
         if list.is_empty() {

@@ -554,7 +554,6 @@ fn help_exits_zero() {
 }
 
 #[test]
-#[ignore = "BUG: subcommand --help texts (scenario, scenario check, plan, evaluate, validate, experiment) never mention units; only `fortune --help` does"]
 fn every_subcommand_help_mentions_units() {
     let missing: Vec<String> = SUBCOMMANDS
         .iter()
@@ -616,4 +615,48 @@ fn es2a_plans_do_not_depend_on_threads() {
         &p,
     ]);
     assert_ne!(std::fs::read(&p).unwrap(), plans[0].0);
+}
+
+#[test]
+fn plan_on_forecast_windows_is_scored_on_true_ones() {
+    let dir = TempDir::new("forecast");
+    let f = dir.arg("city.json");
+    ok(&["scenario", "--preset", "city", "--seed", "1", "-o", &f]);
+    for fc in ["transformer", "lstm", "seasonal_naive", "oracle"] {
+        let p = dir.arg(&format!("plan-{fc}.json"));
+        let r = ok(&[
+            "plan",
+            "--scenario",
+            &f,
+            "--forecast",
+            fc,
+            "--budget",
+            "300",
+            "--seed",
+            "2",
+            "-o",
+            &p,
+            "--json",
+        ]);
+        let m = one_json_object(&r);
+        assert_eq!(m["forecast"], json!(fc));
+        assert_eq!(m["violations"], json!(0));
+        assert_eq!(
+            m["tasks_type_i_ii"],
+            json!(20),
+            "{fc}: scored on the 20 true tasks"
+        );
+    }
+    // A scenario without histories cannot be forecast.
+    let s1 = dir.arg("s1.json");
+    ok(&["scenario", "--preset", "s1", "--seed", "1", "-o", &s1]);
+    let r = fortune(&[
+        "plan",
+        "--scenario",
+        &s1,
+        "--forecast",
+        "transformer",
+        "--json",
+    ]);
+    assert_eq!(r.code, 2, "{r:?}");
 }

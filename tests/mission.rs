@@ -42,8 +42,12 @@ fn mission(sc: &Scenario, offline: Method, online: OnlineMethod, seed: u64) -> M
 
 /// The real Basel data (`../shared/data/basel-radar`), required under CI.
 fn basel_data() -> Option<presets::BaselData> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/basel-radar");
-    match (std::fs::read_to_string(dir.join("series.csv")), std::fs::read_to_string(dir.join("flows_5min.csv"))) {
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/basel-radar");
+    match (
+        std::fs::read_to_string(dir.join("series.csv")),
+        std::fs::read_to_string(dir.join("flows_5min.csv")),
+    ) {
         (Ok(s), Ok(f)) => Some(presets::BaselData::from_csv(&s, &f).expect("Basel data parses")),
         _ if std::env::var_os("CI").is_some() => panic!("{} is missing", dir.display()),
         _ => {
@@ -55,12 +59,21 @@ fn basel_data() -> Option<presets::BaselData> {
 
 #[test]
 fn every_offline_and_online_combination_flies_without_violation() {
-    let mut scenarios: Vec<(Preset, Scenario)> = [Preset::S1, Preset::S2, Preset::S3, Preset::Stress, Preset::City]
-        .into_iter()
-        .map(|p| (p, presets::generate(p, 21, None).unwrap()))
-        .collect();
+    let mut scenarios: Vec<(Preset, Scenario)> = [
+        Preset::S1,
+        Preset::S2,
+        Preset::S3,
+        Preset::Stress,
+        Preset::City,
+    ]
+    .into_iter()
+    .map(|p| (p, presets::generate(p, 21, None).unwrap()))
+    .collect();
     if let Some(data) = basel_data() {
-        scenarios.push((Preset::Basel, presets::generate(Preset::Basel, 21, Some(&data)).unwrap()));
+        scenarios.push((
+            Preset::Basel,
+            presets::generate(Preset::Basel, 21, Some(&data)).unwrap(),
+        ));
     }
     for (preset, sc) in scenarios {
         for offline in Method::ALL {
@@ -189,7 +202,7 @@ fn an_alert_worth_nothing_is_rejected_for_its_net_benefit() {
     let r = mission(&sc, Method::Disg, OnlineMethod::Greedy, 1);
     match &r.alerts[0].decision.decision {
         Decision::Rejected {
-            reason: RejectReason::NotWorthIt,
+            code: RejectReason::NotWorthIt,
             delta_j: Some(dj),
         } => assert!(*dj <= 0.0),
         d => panic!("expected NotWorthIt, got {d:?}"),
@@ -224,7 +237,7 @@ fn infeasible_alerts_are_rejected_with_the_reason() {
         }
         let r = mission(&sc, Method::Disg, OnlineMethod::Greedy, 1);
         match &r.alerts[0].decision.decision {
-            Decision::Rejected { reason, .. } => assert_eq!(*reason, want),
+            Decision::Rejected { code, .. } => assert_eq!(*code, want),
             d => panic!("expected {want:?}, got {d:?}"),
         }
     }
@@ -311,7 +324,7 @@ fn malformed_alerts_are_rejected_and_the_rest_still_run() {
             matches!(
                 d.decision,
                 Decision::Rejected {
-                    reason: RejectReason::Invalid(_),
+                    code: RejectReason::Invalid(_),
                     ..
                 }
             ),
@@ -359,4 +372,12 @@ fn the_fleet_refuses_to_rewrite_the_past() {
         }
     }
     let _ = UavId(0);
+}
+
+#[test]
+fn a_mission_record_reads_back() {
+    let sc = presets::generate(Preset::S1, 2, None).unwrap();
+    let r = mission(&sc, Method::Disg, OnlineMethod::Greedy, 1);
+    let back: MissionRecord = serde_json::from_str(&r.to_json()).expect("record parses");
+    assert_eq!(back.without_timings(), r.without_timings());
 }

@@ -1708,7 +1708,10 @@ fn evaluator_and_validator_handle_unusual_parameters() {
         if let Err(e) = Problem::new(&sc, sc.offline_tasks()) {
             // Parameters the planner cannot lay legs out for are refused
             // with a typed error, never planned invalidly.
-            assert!(matches!(e, fortune_plan::ProblemError::UnsupportedSlotLength { .. }), "{name}: {e}");
+            assert!(
+                matches!(e, fortune_plan::ProblemError::UnsupportedSlotLength { .. }),
+                "{name}: {e}"
+            );
             continue;
         }
         let plan = disg(&sc);
@@ -1733,7 +1736,10 @@ fn short_slots_are_refused_long_ones_planned_validly() {
         let sc = s1_tweaked(|s| s.params.dt_s = dt);
         let err = Problem::new(&sc, sc.offline_tasks()).err();
         assert!(
-            matches!(err, Some(fortune_plan::ProblemError::UnsupportedSlotLength { .. })),
+            matches!(
+                err,
+                Some(fortune_plan::ProblemError::UnsupportedSlotLength { .. })
+            ),
             "dt_s = {dt}: {err:?}"
         );
     }
@@ -1741,7 +1747,12 @@ fn short_slots_are_refused_long_ones_planned_validly() {
         let sc = s1_tweaked(|s| s.params.dt_s = dt);
         let plan = disg(&sc);
         let v = validate::validate(&sc, &plan);
-        assert!(v.is_empty(), "dt_s = {dt}: {} violations, first: {}", v.len(), v[0]);
+        assert!(
+            v.is_empty(),
+            "dt_s = {dt}: {} violations, first: {}",
+            v.len(),
+            v[0]
+        );
     }
 }
 

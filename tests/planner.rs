@@ -182,3 +182,40 @@ fn a_uav_that_cannot_reach_home_is_not_used() {
     assert!(out.plan.uavs.is_empty());
     assert_eq!(out.fitness, 0.0);
 }
+
+#[test]
+fn forecast_windows_replace_only_type_ii_tasks() {
+    use fortune_model::{PoiKind, TaskKind};
+    let sc = scenario(Preset::City, 1);
+    let n_type1 = sc.pois.iter().filter(|p| p.kind == PoiKind::TypeI).count();
+    // No Type-II windows given: every Type-I task is still there, no Type-II.
+    let none = sc.tasks_with_windows(&[]);
+    assert_eq!(none.len(), n_type1);
+    assert!(none.iter().all(|t| t.kind == TaskKind::TypeI));
+    // The true windows reproduce the offline tasks.
+    let truth: Vec<_> = sc.pois.iter().map(|p| (p.id, p.windows.clone())).collect();
+    assert_eq!(sc.tasks_with_windows(&truth), sc.offline_tasks());
+    // Planning on shifted windows is still valid, and scored on the true ones.
+    let shifted: Vec<_> = sc
+        .pois
+        .iter()
+        .filter(|p| p.kind == PoiKind::TypeII)
+        .map(|p| {
+            (
+                p.id,
+                p.windows
+                    .iter()
+                    .map(|[s, e]| [s + 10, (e + 10).min(199)])
+                    .collect(),
+            )
+        })
+        .collect();
+    let problem = Problem::new(&sc, sc.tasks_with_windows(&shifted)).unwrap();
+    let out = fortune_plan::run(&problem, Method::Es2a, 1, &small_budget(), &mut |_| {});
+    assert!(validate(&sc, &out.plan).is_empty());
+    let ev = evaluate(&sc, &out.plan);
+    assert!(
+        ev.off_f2 <= out.fitness + 1e-9,
+        "true-window score cannot beat the planner's own estimate here"
+    );
+}

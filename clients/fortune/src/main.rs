@@ -5,6 +5,8 @@
 //! message says what is wrong and where); 3 an internal failure.
 
 mod experiment;
+mod figures;
+mod forecast;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -21,6 +23,11 @@ use std::fmt;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// Shown under every subcommand's help.
+const UNITS: &str = "Units: metres (positions, altitudes), seconds (segment times), m/s (speeds), \
+joules (energy, battery), megabits (data); rewards are dimensionless; time is counted in slots of \
+params.dt_s seconds (60 s by default) and windows are inclusive slot ranges.";
 
 #[derive(Parser)]
 #[command(
@@ -44,25 +51,41 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Generate a seeded preset scenario (same seed ⇒ identical file), or check a scenario file.
+    #[command(after_help = UNITS)]
     Scenario(ScenarioArgs),
     /// Score a plan against the scenario's true windows: per-task data, rewards, eco penalty,
     /// R_net, OffF2 and OffTCR.
+    #[command(after_help = UNITS)]
     Evaluate(EvalArgs),
     /// Check a plan against C1–C5 and the rules of SPEC §1. Exit 0: no violation; 1: violations
     /// (listed); 2: bad input.
+    #[command(after_help = UNITS)]
     Validate(EvalArgs),
     /// Plan all UAVs offline with ES²A or a baseline (same decoder, same decoder-call budget).
+    #[command(after_help = UNITS)]
     Plan(PlanArgs),
-    /// Run the offline comparison (every method on several presets and seeds) and write
-    /// results.md and results.csv.
+    /// Run an experiment suite: `offline` (every offline method on several presets and seeds)
+    /// or `paper` (the paper's evaluation: offline and online methods, tables and figures);
+    /// writes results.md, results.csv (and figures for `paper`).
+    #[command(after_help = UNITS)]
     Experiment(experiment::ExperimentArgs),
     /// Run a whole mission in lock-step: offline plan, then Type-III alerts decided slot by
     /// slot by the online method, realised trajectories scored against ground truth (OffF2,
     /// OffTCR, F3TSR, PrcNR).
+    #[command(after_help = UNITS)]
     Mission(MissionArgs),
-    /// The embedded default end to end: generate the `city` preset (no data files needed), plan
-    /// it with ES²A, validate and score the plan, print the metrics.
+    /// The embedded default end to end: generate the `city` preset (no data files needed),
+    /// forecast its Type-II windows with the embedded Transformer, plan with ES²A on them,
+    /// validate and score the plan on the true windows, print the metrics.
+    #[command(after_help = UNITS)]
     Demo(DemoArgs),
+    /// Draw figures (PNG and SVG): `plot mission RECORD --scenario FILE -o DIR` draws the 3D
+    /// paths and the altitude over time of the four UAVs with the most collecting time.
+    #[command(after_help = UNITS)]
+    Plot(figures::PlotArgs),
+    /// Module A: evaluate the forecasters on the Basel test split (`forecast eval`).
+    #[command(after_help = UNITS)]
+    Forecast(forecast::ForecastArgs),
 }
 
 #[derive(Args)]
@@ -86,6 +109,13 @@ struct MissionArgs {
     budget: Option<u64>,
     #[arg(long)]
     threads: Option<usize>,
+    /// Type-II windows the offline planner sees (default: transformer when the scenario carries
+    /// observation histories, else oracle); the mission is always scored on the true windows.
+    #[arg(long, value_enum)]
+    forecast: Option<forecast::ForecastChoice>,
+    /// Folder with transformer.onnx / lstm.onnx (default: the embedded models).
+    #[arg(long)]
+    models: Option<PathBuf>,
     /// Write the mission record (JSON) here.
     #[arg(short, long)]
     out: Option<PathBuf>,
@@ -131,6 +161,7 @@ struct ScenarioArgs {
 #[derive(Subcommand)]
 enum ScenarioAction {
     /// Check a scenario file: exit 0 if valid, 2 if not (the message names the first bad field).
+    #[command(after_help = UNITS)]
     Check {
         file: PathBuf,
         /// Print the verdict as JSON on stdout.
@@ -177,6 +208,14 @@ struct PlanArgs {
     /// Write the convergence trace (generation, calls, best, mean, diversity) as CSV.
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Type-II windows to plan on: transformer | lstm | seasonal_naive | persistence | oracle
+    /// (default: transformer when the scenario carries observation histories, else oracle).
+    /// Plans are always scored on the true windows.
+    #[arg(long, value_enum)]
+    forecast: Option<forecast::ForecastChoice>,
+    /// Folder with transformer.onnx / lstm.onnx (default: the models embedded in the binary).
+    #[arg(long)]
+    models: Option<PathBuf>,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -199,6 +238,14 @@ pub fn bad(msg: impl Into<String>) -> anyhow::Error {
 }
 
 fn main() -> ExitCode {
+    // Like other Unix tools, stop quietly when the reader of stdout goes away
+    // (`fortune validate ... | head`) instead of panicking on EPIPE.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread
+    // starts has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let level = match cli.verbose {
         0 => "warn",
@@ -219,6 +266,8 @@ fn main() -> ExitCode {
         Cmd::Experiment(a) => experiment::run(a),
         Cmd::Demo(a) => cmd_demo(a),
         Cmd::Mission(a) => cmd_mission(a),
+        Cmd::Forecast(a) => forecast::run(a),
+        Cmd::Plot(a) => figures::run_plot(a),
     };
     match r {
         Ok(code) => code,
@@ -497,7 +546,8 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let stop = stopping(a.budget, a.generations)?;
     let pool = thread_pool(a.threads)?;
-    let problem = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
+    let (tasks, windows_from) = forecast::planning_tasks(&sc, a.forecast, a.models.as_deref())?;
+    let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let pb = progress_bar(stop.max_calls, a.method.name());
     let out = pool.install(|| {
         fortune_plan::run(&problem, a.method, a.seed, &stop, &mut |g| {
@@ -530,6 +580,7 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     v["generations"] = json!(out.generations);
     v["runtime_s"] = json!(out.runtime.as_secs_f64());
     v["threads"] = json!(pool.current_num_threads());
+    v["forecast"] = json!(windows_from);
     v["plan"] = json!(a.out.as_ref().map(|p| p.display().to_string()));
     v["trace"] = json!(a.trace.as_ref().map(|p| p.display().to_string()));
     if a.json {
@@ -575,6 +626,8 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         threads: a.threads,
         out: Some(plan_path),
         trace: Some(a.out.join("trace.csv")),
+        forecast: None,
+        models: None,
         json: a.json,
     })
 }
@@ -647,7 +700,7 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     };
     let pool = thread_pool(a.threads)?;
     let pb = progress_bar(cfg.stop.max_calls, a.offline.name());
-    let tasks = sc.offline_tasks();
+    let (tasks, windows_from) = forecast::planning_tasks(&sc, a.forecast, a.models.as_deref())?;
     let rec = pool
         .install(|| {
             fortune_fleet::mission::run_mission(&sc, tasks, &cfg, &mut |g| {
@@ -659,7 +712,8 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     if let Some(path) = &a.out {
         write_text(path, &rec.to_json(), "mission record")?;
     }
-    let v = mission_json(&rec);
+    let mut v = mission_json(&rec);
+    v["forecast"] = json!(windows_from);
     if a.json {
         println!("{v}");
     } else {

@@ -125,8 +125,9 @@ pub enum Decision {
         group: Vec<UavId>,
         delta_j: f64,
     },
+    /// `code` is machine-readable; the record's `reason` is the text.
     Rejected {
-        reason: RejectReason,
+        code: RejectReason,
         delta_j: Option<f64>,
     },
 }
@@ -360,7 +361,7 @@ impl<'a> Adjuster<'a> {
             Decision::Accepted { group, delta_j } => {
                 format!("accepted: {} UAV(s), net benefit {delta_j:.4}", group.len())
             }
-            Decision::Rejected { reason, .. } => reason.to_string(),
+            Decision::Rejected { code, .. } => code.to_string(),
         };
         let rec = DecisionRecord {
             alert: alert.id,
@@ -373,8 +374,8 @@ impl<'a> Adjuster<'a> {
     }
 
     fn decide_inner(&mut self, a: &Alert, now: u32) -> Decision {
-        let reject = |reason| Decision::Rejected {
-            reason,
+        let reject = |code| Decision::Rejected {
+            code,
             delta_j: None,
         };
         if let Err(c) = check_alert(&self.pb.scenario, a, now) {
@@ -406,7 +407,7 @@ impl<'a> Adjuster<'a> {
             Some((group, dj)) => {
                 if self.method == OnlineMethod::Greedy && dj <= 0.0 {
                     return Decision::Rejected {
-                        reason: RejectReason::NotWorthIt,
+                        code: RejectReason::NotWorthIt,
                         delta_j: Some(dj),
                     };
                 }
@@ -561,7 +562,9 @@ impl<'a> Adjuster<'a> {
         let existing = self
             .stops
             .iter()
-            .filter(|(pl, s)| matches!(pl, Place::Alert { alert, .. } if *alert == a.id.0) && s.h == h)
+            .filter(|(pl, s)| {
+                matches!(pl, Place::Alert { alert, .. } if *alert == a.id.0) && s.h == h
+            })
             .map(|(pl, _)| *pl)
             .min();
         if let Some(pl) = existing {

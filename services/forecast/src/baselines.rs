@@ -8,7 +8,7 @@
 //!   prediction and its fallback;
 //! * feature 0 of token 71 is `norm(x_d[o − 1])`, the last observed count.
 
-use crate::{Forecaster, ForecastError, ForecastInput, L_HIS, L_PRED, Prediction};
+use crate::{ForecastError, ForecastInput, Forecaster, L_HIS, L_PRED, Prediction};
 
 /// Yesterday's normalised count at the same step (`train_mean_norm` when
 /// there is no usable previous day).
@@ -38,6 +38,9 @@ impl Forecaster for Persistence {
     }
 
     fn predict(&self, batch: &[ForecastInput]) -> Result<Vec<Prediction>, ForecastError> {
-        Ok(batch.iter().map(|inp| [inp.x[L_HIS - 1][0]; L_PRED]).collect())
+        Ok(batch
+            .iter()
+            .map(|inp| [inp.x[L_HIS - 1][0]; L_PRED])
+            .collect())
     }
 }

@@ -12,15 +12,22 @@
 //! * MSE = mean over windows and the 40 steps of `(y_pred − y_true)²` with
 //!   `y_true = f32(norm(count))` (Python stores targets as float32);
 //! * also `val` (validation days, same origins as (a)) for comparison with
-//!   `metrics.json`.
+//!   `metrics.json`, and the step-level agreement of the predicted windows
+//!   with the true ones on the busy last days (export.py
+//!   `active_step_agreement_last_day_busy`).
 //!
 //! Series are grouped by the `series` column of `flows_5min.csv`, as
 //! fcommon does (two ids cover two campaigns each and stay one series with
 //! a calendar gap).
 
-use crate::features::{DayRef, SeriesStats, build_features, n_train, n_val, parse_iso_date, usable_prev};
-use crate::{ForecastError, ForecastInput, Forecaster, L_PRED, PLANNER_ORIGIN};
-use fortune_model::flows::{HORIZON_START_STEP, HORIZON_STEPS, STEPS_PER_DAY, is_outage_day};
+use crate::features::{
+    DayRef, SeriesStats, build_features, n_train, n_val, parse_iso_date, usable_prev,
+};
+use crate::scenario::predicted_windows;
+use crate::{ForecastError, ForecastInput, Forecaster, L_PRED, PLANNER_ORIGIN, Prediction};
+use fortune_model::flows::{
+    HORIZON_START_STEP, HORIZON_STEPS, STEPS_PER_DAY, active_windows, is_outage_day, o_star,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -33,6 +40,50 @@ const FLOWS_FILE: &str = "flows_5min.csv";
 pub struct MseStat {
     pub mse: f64,
     pub windows: usize,
+}
+
+/// Step-level agreement of predicted and true activation windows: a step
+/// counts as active if it lies in a window.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StepAgreement {
+    pub tp: usize,
+    pub fp: usize,
+    #[serde(rename = "fn")]
+    pub fn_: usize,
+    pub precision: f64,
+    pub recall: f64,
+    pub f1: f64,
+}
+
+impl StepAgreement {
+    fn add(&mut self, pred: &[[u32; 2]], truth: &[[u32; 2]]) {
+        let mask = |w: &[[u32; 2]]| {
+            let mut m = [false; L_PRED];
+            for &[s, e] in w {
+                m[s as usize..=e as usize].fill(true);
+            }
+            m
+        };
+        let (p, t) = (mask(pred), mask(truth));
+        for h in 0..L_PRED {
+            self.tp += usize::from(p[h] && t[h]);
+            self.fp += usize::from(p[h] && !t[h]);
+            self.fn_ += usize::from(!p[h] && t[h]);
+        }
+    }
+
+    fn finish(mut self) -> Self {
+        let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        self.precision = ratio(self.tp, self.tp + self.fp);
+        self.recall = ratio(self.tp, self.tp + self.fn_);
+        let s = self.precision + self.recall;
+        self.f1 = if s > 0.0 {
+            2.0 * self.precision * self.recall / s
+        } else {
+            0.0
+        };
+        self
+    }
 }
 
 /// The model-card figures of one forecaster (keys as in `metrics.json`).
@@ -49,6 +100,9 @@ pub struct EvalStats {
     pub test_last_0600_busy: MseStat,
     /// (b) windows that used the previous-day fallback.
     pub last_day_fallback_count: usize,
+    /// Predicted vs true windows on the (b) days of busy series, with the
+    /// series' `o*` from the days before.
+    pub active_step_agreement_last_day_busy: StepAgreement,
     pub n_series: usize,
     pub n_busy_series: usize,
 }
@@ -65,10 +119,15 @@ fn load_flows(flows_csv: &str) -> Result<Vec<Series>, ForecastError> {
         msg,
     };
     let mut lines = flows_csv.lines().enumerate();
-    let (_, header) = lines.next().ok_or_else(|| csv_err(1, "empty file".into()))?;
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| csv_err(1, "empty file".into()))?;
     let cols: Vec<&str> = header.trim_end_matches('\r').split(',').collect();
     if cols.len() != 3 + STEPS_PER_DAY || cols[..3] != ["series", "date", "isoweekday"] {
-        return Err(csv_err(1, "header must be series,date,isoweekday,s000..s287".into()));
+        return Err(csv_err(
+            1,
+            "header must be series,date,isoweekday,s000..s287".into(),
+        ));
     }
     let mut by_name: BTreeMap<String, Vec<(i64, u8, Vec<f64>)>> = BTreeMap::new();
     for (i, line) in lines {
@@ -81,9 +140,13 @@ fn load_flows(flows_csv: &str) -> Result<Vec<Series>, ForecastError> {
         // is exact for this file.
         let f: Vec<&str> = line.split(',').collect();
         if f.len() != cols.len() {
-            return Err(csv_err(ln, format!("{} fields, expected {}", f.len(), cols.len())));
+            return Err(csv_err(
+                ln,
+                format!("{} fields, expected {}", f.len(), cols.len()),
+            ));
         }
-        let day = parse_iso_date(f[1]).ok_or_else(|| csv_err(ln, format!("bad date {:?}", f[1])))?;
+        let day =
+            parse_iso_date(f[1]).ok_or_else(|| csv_err(ln, format!("bad date {:?}", f[1])))?;
         let wd: u8 = f[2]
             .parse()
             .ok()
@@ -98,13 +161,19 @@ fn load_flows(flows_csv: &str) -> Result<Vec<Series>, ForecastError> {
                 .ok_or_else(|| csv_err(ln, format!("s{k:03}: {v:?} is not a count >= 0")))?;
             counts.push(c);
         }
-        by_name.entry(f[0].to_string()).or_default().push((day, wd, counts));
+        by_name
+            .entry(f[0].to_string())
+            .or_default()
+            .push((day, wd, counts));
     }
     let mut out = Vec::with_capacity(by_name.len());
     for (name, mut days) in by_name {
         days.sort_by_key(|d| d.0);
         if days.windows(2).any(|w| w[0].0 == w[1].0) {
-            return Err(csv_err(0, format!("series {name:?} has two rows for one date")));
+            return Err(csv_err(
+                0,
+                format!("series {name:?} has two rows for one date"),
+            ));
         }
         out.push(Series { days });
     }
@@ -119,7 +188,14 @@ struct Acc {
 }
 
 impl Acc {
-    fn push(&mut self, input: ForecastInput, stats: &SeriesStats, day: &DayRef, o: usize, busy: bool) {
+    fn push(
+        &mut self,
+        input: ForecastInput,
+        stats: &SeriesStats,
+        day: &DayRef,
+        o: usize,
+        busy: bool,
+    ) {
         // Python keeps targets as float32.
         let t = std::array::from_fn(|h| stats.norm(day.counts[o + h]) as f32 as f64);
         self.inputs.push(input);
@@ -127,8 +203,22 @@ impl Acc {
         self.busy.push(busy);
     }
 
-    fn score<F: Forecaster + ?Sized>(&self, f: &F) -> Result<(MseStat, MseStat), ForecastError> {
+    /// MSE over all windows and over the busy ones, and the predictions.
+    fn score<F: Forecaster + ?Sized>(
+        &self,
+        f: &F,
+    ) -> Result<(MseStat, MseStat, Vec<Prediction>), ForecastError> {
         let preds = f.predict(&self.inputs)?;
+        if preds.len() != self.inputs.len() {
+            return Err(ForecastError::ShapeMismatch {
+                name: f.name().to_string(),
+                msg: format!(
+                    "{} predictions for {} inputs",
+                    preds.len(),
+                    self.inputs.len()
+                ),
+            });
+        }
         let (mut all, mut busy) = ((0.0, 0usize), (0.0, 0usize));
         for ((p, t), &b) in preds.iter().zip(&self.targets).zip(&self.busy) {
             let se: f64 = p.iter().zip(t).map(|(p, t)| (p - t) * (p - t)).sum();
@@ -138,10 +228,14 @@ impl Acc {
             }
         }
         let stat = |(s, n): (f64, usize)| MseStat {
-            mse: if n == 0 { f64::NAN } else { s / (n * L_PRED) as f64 },
+            mse: if n == 0 {
+                f64::NAN
+            } else {
+                s / (n * L_PRED) as f64
+            },
             windows: n,
         };
-        Ok((stat(all), stat(busy)))
+        Ok((stat(all), stat(busy), preds))
     }
 }
 
@@ -151,7 +245,10 @@ fn is_busy(days: &[DayRef]) -> bool {
     if n < 8 || is_outage_day(days[n - 1].counts) {
         return false;
     }
-    let hist: Vec<&DayRef> = days[..n - 1].iter().filter(|d| !is_outage_day(d.counts)).collect();
+    let hist: Vec<&DayRef> = days[..n - 1]
+        .iter()
+        .filter(|d| !is_outage_day(d.counts))
+        .collect();
     if hist.is_empty() {
         return false;
     }
@@ -173,6 +270,8 @@ pub fn evaluate_test_split<F: Forecaster + ?Sized>(
     let series = load_flows(flows_csv)?;
     let (mut val, mut a, mut b) = (Acc::default(), Acc::default(), Acc::default());
     let mut fallback = 0;
+    // Per (b) window of a busy series: normalisation, o*, true counts.
+    let mut b_busy: Vec<Option<(SeriesStats, f64, Vec<f64>)>> = Vec::new();
     let mut n_busy = 0;
     for s in &series {
         let days: Vec<DayRef> = s
@@ -198,7 +297,13 @@ pub fn evaluate_test_split<F: Forecaster + ?Sized>(
             };
             let acc = if i < first_test { &mut val } else { &mut a };
             for o in (PLANNER_ORIGIN..=STEPS_PER_DAY - L_PRED).step_by(EVAL_STRIDE) {
-                acc.push(build_features(&stats, d, Some(prev), o)?, &stats, d, o, busy);
+                acc.push(
+                    build_features(&stats, d, Some(prev), o)?,
+                    &stats,
+                    d,
+                    o,
+                    busy,
+                );
             }
         }
         let last = &days[n - 1];
@@ -207,11 +312,31 @@ pub fn evaluate_test_split<F: Forecaster + ?Sized>(
             fallback += usize::from(prev.is_none());
             let inp = build_features(&stats, last, prev, PLANNER_ORIGIN)?;
             b.push(inp, &stats, last, PLANNER_ORIGIN, busy);
+            // A busy series has a non-outage history day, so flows::o_star
+            // (which has no all-days fallback) gives fcommon's o*.
+            let hist: Vec<&[f64]> = days[..n - 1].iter().map(|d| d.counts).collect();
+            b_busy.push(match (busy, o_star(&hist)) {
+                (true, Some(os)) => Some((
+                    stats,
+                    os,
+                    last.counts[PLANNER_ORIGIN..PLANNER_ORIGIN + L_PRED].to_vec(),
+                )),
+                _ => None,
+            });
         }
     }
-    let (val, val_busy) = val.score(forecaster)?;
-    let (test_all, test_all_busy) = a.score(forecaster)?;
-    let (test_last_0600, test_last_0600_busy) = b.score(forecaster)?;
+    let (val, val_busy, _) = val.score(forecaster)?;
+    let (test_all, test_all_busy, _) = a.score(forecaster)?;
+    let (test_last_0600, test_last_0600_busy, preds) = b.score(forecaster)?;
+    let mut agree = StepAgreement::default();
+    for (y, meta) in preds.iter().zip(&b_busy) {
+        if let Some((stats, os, truth)) = meta {
+            agree.add(
+                &predicted_windows(y, stats, *os),
+                &active_windows(truth, *os),
+            );
+        }
+    }
     Ok(EvalStats {
         forecaster: forecaster.name().to_string(),
         val,
@@ -221,6 +346,7 @@ pub fn evaluate_test_split<F: Forecaster + ?Sized>(
         test_last_0600,
         test_last_0600_busy,
         last_day_fallback_count: fallback,
+        active_step_agreement_last_day_busy: agree.finish(),
         n_series: series.len(),
         n_busy_series: n_busy,
     })

@@ -146,7 +146,10 @@ pub fn build_features(
     if !(L_HIS..=STEPS_PER_DAY - L_PRED).contains(&origin) {
         return Err(ForecastError::BadObservations {
             at: format!("day {}", d.day),
-            msg: format!("origin {origin} outside {L_HIS}..={}", STEPS_PER_DAY - L_PRED),
+            msg: format!(
+                "origin {origin} outside {L_HIS}..={}",
+                STEPS_PER_DAY - L_PRED
+            ),
         });
     }
     if d.counts.len() < origin {
@@ -155,13 +158,13 @@ pub fn build_features(
             msg: format!("{} counts, the input window needs {origin}", d.counts.len()),
         });
     }
-    if let Some(p) = prev {
-        if p.counts.len() < origin + L_PRED {
-            return Err(ForecastError::ShortHistory {
-                at: format!("previous day {}", p.day),
-                msg: format!("{} counts, needs {}", p.counts.len(), origin + L_PRED),
-            });
-        }
+    if let Some(p) = prev
+        && p.counts.len() < origin + L_PRED
+    {
+        return Err(ForecastError::ShortHistory {
+            at: format!("previous day {}", p.day),
+            msg: format!("{} counts, needs {}", p.counts.len(), origin + L_PRED),
+        });
     }
     let weekend = if d.isoweekday >= 6 { 1.0 } else { 0.0 };
     let mut x = [[0.0; N_FEATURES]; L_HIS];
@@ -241,7 +244,10 @@ mod tests {
     #[test]
     fn dates() {
         assert_eq!(parse_iso_date("1970-01-01"), Some(0));
-        assert_eq!(parse_iso_date("2016-03-01"), Some(parse_iso_date("2016-02-29").unwrap() + 1));
+        assert_eq!(
+            parse_iso_date("2016-03-01"),
+            Some(parse_iso_date("2016-02-29").unwrap() + 1)
+        );
         assert_eq!(parse_iso_date("2015-02-29"), None);
         assert_eq!(parse_iso_date("2015-1-01"), None);
     }
@@ -256,8 +262,15 @@ mod tests {
     #[test]
     fn constant_series_has_unit_scale() {
         let c = vec![3.0; 288];
-        let d = DayRef { day: 0, isoweekday: 1, counts: &c };
+        let d = DayRef {
+            day: 0,
+            isoweekday: 1,
+            counts: &c,
+        };
         let s = SeriesStats::from_days(&[d, d], 3).unwrap();
-        assert_eq!((s.min, s.max, s.scale, s.train_mean_norm), (3.0, 3.0, 1.0, 0.0));
+        assert_eq!(
+            (s.min, s.max, s.scale, s.train_mean_norm),
+            (3.0, 3.0, 1.0, 0.0)
+        );
     }
 }

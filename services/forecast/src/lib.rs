@@ -26,10 +26,10 @@ pub mod onnx;
 pub mod scenario;
 
 pub use baselines::{Persistence, SeasonalNaive};
-pub use eval::{EvalStats, MseStat, evaluate_test_split};
+pub use eval::{EvalStats, MseStat, StepAgreement, evaluate_test_split};
 pub use features::{DayRef, ForecastInput, SeriesStats};
 pub use onnx::OnnxForecaster;
-pub use scenario::{forecast_windows, predicted_windows};
+pub use scenario::{PoiWindows, forecast_windows, predicted_windows};
 
 use thiserror::Error;
 

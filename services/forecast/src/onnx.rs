@@ -7,7 +7,7 @@
 //! splits large batches into chunks of [`MAX_BATCH`] so that an evaluation
 //! over thousands of windows builds at most two plans.
 
-use crate::{Forecaster, ForecastError, ForecastInput, L_HIS, L_PRED, N_FEATURES, Prediction};
+use crate::{ForecastError, ForecastInput, Forecaster, L_HIS, L_PRED, N_FEATURES, Prediction};
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -31,7 +31,9 @@ pub struct OnnxForecaster {
 
 impl std::fmt::Debug for OnnxForecaster {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("OnnxForecaster").field("name", &self.name).finish_non_exhaustive()
+        f.debug_struct("OnnxForecaster")
+            .field("name", &self.name)
+            .finish_non_exhaustive()
     }
 }
 
@@ -91,7 +93,9 @@ impl OnnxForecaster {
             .and_then(|m| m.into_runnable())
             .map_err(|e| ForecastError::ShapeMismatch {
                 name: self.name.clone(),
-                msg: format!("cannot build a plan for input [{batch}, {L_HIS}, {N_FEATURES}]: {e:#}"),
+                msg: format!(
+                    "cannot build a plan for input [{batch}, {L_HIS}, {N_FEATURES}]: {e:#}"
+                ),
             })?;
         plans.insert(batch, plan.clone());
         Ok(plan)
@@ -157,10 +161,16 @@ fn check_declared_shapes(name: &str, model: &InferenceModel) -> Result<(), Forec
         )));
     }
     for (outlet, want, what) in [
-        (model.inputs[0], &[None, Some(L_HIS), Some(N_FEATURES)][..], "input"),
+        (
+            model.inputs[0],
+            &[None, Some(L_HIS), Some(N_FEATURES)][..],
+            "input",
+        ),
         (model.outputs[0], &[None, Some(L_PRED)][..], "output"),
     ] {
-        let fact = model.outlet_fact(outlet).map_err(|e| bad(format!("{e:#}")))?;
+        let fact = model
+            .outlet_fact(outlet)
+            .map_err(|e| bad(format!("{e:#}")))?;
         let Some(rank) = fact.shape.rank().concretize() else {
             continue;
         };

@@ -9,11 +9,13 @@
 //! the statistics the models were trained and tested with; for `city`
 //! (generated series) it applies the same rule to the generated days.
 
-use crate::features::{DayRef, ForecastInput, SeriesStats, build_features, check_counts, parse_iso_date, usable_prev};
+use crate::features::{
+    DayRef, ForecastInput, SeriesStats, build_features, check_counts, parse_iso_date, usable_prev,
+};
 use crate::{ForecastError, Forecaster, L_PRED, PLANNER_ORIGIN, Prediction};
+use fortune_model::PoiId;
 use fortune_model::flows::{STEPS_PER_DAY, active_windows, steps_to_slots};
 use fortune_model::scenario::{ObservationDay, Observations, PoiKind, Scenario};
-use fortune_model::PoiId;
 
 /// Model input and normalisation of one PoI's mission-day forecast.
 #[derive(Clone, Debug)]
@@ -46,7 +48,10 @@ pub fn poi_input(at: &str, obs: &Observations) -> Result<PoiInput, ForecastError
         if d.counts.len() != STEPS_PER_DAY {
             return Err(ForecastError::ShortHistory {
                 at: format!("{dat}.counts"),
-                msg: format!("a history day needs {STEPS_PER_DAY} counts, got {}", d.counts.len()),
+                msg: format!(
+                    "a history day needs {STEPS_PER_DAY} counts, got {}",
+                    d.counts.len()
+                ),
             });
         }
         days.push(day_ref(&dat, d)?);
@@ -113,13 +118,16 @@ pub fn predicted_windows(y: &Prediction, stats: &SeriesStats, o_star: f64) -> Ve
     active_windows(&counts, o_star)
 }
 
+/// Predicted slot windows (inclusive, sorted, disjoint) of one PoI.
+pub type PoiWindows = (PoiId, Vec<[u32; 2]>);
+
 /// Predicted slot windows of every Type-II PoI of `scenario`, in PoI order,
 /// from one batched `forecaster` call. A Type-II PoI without observations is
 /// an error: its windows cannot be forecast.
 pub fn forecast_windows<F: Forecaster + ?Sized>(
     scenario: &Scenario,
     forecaster: &F,
-) -> Result<Vec<(PoiId, Vec<[u32; 2]>)>, ForecastError> {
+) -> Result<Vec<PoiWindows>, ForecastError> {
     let mut ids = Vec::new();
     let mut inputs = Vec::new();
     let mut meta = Vec::new();
@@ -128,14 +136,20 @@ pub fn forecast_windows<F: Forecaster + ?Sized>(
             continue;
         }
         let at = format!("pois[{i}].observations");
-        let obs = poi.observations.as_ref().ok_or_else(|| ForecastError::BadObservations {
-            at: at.clone(),
-            msg: "a Type-II PoI needs an observation history to be forecast".into(),
-        })?;
+        let obs = poi
+            .observations
+            .as_ref()
+            .ok_or_else(|| ForecastError::BadObservations {
+                at: at.clone(),
+                msg: "a Type-II PoI needs an observation history to be forecast".into(),
+            })?;
         if !obs.o_star.is_finite() || obs.slots_per_step == 0 {
             return Err(ForecastError::BadObservations {
                 at,
-                msg: format!("o_star {} / slots_per_step {} invalid", obs.o_star, obs.slots_per_step),
+                msg: format!(
+                    "o_star {} / slots_per_step {} invalid",
+                    obs.o_star, obs.slots_per_step
+                ),
             });
         }
         let p = poi_input(&at, obs)?;

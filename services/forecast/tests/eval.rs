@@ -2,7 +2,10 @@
 //! Needs the Basel data (`$FORTUNE_BASEL_DATA`, default
 //! `/work/shared/data/basel-radar`); skipped with a message when absent.
 
-use fortune_forecast::{EvalStats, Forecaster, OnnxForecaster, Persistence, SeasonalNaive, evaluate_test_split};
+use fortune_forecast::{
+    EvalStats, Forecaster, OnnxForecaster, Persistence, SeasonalNaive, evaluate_test_split,
+    forecast_windows,
+};
 use serde_json::Value;
 use std::path::PathBuf;
 
@@ -11,7 +14,8 @@ fn models_dir() -> PathBuf {
 }
 
 fn data() -> Option<(String, String)> {
-    let dir = std::env::var("FORTUNE_BASEL_DATA").unwrap_or_else(|_| "/work/shared/data/basel-radar".into());
+    let dir = std::env::var("FORTUNE_BASEL_DATA")
+        .unwrap_or_else(|_| "/work/shared/data/basel-radar".into());
     let dir = PathBuf::from(dir);
     let s = std::fs::read_to_string(dir.join("series.csv")).ok()?;
     let f = std::fs::read_to_string(dir.join("flows_5min.csv")).ok()?;
@@ -37,11 +41,43 @@ fn check(stats: &EvalStats, m: &Value, tol: f64) {
             got.mse - want,
             got.windows
         );
-        assert_eq!(got.windows as u64, nw[key].as_u64().unwrap(), "{name} {key} windows");
-        assert!((got.mse - want).abs() <= tol, "{name} {key}: {} vs {want}", got.mse);
+        assert_eq!(
+            got.windows as u64,
+            nw[key].as_u64().unwrap(),
+            "{name} {key} windows"
+        );
+        assert!(
+            (got.mse - want).abs() <= tol,
+            "{name} {key}: {} vs {want}",
+            got.mse
+        );
     }
-    assert_eq!(stats.last_day_fallback_count as u64, m["last_day_fallback_count"].as_u64().unwrap());
-    assert_eq!(stats.n_busy_series as u64, m["n_busy_series"].as_u64().unwrap());
+    assert_eq!(
+        stats.last_day_fallback_count as u64,
+        m["last_day_fallback_count"].as_u64().unwrap()
+    );
+    assert_eq!(
+        stats.n_busy_series as u64,
+        m["n_busy_series"].as_u64().unwrap()
+    );
+    let ag = &stats.active_step_agreement_last_day_busy;
+    let want = &m["active_step_agreement_last_day_busy"][name];
+    eprintln!(
+        "{name} step agreement: rust tp/fp/fn {}/{}/{} F1 {:.4}, python {}/{}/{} F1 {:.4}",
+        ag.tp,
+        ag.fp,
+        ag.fn_,
+        ag.f1,
+        want["tp"],
+        want["fp"],
+        want["fn"],
+        want["f1"].as_f64().unwrap()
+    );
+    assert_eq!(
+        [ag.tp, ag.fp, ag.fn_].map(|v| v as u64),
+        ["tp", "fp", "fn"].map(|k| want[k].as_u64().unwrap()),
+        "{name} step agreement"
+    );
     assert_eq!(stats.n_series, 566);
 }
 
@@ -52,19 +88,88 @@ fn test_split_metrics_match_python() {
         return;
     };
     let m: Value =
-        serde_json::from_str(&std::fs::read_to_string(models_dir().join("metrics.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(models_dir().join("metrics.json")).unwrap())
+            .unwrap();
     // The baselines are pure f64 arithmetic on the same counts.
     let fs: Vec<(Box<dyn Forecaster>, f64)> = vec![
         (Box::new(SeasonalNaive), 1e-12),
         (Box::new(Persistence), 1e-12),
         // tract vs PyTorch differ by ~1e-7 per output.
-        (Box::new(OnnxForecaster::from_path(models_dir().join("transformer.onnx")).unwrap()), 1e-6),
-        (Box::new(OnnxForecaster::from_path(models_dir().join("lstm.onnx")).unwrap()), 1e-6),
+        (
+            Box::new(OnnxForecaster::from_path(models_dir().join("transformer.onnx")).unwrap()),
+            1e-6,
+        ),
+        (
+            Box::new(OnnxForecaster::from_path(models_dir().join("lstm.onnx")).unwrap()),
+            1e-6,
+        ),
     ];
     for (f, tol) in fs {
         let t = std::time::Instant::now();
         let stats = evaluate_test_split(&series, &flows, f.as_ref()).unwrap();
         eprintln!("{}: evaluated in {:?}", f.name(), t.elapsed());
         check(&stats, &m, tol);
+    }
+}
+
+/// A `basel` scenario: each PoI's history is its series' days before the
+/// last, so the normalisation recomputed from the scenario (n = history + 1)
+/// must be the one of the whole series, i.e. the training statistics; and
+/// the predicted windows must lie inside the horizon.
+#[test]
+fn basel_scenario_uses_the_training_normalisation() {
+    use fortune_forecast::SeriesStats;
+    use fortune_forecast::features::{DayRef, parse_iso_date};
+    use fortune_forecast::scenario::poi_input;
+    use fortune_model::presets::{BaselData, Preset, generate};
+
+    let Some((series, flows)) = data() else {
+        eprintln!("Basel data not found: skipped");
+        return;
+    };
+    let basel = BaselData::from_csv(&series, &flows).unwrap();
+    let lstm = OnnxForecaster::from_path(models_dir().join("lstm.onnx")).unwrap();
+    for seed in [1, 2, 3] {
+        let sc = generate(Preset::Basel, seed, Some(&basel)).unwrap();
+        let mut n = 0;
+        for (i, poi) in sc.pois.iter().enumerate() {
+            let Some(obs) = poi.observations.as_ref() else {
+                continue;
+            };
+            let got = poi_input(&format!("pois[{i}]"), obs).unwrap().stats;
+            // The full series from the CSV, every day included.
+            let mut days: Vec<(i64, Vec<f64>)> = flows
+                .lines()
+                .skip(1)
+                .filter(|l| l.split(',').next() == Some(obs.series.as_str()))
+                .map(|l| {
+                    let f: Vec<&str> = l.split(',').collect();
+                    (
+                        parse_iso_date(f[1]).unwrap(),
+                        f[3..].iter().map(|v| v.parse().unwrap()).collect(),
+                    )
+                })
+                .collect();
+            days.sort_by_key(|d| d.0);
+            assert_eq!(days.len(), obs.days.len() + 1, "{}", obs.series);
+            let refs: Vec<DayRef> = days
+                .iter()
+                .map(|(d, c)| DayRef {
+                    day: *d,
+                    isoweekday: 1,
+                    counts: c,
+                })
+                .collect();
+            let want = SeriesStats::from_days(&refs, refs.len()).unwrap();
+            assert_eq!(got, want, "{}", obs.series);
+            n += 1;
+        }
+        assert_eq!(n, 10);
+        for (id, ws) in forecast_windows(&sc, &lstm).unwrap() {
+            assert!(
+                ws.iter().all(|&[s, e]| s <= e && e < 200),
+                "seed {seed} {id:?}: {ws:?}"
+            );
+        }
     }
 }

@@ -2,9 +2,11 @@
 //! alone (no Python needed): for every fixture case, the normalisation,
 //! `o*`, features, both ONNX models' outputs and the derived windows.
 
-use fortune_forecast::features::{DayRef, SeriesStats, build_features, parse_iso_date, usable_prev};
+use fortune_forecast::features::{
+    DayRef, SeriesStats, build_features, parse_iso_date, usable_prev,
+};
 use fortune_forecast::scenario::{poi_input, predicted_windows};
-use fortune_forecast::{Forecaster, OnnxForecaster, L_PRED};
+use fortune_forecast::{Forecaster, L_PRED, OnnxForecaster};
 use fortune_model::flows::{active_windows, o_star};
 use fortune_model::scenario::{ObservationDay, Observations};
 use serde_json::Value;
@@ -22,7 +24,11 @@ fn fixture() -> Value {
 }
 
 fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn windows(v: &Value) -> Vec<[u32; 2]> {
@@ -41,7 +47,11 @@ fn cases() -> Vec<Case> {
         .unwrap()
         .iter()
         .map(|c| Case {
-            name: format!("{} {}", c["series"].as_str().unwrap(), c["date"].as_str().unwrap()),
+            name: format!(
+                "{} {}",
+                c["series"].as_str().unwrap(),
+                c["date"].as_str().unwrap()
+            ),
             days: c["days"]
                 .as_array()
                 .unwrap()
@@ -85,7 +95,10 @@ impl Case {
 }
 
 fn max_abs(a: impl IntoIterator<Item = f64>, b: impl IntoIterator<Item = f64>) -> f64 {
-    a.into_iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.into_iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 fn load(kind: &str) -> OnnxForecaster {
@@ -109,12 +122,22 @@ fn normalisation_o_star_and_previous_day_match() {
         assert_eq!(s.max, c.v["max"].as_f64().unwrap(), "{}", c.name);
         assert_eq!(s.scale, c.v["scale"].as_f64().unwrap(), "{}", c.name);
         let tmn = c.v["train_mean_norm"].as_f64().unwrap();
-        assert!((s.train_mean_norm - tmn).abs() < 1e-12, "{}: {} vs {tmn}", c.name, s.train_mean_norm);
+        assert!(
+            (s.train_mean_norm - tmn).abs() < 1e-12,
+            "{}: {} vs {tmn}",
+            c.name,
+            s.train_mean_norm
+        );
         let days = c.day_refs();
         let hist: Vec<&[f64]> = days[..c.i()].iter().map(|d| d.counts).collect();
         assert_eq!(o_star(&hist), c.v["o_star"].as_f64(), "{}", c.name);
         let prev = usable_prev(&days, c.i());
-        assert_eq!(prev.is_some(), c.v["prev_day_used"].as_bool().unwrap(), "{}", c.name);
+        assert_eq!(
+            prev.is_some(),
+            c.v["prev_day_used"].as_bool().unwrap(),
+            "{}",
+            c.name
+        );
     }
 }
 
@@ -125,8 +148,18 @@ fn features_match() {
         let days = c.day_refs();
         let i = c.i();
         let inp = build_features(&c.stats(), &days[i], usable_prev(&days, i), c.origin()).unwrap();
-        let want: Vec<f64> = c.v["features"].as_array().unwrap().iter().flat_map(f64s).collect();
-        let got: Vec<f64> = inp.to_f32().iter().flatten().map(|&v| f64::from(v)).collect();
+        let want: Vec<f64> = c.v["features"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(f64s)
+            .collect();
+        let got: Vec<f64> = inp
+            .to_f32()
+            .iter()
+            .flatten()
+            .map(|&v| f64::from(v))
+            .collect();
         assert_eq!(got.len(), want.len());
         let err = max_abs(got, want);
         eprintln!("{}: features max abs err {err:.2e}", c.name);
@@ -141,7 +174,10 @@ fn features_match() {
 #[test]
 fn scenario_path_matches_fixture_on_last_days() {
     let mut checked = 0;
-    for c in cases().into_iter().filter(|c| c.v["is_last_day"].as_bool().unwrap()) {
+    for c in cases()
+        .into_iter()
+        .filter(|c| c.v["is_last_day"].as_bool().unwrap())
+    {
         let i = c.i();
         let day = |j: usize, len: usize| ObservationDay {
             date: c.days[j].3.clone(),
@@ -158,8 +194,19 @@ fn scenario_path_matches_fixture_on_last_days() {
         };
         let p = poi_input("case", &obs).unwrap();
         assert_eq!(p.stats, c.stats(), "{}", c.name);
-        let want: Vec<f64> = c.v["features"].as_array().unwrap().iter().flat_map(f64s).collect();
-        let got: Vec<f64> = p.input.to_f32().iter().flatten().map(|&v| f64::from(v)).collect();
+        let want: Vec<f64> = c.v["features"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(f64s)
+            .collect();
+        let got: Vec<f64> = p
+            .input
+            .to_f32()
+            .iter()
+            .flatten()
+            .map(|&v| f64::from(v))
+            .collect();
         assert!(max_abs(got, want) <= TOL, "{}", c.name);
         checked += 1;
     }
@@ -176,7 +223,13 @@ fn onnx_outputs_and_windows_match() {
             .iter()
             .map(|c| {
                 let days = c.day_refs();
-                build_features(&c.stats(), &days[c.i()], usable_prev(&days, c.i()), c.origin()).unwrap()
+                build_features(
+                    &c.stats(),
+                    &days[c.i()],
+                    usable_prev(&days, c.i()),
+                    c.origin(),
+                )
+                .unwrap()
             })
             .collect();
         // One batch of all cases, and every case alone (batch 1): both plans
@@ -187,17 +240,29 @@ fn onnx_outputs_and_windows_match() {
             let out = &c.v["outputs"][kind];
             let want = f64s(&out["y_norm"]);
             assert_eq!(want.len(), L_PRED);
-            let single = f.predict(std::slice::from_ref(&inputs[j])).unwrap().remove(0);
+            let single = f
+                .predict(std::slice::from_ref(&inputs[j]))
+                .unwrap()
+                .remove(0);
             let e1 = max_abs(single, want.iter().copied());
             let eb = max_abs(batched[j], want.iter().copied());
-            eprintln!("{kind} {}: output max abs err batch1 {e1:.2e}, batch{} {eb:.2e}", c.name, cs.len());
+            eprintln!(
+                "{kind} {}: output max abs err batch1 {e1:.2e}, batch{} {eb:.2e}",
+                c.name,
+                cs.len()
+            );
             assert!(e1 <= TOL && eb <= TOL, "{kind} {}: {e1} / {eb}", c.name);
             worst = worst.max(e1).max(eb);
 
             let stats = c.stats();
             let ostar = c.v["o_star"].as_f64().unwrap();
             let want_w = windows(&out["windows"]);
-            assert_eq!(predicted_windows(&single, &stats, ostar), want_w, "{kind} {} (rust y)", c.name);
+            assert_eq!(
+                predicted_windows(&single, &stats, ostar),
+                want_w,
+                "{kind} {} (rust y)",
+                c.name
+            );
             assert_eq!(
                 predicted_windows(&batched[j], &stats, ostar),
                 want_w,

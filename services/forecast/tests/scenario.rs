@@ -1,10 +1,10 @@
 //! `forecast_windows` on generated scenarios, every typed error, and
 //! inference timings (printed; run with `--nocapture` to see them).
 
+use fortune_forecast::scenario::poi_input;
 use fortune_forecast::{
     ForecastError, Forecaster, OnnxForecaster, Persistence, SeasonalNaive, forecast_windows,
 };
-use fortune_forecast::scenario::poi_input;
 use fortune_model::presets::{Preset, generate};
 use fortune_model::scenario::{PoiKind, Scenario};
 use std::path::PathBuf;
@@ -25,7 +25,12 @@ fn city() -> Scenario {
 #[test]
 fn city_windows_for_all_forecasters() {
     let sc = city();
-    let type_ii: Vec<_> = sc.pois.iter().filter(|p| p.kind == PoiKind::TypeII).map(|p| p.id).collect();
+    let type_ii: Vec<_> = sc
+        .pois
+        .iter()
+        .filter(|p| p.kind == PoiKind::TypeII)
+        .map(|p| p.id)
+        .collect();
     assert!(!type_ii.is_empty());
     let horizon = 40 * 5; // slots 0..200: 06:00-09:20
     let forecasters: Vec<Box<dyn Forecaster>> = vec![
@@ -36,13 +41,27 @@ fn city_windows_for_all_forecasters() {
     ];
     for f in &forecasters {
         let out = forecast_windows(&sc, f.as_ref()).unwrap();
-        assert_eq!(out.iter().map(|(id, _)| *id).collect::<Vec<_>>(), type_ii, "{}", f.name());
+        assert_eq!(
+            out.iter().map(|(id, _)| *id).collect::<Vec<_>>(),
+            type_ii,
+            "{}",
+            f.name()
+        );
         let n: usize = out.iter().map(|(_, w)| w.len()).sum();
-        eprintln!("{}: {n} windows over {} PoIs: {:?}", f.name(), out.len(), out);
+        eprintln!(
+            "{}: {n} windows over {} PoIs: {:?}",
+            f.name(),
+            out.len(),
+            out
+        );
         for (id, ws) in &out {
             let mut last_end: Option<u32> = None;
             for &[s, e] in ws {
-                assert!(s <= e && e < horizon, "{} PoI {id:?}: window [{s}, {e}]", f.name());
+                assert!(
+                    s <= e && e < horizon,
+                    "{} PoI {id:?}: window [{s}, {e}]",
+                    f.name()
+                );
                 // At least 2 steps = 10 slots; sorted and disjoint.
                 assert!(e - s + 1 >= 10, "{}: {s}..{e}", f.name());
                 assert!(last_end.is_none_or(|l| s > l + 1), "{}: {ws:?}", f.name());
@@ -79,7 +98,10 @@ fn corrupt_model_bytes() {
     assert!(matches!(e, ForecastError::ModelCorrupt { .. }), "{e}");
     let e = OnnxForecaster::from_bytes("empty", &[]).unwrap_err();
     assert!(
-        matches!(e, ForecastError::ModelCorrupt { .. } | ForecastError::ShapeMismatch { .. }),
+        matches!(
+            e,
+            ForecastError::ModelCorrupt { .. } | ForecastError::ShapeMismatch { .. }
+        ),
         "{e}"
     );
 }
@@ -162,14 +184,23 @@ fn bad_dates_and_unsupported_horizon() {
 #[test]
 fn inference_timings() {
     let sc = city();
-    let obs: Vec<_> = sc.pois.iter().filter_map(|p| p.observations.as_ref()).collect();
+    let obs: Vec<_> = sc
+        .pois
+        .iter()
+        .filter_map(|p| p.observations.as_ref())
+        .collect();
     let one = poi_input("x", obs[0]).unwrap().input;
     for kind in ["transformer", "lstm"] {
+        let t = Instant::now();
         let f = load(kind);
+        eprintln!(
+            "timing {kind}: load (parse, optimise and run the batch-1 plan) {:?}",
+            t.elapsed()
+        );
         for b in [1usize, 40] {
             let batch = vec![one.clone(); b];
             let t = Instant::now();
-            f.predict(&batch).unwrap(); // builds and caches the plan
+            f.predict(&batch).unwrap(); // builds and caches the plan (batch 1: built at load)
             let first = t.elapsed();
             let reps = 20;
             let t = Instant::now();
@@ -177,11 +208,15 @@ fn inference_timings() {
                 f.predict(&batch).unwrap();
             }
             let per = t.elapsed() / reps;
-            eprintln!("timing {kind} batch {b}: first call (plan build) {first:?}, then {per:?} per call");
+            eprintln!("timing {kind} batch {b}: first call {first:?}, then {per:?} per call");
             // Batched rows equal the single-row result.
             let y1 = f.predict(std::slice::from_ref(&one)).unwrap()[0];
             for y in f.predict(&batch).unwrap() {
-                let d = y.iter().zip(&y1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let d = y
+                    .iter()
+                    .zip(&y1)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
                 assert!(d < 1e-5, "{kind} batch {b}: {d}");
             }
         }

@@ -261,19 +261,23 @@ impl Scenario {
     }
 
     /// Offline tasks with the Type-II windows replaced (e.g. by forecast
-    /// windows). `windows` holds, per PoI, the windows to use; Type-I entries
-    /// are ignored (always `[t0, T−1]`). Windows are clipped to `[t0, T−1]`
-    /// and dropped when nothing is left.
+    /// windows): every Type-I PoI over `[t0, T−1]`, and for every Type-II PoI
+    /// the windows `windows` gives it (none if it is not listed), in PoI
+    /// order. Windows are clipped to `[t0, T−1]` and dropped when nothing is
+    /// left.
     pub fn tasks_with_windows(&self, windows: &[(PoiId, Vec<[u32; 2]>)]) -> Vec<Task> {
         let p = &self.params;
         let last = p.slots - 1;
         let mut tasks = Vec::new();
-        for (poi_id, wins) in windows {
-            let poi = &self.pois[poi_id.idx()];
+        for poi in &self.pois {
             let hc = p.h_min.max(poi.h_poi);
             let list: Vec<[u32; 2]> = match poi.kind {
                 PoiKind::TypeI => vec![[p.t0, last]],
-                PoiKind::TypeII => wins.clone(),
+                PoiKind::TypeII => windows
+                    .iter()
+                    .filter(|(id, _)| *id == poi.id)
+                    .flat_map(|(_, w)| w.iter().copied())
+                    .collect(),
             };
             for [s, e] in list {
                 let s = s.max(p.t0);

@@ -105,7 +105,10 @@ impl Problem {
         let p = &sc.params;
         let min_dt_s = (p.h_max / p.v_vertical).max(2.0 * p.h_max / p.max_dv_h);
         if p.dt_s + 1e-9 < min_dt_s {
-            return Err(ProblemError::UnsupportedSlotLength { dt_s: p.dt_s, min_dt_s });
+            return Err(ProblemError::UnsupportedSlotLength {
+                dt_s: p.dt_s,
+                min_dt_s,
+            });
         }
         for (i, t) in tasks.iter().enumerate() {
             if !matches!(t.target, Target::Poi(p) if p.idx() < sc.pois.len()) {

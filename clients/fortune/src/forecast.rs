@@ -1,0 +1,180 @@
+//! Module A on the command line: which windows the planner sees
+//! (`--forecast`), and `fortune forecast eval`.
+
+use crate::{bad, read_text};
+use anyhow::Result;
+use clap::{Args, Subcommand, ValueEnum};
+use fortune_forecast::{Forecaster, OnnxForecaster, Persistence, SeasonalNaive};
+use fortune_model::{PoiKind, Scenario, Task};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The exported models, embedded so the binary needs no model files.
+const TRANSFORMER_ONNX: &[u8] = include_bytes!("../../../models/transformer.onnx");
+const LSTM_ONNX: &[u8] = include_bytes!("../../../models/lstm.onnx");
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ForecastChoice {
+    /// The Transformer (Module A).
+    Transformer,
+    /// The LSTM baseline.
+    Lstm,
+    /// Same step on the previous comparable day.
+    #[value(name = "seasonal_naive")]
+    SeasonalNaive,
+    /// Last observed value repeated.
+    Persistence,
+    /// The scenario's true windows (no forecast error).
+    Oracle,
+}
+
+impl ForecastChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Transformer => "transformer",
+            Self::Lstm => "lstm",
+            Self::SeasonalNaive => "seasonal_naive",
+            Self::Persistence => "persistence",
+            Self::Oracle => "oracle",
+        }
+    }
+}
+
+/// A forecaster by choice; ONNX models from `models` (a folder holding
+/// transformer.onnx / lstm.onnx) or the embedded copies.
+pub fn forecaster(
+    choice: ForecastChoice,
+    models: Option<&Path>,
+) -> Result<Option<Box<dyn Forecaster>>> {
+    let onnx = |file: &str, embedded: &'static [u8]| -> Result<Box<dyn Forecaster>> {
+        let f = match models {
+            Some(dir) => OnnxForecaster::from_path(dir.join(file)),
+            None => OnnxForecaster::from_bytes(file.trim_end_matches(".onnx"), embedded),
+        };
+        Ok(Box::new(f.map_err(|e| {
+            bad(format!("cannot load the {file} model: {e}"))
+        })?))
+    };
+    Ok(match choice {
+        ForecastChoice::Transformer => Some(onnx("transformer.onnx", TRANSFORMER_ONNX)?),
+        ForecastChoice::Lstm => Some(onnx("lstm.onnx", LSTM_ONNX)?),
+        ForecastChoice::SeasonalNaive => Some(Box::new(SeasonalNaive)),
+        ForecastChoice::Persistence => Some(Box::new(Persistence)),
+        ForecastChoice::Oracle => None,
+    })
+}
+
+/// The planning tasks: Type-II windows from the forecaster (default: the
+/// Transformer when every Type-II PoI carries observations, else the true
+/// windows). Returns the tasks and the name of what produced the windows.
+pub fn planning_tasks(
+    sc: &Scenario,
+    choice: Option<ForecastChoice>,
+    models: Option<&Path>,
+) -> Result<(Vec<Task>, String)> {
+    let type2: Vec<_> = sc
+        .pois
+        .iter()
+        .filter(|p| p.kind == PoiKind::TypeII)
+        .collect();
+    let has_history = !type2.is_empty() && type2.iter().all(|p| p.observations.is_some());
+    let choice = match choice {
+        Some(c) => c,
+        None if has_history => ForecastChoice::Transformer,
+        None => ForecastChoice::Oracle,
+    };
+    if choice != ForecastChoice::Oracle && !has_history {
+        return Err(bad(format!(
+            "--forecast {} needs observation histories on every Type-II PoI; this scenario has none \
+             (use --forecast oracle, or a city/basel scenario)",
+            choice.name()
+        )));
+    }
+    let Some(f) = forecaster(choice, models)? else {
+        return Ok((sc.offline_tasks(), "oracle".into()));
+    };
+    let windows = fortune_forecast::forecast_windows(sc, f.as_ref())
+        .map_err(|e| bad(format!("forecast failed: {e}")))?;
+    Ok((sc.tasks_with_windows(&windows), choice.name().into()))
+}
+
+#[derive(Args)]
+pub struct ForecastArgs {
+    #[command(subcommand)]
+    cmd: ForecastCmd,
+}
+
+#[derive(Subcommand)]
+enum ForecastCmd {
+    /// Test-split MSE (min-max normalised per series) of transformer, lstm, seasonal_naive and
+    /// persistence on the Basel data, and step agreement of the predicted activation windows
+    /// with the true ones (precision, recall, F1, IoU) on the busy series' last days.
+    Eval {
+        /// Folder with series.csv and flows_5min.csv.
+        #[arg(long)]
+        observations: PathBuf,
+        /// Folder with transformer.onnx and lstm.onnx (default: the embedded models).
+        #[arg(long)]
+        models: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(a: ForecastArgs) -> Result<ExitCode> {
+    let ForecastCmd::Eval {
+        observations,
+        models,
+        json,
+    } = a.cmd;
+    let series = read_text(&observations.join("series.csv"), "Basel series list")?;
+    let flows = read_text(&observations.join("flows_5min.csv"), "Basel flows")?;
+    let mut out = Vec::new();
+    for choice in [
+        ForecastChoice::Transformer,
+        ForecastChoice::Lstm,
+        ForecastChoice::SeasonalNaive,
+        ForecastChoice::Persistence,
+    ] {
+        let f = forecaster(choice, models.as_deref())?.expect("not the oracle");
+        eprintln!("evaluating {} ...", choice.name());
+        let s = fortune_forecast::evaluate_test_split(&series, &flows, f.as_ref())
+            .map_err(|e| bad(format!("{}: {e}", observations.display())))?;
+        let ag = s.active_step_agreement_last_day_busy;
+        let iou = if ag.tp + ag.fp + ag.fn_ > 0 {
+            ag.tp as f64 / (ag.tp + ag.fp + ag.fn_) as f64
+        } else {
+            0.0
+        };
+        out.push(json!({
+            "forecaster": choice.name(),
+            "mse": s.test_all.mse,
+            "test_windows": s.test_all.windows,
+            "mse_last_day_0600": s.test_last_0600.mse,
+            "mse_busy": s.test_all_busy.mse,
+            "mse_last_day_0600_busy": s.test_last_0600_busy.mse,
+            "val_mse": s.val.mse,
+            "windows": {"precision": ag.precision, "recall": ag.recall, "f1": ag.f1, "iou": iou},
+        }));
+        if !json {
+            println!(
+                "{:<15} test MSE {:.5} (last day 06:00 {:.5}; busy {:.5}); windows P {:.3} R {:.3} IoU {:.3}",
+                choice.name(),
+                s.test_all.mse,
+                s.test_last_0600.mse,
+                s.test_all_busy.mse,
+                ag.precision,
+                ag.recall,
+                iou
+            );
+        }
+    }
+    if json {
+        println!(
+            "{}",
+            json!({"split": "7:2:1 by days per series, last day in test", "models": out})
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
