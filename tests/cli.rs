@@ -660,3 +660,43 @@ fn plan_on_forecast_windows_is_scored_on_true_ones() {
     ]);
     assert_eq!(r.code, 2, "{r:?}");
 }
+
+#[test]
+fn forecast_plot_draws_one_series_day() {
+    let data =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/basel-radar");
+    if !data.join("flows_5min.csv").exists() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "the Basel data is required under CI"
+        );
+        eprintln!("skipping: no Basel data");
+        return;
+    }
+    let dir = TempDir::new("fcplot");
+    let png = dir.arg("fig.png");
+    let d = data.display().to_string();
+    ok(&[
+        "forecast",
+        "plot",
+        "--observations",
+        &d,
+        "--series",
+        "3-hochbergerstra-1",
+        "-o",
+        &png,
+    ]);
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    assert!(std::fs::metadata(dir.arg("fig.svg")).unwrap().len() > 1000);
+    let r = fortune(&[
+        "forecast",
+        "plot",
+        "--observations",
+        &d,
+        "--series",
+        "no-such-series",
+        "-o",
+        &png,
+    ]);
+    assert_eq!(r.code, 2, "{r:?}");
+}

@@ -873,3 +873,104 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+// ------------------------------------------------------ forecast (Fig. 2)
+
+/// One series-day of forecasts, like the paper's Fig. 2.
+pub struct ForecastFigure {
+    pub title: String,
+    /// The day's counts before 06:00 (5-minute steps from midnight).
+    pub history: Vec<f64>,
+    /// First step of the forecast horizon (72 = 06:00).
+    pub origin: usize,
+    /// True counts over the horizon.
+    pub truth: Vec<f64>,
+    /// (name, predicted counts over the horizon).
+    pub predictions: Vec<(String, Vec<f64>)>,
+    pub o_star: f64,
+}
+
+impl Figure for ForecastFigure {
+    fn size(&self) -> (u32, u32) {
+        (1200, 600)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let (main, legend) = root.split_horizontally(900);
+        let hours = |step: usize| step as f64 * 5.0 / 60.0;
+        let end = self.origin + self.truth.len();
+        let y_top = self
+            .history
+            .iter()
+            .chain(&self.truth)
+            .chain(self.predictions.iter().flat_map(|p| p.1.iter()))
+            .chain(std::iter::once(&self.o_star))
+            .fold(1.0f64, |a, &b| a.max(b))
+            * 1.1;
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&self.title, (FONT, 20).into_font().color(&BLACK))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..hours(end), 0.0..y_top)?;
+        chart
+            .configure_mesh()
+            .x_desc("time of day (h)")
+            .y_desc("vehicles per 5 minutes")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(rgb(0xf0f0f0))
+            .bold_line_style(rgb(0xdddddd))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()?;
+        let grey = rgb(0x7f7f7f);
+        chart.draw_series(LineSeries::new(
+            self.history.iter().enumerate().map(|(k, &c)| (hours(k), c)),
+            grey.stroke_width(2),
+        ))?;
+        let at = |k: usize, c: f64| (hours(self.origin + k), c);
+        chart.draw_series(LineSeries::new(
+            self.truth.iter().enumerate().map(|(k, &c)| at(k, c)),
+            BLACK.stroke_width(3),
+        ))?;
+        let colours = [
+            rgb(SERIES_COLOURS[0]),
+            rgb(SERIES_COLOURS[1]),
+            rgb(SERIES_COLOURS[2]),
+            rgb(SERIES_COLOURS[3]),
+        ];
+        for (i, (_, p)) in self.predictions.iter().enumerate() {
+            chart.draw_series(LineSeries::new(
+                p.iter().enumerate().map(|(k, &c)| at(k, c)),
+                colours[i % colours.len()].stroke_width(2),
+            ))?;
+        }
+        let o = rgb(TYPE_II);
+        chart.draw_series(DashedLineSeries::new(
+            vec![(0.0, self.o_star), (hours(end), self.o_star)],
+            8,
+            6,
+            o.stroke_width(2),
+        ))?;
+        let mut entries = vec![
+            ("history (this day)".to_string(), Mark::Line(grey, 2)),
+            ("truth".to_string(), Mark::Line(BLACK, 3)),
+        ];
+        for (i, (name, _)) in self.predictions.iter().enumerate() {
+            entries.push((name.clone(), Mark::Line(colours[i % colours.len()], 2)));
+        }
+        entries.push((format!("o* = {:.1}", self.o_star), Mark::Line(o, 2)));
+        draw_legend(&legend, "series", &entries, 80)?;
+        Ok(())
+    }
+}
+
+/// Write a forecast figure as DIR/STEM.png and DIR/STEM.svg.
+pub fn forecast(dir: &Path, stem: &str, fig: &ForecastFigure) -> Result<Vec<PathBuf>> {
+    render(fig, dir, stem)
+}

@@ -120,14 +120,38 @@ enum ForecastCmd {
         #[arg(long)]
         json: bool,
     },
+    /// Draw one Basel series' last day like the paper's Fig. 2: the day before 06:00, the truth
+    /// over 06:00–09:20, the Transformer and LSTM forecasts and o* (PNG and SVG).
+    Plot {
+        /// Folder with series.csv and flows_5min.csv.
+        #[arg(long)]
+        observations: PathBuf,
+        /// Series id (a row of series.csv), e.g. 1-horburgstrasse-1.
+        #[arg(long)]
+        series: String,
+        /// Output PNG path (an SVG is written beside it).
+        #[arg(short, long)]
+        out: PathBuf,
+        /// Folder with transformer.onnx and lstm.onnx (default: the embedded models).
+        #[arg(long)]
+        models: Option<PathBuf>,
+    },
 }
 
 pub fn run(a: ForecastArgs) -> Result<ExitCode> {
-    let ForecastCmd::Eval {
-        observations,
-        models,
-        json,
-    } = a.cmd;
+    let (observations, models, json) = match a.cmd {
+        ForecastCmd::Eval {
+            observations,
+            models,
+            json,
+        } => (observations, models, json),
+        ForecastCmd::Plot {
+            observations,
+            series,
+            out,
+            models,
+        } => return plot(&observations, &series, &out, models.as_deref()),
+    };
     let series = read_text(&observations.join("series.csv"), "Basel series list")?;
     let flows = read_text(&observations.join("flows_5min.csv"), "Basel flows")?;
     let mut out = Vec::new();
@@ -175,6 +199,71 @@ pub fn run(a: ForecastArgs) -> Result<ExitCode> {
             "{}",
             json!({"split": "7:2:1 by days per series, last day in test", "models": out})
         );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn plot(dir: &Path, id: &str, out: &Path, models: Option<&Path>) -> Result<ExitCode> {
+    use fortune_model::{ObservationDay, Observations};
+    let data = crate::load_basel(dir)?;
+    let s = data.get(id).ok_or_else(|| {
+        bad(format!(
+            "series '{id}' not found in {} (or its id is ambiguous)",
+            dir.display()
+        ))
+    })?;
+    let last = s
+        .last_day()
+        .ok_or_else(|| bad(format!("series '{id}' has no days")))?;
+    let o_star = s
+        .o_star()
+        .ok_or_else(|| bad(format!("series '{id}' has no usable history day for o*")))?;
+    let origin = fortune_model::flows::HORIZON_START_STEP;
+    let horizon = fortune_model::flows::HORIZON_STEPS;
+    let obs = Observations {
+        series: id.to_string(),
+        horizon_start_step: origin as u32,
+        slots_per_step: 5,
+        o_star,
+        days: s.history().to_vec(),
+        today: ObservationDay {
+            date: last.date.clone(),
+            isoweekday: last.isoweekday,
+            counts: last.counts[..origin].to_vec(),
+        },
+    };
+    let pi =
+        fortune_forecast::scenario::poi_input(id, &obs).map_err(|e| bad(format!("{id}: {e}")))?;
+    let mut predictions = Vec::new();
+    for choice in [ForecastChoice::Transformer, ForecastChoice::Lstm] {
+        let f = forecaster(choice, models)?.expect("not the oracle");
+        let y = f
+            .predict(std::slice::from_ref(&pi.input))
+            .map_err(|e| bad(format!("{id}: {e}")))?;
+        predictions.push((
+            choice.name().to_string(),
+            pi.stats.denorm_all(&y[0]).to_vec(),
+        ));
+    }
+    let fig = crate::figures::ForecastFigure {
+        title: format!("{id}, {} — forecast at 06:00 for 06:00–09:20", last.date),
+        history: last.counts[..origin].to_vec(),
+        origin,
+        truth: last.counts[origin..origin + horizon].to_vec(),
+        predictions,
+        o_star,
+    };
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let stem = out
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .ok_or_else(|| bad(format!("-o {}: needs a file name", out.display())))?;
+    let files = crate::figures::forecast(parent, stem, &fig)?;
+    for f in &files {
+        eprintln!("wrote {}", f.display());
     }
     Ok(ExitCode::SUCCESS)
 }
