@@ -58,6 +58,12 @@ pub struct ExperimentArgs {
         default_value = "greedy,dist,reward,random"
     )]
     online: Vec<fortune_adjust::OnlineMethod>,
+    /// Type-II windows the offline planners see on presets that carry observation histories
+    /// (basel): transformer | lstm | seasonal_naive | persistence | oracle (default: oracle, the
+    /// true windows). Presets without histories always use their true windows. Scores are
+    /// always on the true windows.
+    #[arg(long, value_enum)]
+    forecast: Option<crate::forecast::ForecastChoice>,
     /// Folder with the Basel data (series.csv, flows_5min.csv) for the basel preset.
     #[arg(long)]
     observations: Option<PathBuf>,
@@ -118,8 +124,17 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
     for &preset in &presets {
         for seed in 0..a.seeds {
             let sc = generate(preset, seed, a.observations.as_deref())?;
-            let problem = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
+            let problem = Problem::new(&sc, planning_tasks(&sc, a.forecast)?)
+                .map_err(|e| bad(e.to_string()))?;
+            // PureOn knows nothing in advance: it reacts to the real
+            // activations, so it always sees the true windows.
+            let truth = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
             for &method in &a.methods {
+                let problem = if method == Method::Pureon {
+                    &truth
+                } else {
+                    &problem
+                };
                 let out =
                     pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
                 let ev = evaluate::evaluate(&sc, &out.plan);
@@ -398,15 +413,25 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
             stop: stop.clone(),
             adjuster: AdjusterConfig::default(),
         };
-        pool.install(|| run_mission(sc, sc.offline_tasks(), &cfg, &mut |_| {}))
+        let tasks = planning_tasks(sc, a.forecast)?;
+        pool.install(|| run_mission(sc, tasks, &cfg, &mut |_| {}))
             .map_err(|e| anyhow!("mission es2a+{online} on {} seed {seed}: {e}", sc.name))
     };
     for &preset in &presets {
         for seed in 0..a.seeds {
             let sc = presets::generate(preset, seed, basel.as_ref())
                 .map_err(|e| bad(format!("cannot generate {preset} seed {seed}: {e}")))?;
-            let problem = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
+            let problem = Problem::new(&sc, planning_tasks(&sc, a.forecast)?)
+                .map_err(|e| bad(e.to_string()))?;
+            // PureOn knows nothing in advance: it reacts to the real
+            // activations, so it always sees the true windows.
+            let truth = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
             for &method in &a.methods {
+                let problem = if method == Method::Pureon {
+                    &truth
+                } else {
+                    &problem
+                };
                 let out =
                     pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
                 let ev = evaluate::evaluate(&sc, &out.plan);
@@ -780,5 +805,26 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
     match figure_error {
         Some(e) => Err(e.context("the results are written, but the figures could not be drawn")),
         None => Ok(ExitCode::SUCCESS),
+    }
+}
+
+/// Offline tasks on forecast windows where the scenario carries observation
+/// histories and a forecaster was chosen, else on the true windows.
+fn planning_tasks(
+    sc: &fortune_model::Scenario,
+    choice: Option<crate::forecast::ForecastChoice>,
+) -> Result<Vec<fortune_model::Task>> {
+    let has_history = sc
+        .pois
+        .iter()
+        .filter(|p| p.kind == fortune_model::PoiKind::TypeII)
+        .all(|p| p.observations.is_some())
+        && sc
+            .pois
+            .iter()
+            .any(|p| p.kind == fortune_model::PoiKind::TypeII);
+    match choice {
+        Some(c) if has_history => Ok(crate::forecast::planning_tasks(sc, Some(c), None)?.0),
+        _ => Ok(sc.offline_tasks()),
     }
 }

@@ -546,7 +546,15 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let stop = stopping(a.budget, a.generations)?;
     let pool = thread_pool(a.threads)?;
-    let (tasks, windows_from) = forecast::planning_tasks(&sc, a.forecast, a.models.as_deref())?;
+    // PureOn knows nothing in advance: it reacts to the real activations.
+    let (tasks, windows_from) = if a.method == Method::Pureon {
+        (
+            sc.offline_tasks(),
+            "true windows, revealed at activation".to_string(),
+        )
+    } else {
+        forecast::planning_tasks(&sc, a.forecast, a.models.as_deref())?
+    };
     let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let pb = progress_bar(stop.max_calls, a.method.name());
     let out = pool.install(|| {
