@@ -7,7 +7,7 @@ use fortune_fleet::{Fleet, UpdateError};
 use fortune_model::evaluate::evaluate;
 use fortune_model::presets::{self, Preset};
 use fortune_model::validate::validate;
-use fortune_model::{Alert, AlertId, Scenario, UavId};
+use fortune_model::{Alert, AlertId, Scenario};
 use fortune_plan::opt::Stopping;
 use fortune_plan::route::Route;
 use fortune_plan::{Method, Problem};
@@ -371,7 +371,6 @@ fn the_fleet_refuses_to_rewrite_the_past() {
             assert!(u.energy_left_j >= -1e-6);
         }
     }
-    let _ = UavId(0);
 }
 
 #[test]

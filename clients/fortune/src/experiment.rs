@@ -8,11 +8,11 @@
 //! figures (grouped bars as in Figs. 3–4, 3D paths as in Fig. 5).
 
 use crate::figures::{self, BarChart};
-use crate::{bad, evaluation_json, generate, load_basel, stopping, thread_pool, write_text};
+use crate::{bad, generate, load_basel, stopping, thread_pool, write_text};
 use anyhow::{Result, anyhow};
 use clap::{Args, ValueEnum};
 use fortune_adjust::{AdjusterConfig, OnlineMethod};
-use fortune_fleet::mission::{MissionConfig, MissionRecord, run_mission};
+use fortune_fleet::mission::{MissionConfig, MissionRecord, run_mission_from};
 use fortune_model::Scenario;
 use fortune_model::evaluate;
 use fortune_model::presets::{self, Preset};
@@ -124,19 +124,10 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
     for &preset in &presets {
         for seed in 0..a.seeds {
             let sc = generate(preset, seed, a.observations.as_deref())?;
-            let problem = Problem::new(&sc, planning_tasks(&sc, a.forecast)?)
-                .map_err(|e| bad(e.to_string()))?;
-            // PureOn knows nothing in advance: it reacts to the real
-            // activations, so it always sees the true windows.
-            let truth = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
+            let problems = Problems::new(&sc, a.forecast)?;
             for &method in &a.methods {
-                let problem = if method == Method::Pureon {
-                    &truth
-                } else {
-                    &problem
-                };
-                let out =
-                    pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
+                let pb = problems.for_method(method);
+                let out = pool.install(|| fortune_plan::run(pb, method, seed, &stop, &mut |_| {}));
                 let ev = evaluate::evaluate(&sc, &out.plan);
                 let violations = validate::validate(&sc, &out.plan).len();
                 done += 1;
@@ -156,7 +147,6 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
                     calls: out.decoder_calls,
                     runtime_s: out.runtime.as_secs_f64(),
                 });
-                let _ = evaluation_json(&ev, violations);
             }
         }
     }
@@ -405,7 +395,12 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
     let mut done = 0u64;
     let mut rows: Vec<PaperRow> = Vec::new();
     let mut fig_mission: Option<(Scenario, MissionRecord)> = None;
-    let mission = |sc: &Scenario, online: OnlineMethod, seed: u64| -> Result<MissionRecord> {
+    let mission = |sc: &Scenario,
+                   pb: &Problem,
+                   es2a: &fortune_plan::PlanOutcome,
+                   online: OnlineMethod,
+                   seed: u64|
+     -> Result<MissionRecord> {
         let cfg = MissionConfig {
             offline: Method::Es2a,
             online,
@@ -413,27 +408,19 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
             stop: stop.clone(),
             adjuster: AdjusterConfig::default(),
         };
-        let tasks = planning_tasks(sc, a.forecast)?;
-        pool.install(|| run_mission(sc, tasks, &cfg, &mut |_| {}))
+        run_mission_from(sc, pb, es2a, &cfg)
             .map_err(|e| anyhow!("mission es2a+{online} on {} seed {seed}: {e}", sc.name))
     };
     for &preset in &presets {
         for seed in 0..a.seeds {
             let sc = presets::generate(preset, seed, basel.as_ref())
                 .map_err(|e| bad(format!("cannot generate {preset} seed {seed}: {e}")))?;
-            let problem = Problem::new(&sc, planning_tasks(&sc, a.forecast)?)
-                .map_err(|e| bad(e.to_string()))?;
-            // PureOn knows nothing in advance: it reacts to the real
-            // activations, so it always sees the true windows.
-            let truth = Problem::new(&sc, sc.offline_tasks()).map_err(|e| bad(e.to_string()))?;
+            let problems = Problems::new(&sc, a.forecast)?;
+            // The ES²A plan the online methods start from, made once.
+            let mut es2a = None;
             for &method in &a.methods {
-                let problem = if method == Method::Pureon {
-                    &truth
-                } else {
-                    &problem
-                };
-                let out =
-                    pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
+                let pb = problems.for_method(method);
+                let out = pool.install(|| fortune_plan::run(pb, method, seed, &stop, &mut |_| {}));
                 let ev = evaluate::evaluate(&sc, &out.plan);
                 let violations = validate::validate(&sc, &out.plan).len();
                 done += 1;
@@ -459,9 +446,18 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
                     alerts: 0,
                     accepted: 0,
                 });
+                if method == Method::Es2a {
+                    es2a = Some(out);
+                }
             }
+            let es2a = match es2a {
+                Some(o) => o,
+                None => pool.install(|| {
+                    fortune_plan::run(&problems.planners, Method::Es2a, seed, &stop, &mut |_| {})
+                }),
+            };
             for &online in &a.online {
-                let rec = mission(&sc, online, seed)?;
+                let rec = pool.install(|| mission(&sc, &problems.planners, &es2a, online, seed))?;
                 let m = &rec.metrics;
                 let runtime_s = rec.timings.offline_plan_s + rec.timings.mission_s;
                 done += 1;
@@ -637,7 +633,22 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
                 eprintln!("running es2a+greedy on s1 seed 0 for the 3D paths figure");
                 presets::generate(Preset::S1, 0, None)
                     .map_err(|e| bad(format!("cannot generate s1 seed 0: {e}")))
-                    .and_then(|sc| mission(&sc, OnlineMethod::Greedy, 0).map(|r| (sc, r)))
+                    .and_then(|sc| {
+                        let problems = Problems::new(&sc, a.forecast)?;
+                        let es2a = pool.install(|| {
+                            fortune_plan::run(
+                                &problems.planners,
+                                Method::Es2a,
+                                0,
+                                &stop,
+                                &mut |_| {},
+                            )
+                        });
+                        let rec = pool.install(|| {
+                            mission(&sc, &problems.planners, &es2a, OnlineMethod::Greedy, 0)
+                        })?;
+                        Ok((sc, rec))
+                    })
             }
         };
         match fig.and_then(|(sc, rec)| {
@@ -808,23 +819,37 @@ fn run_paper(a: ExperimentArgs) -> Result<ExitCode> {
     }
 }
 
-/// Offline tasks on forecast windows where the scenario carries observation
-/// histories and a forecaster was chosen, else on the true windows.
-fn planning_tasks(
-    sc: &fortune_model::Scenario,
-    choice: Option<crate::forecast::ForecastChoice>,
-) -> Result<Vec<fortune_model::Task>> {
-    let has_history = sc
-        .pois
-        .iter()
-        .filter(|p| p.kind == fortune_model::PoiKind::TypeII)
-        .all(|p| p.observations.is_some())
-        && sc
-            .pois
-            .iter()
-            .any(|p| p.kind == fortune_model::PoiKind::TypeII);
-    match choice {
-        Some(c) if has_history => Ok(crate::forecast::planning_tasks(sc, Some(c), None)?.0),
-        _ => Ok(sc.offline_tasks()),
+/// The problem the offline planners see (forecast windows where the
+/// scenario carries observation histories and a forecaster was chosen, else
+/// the true windows) and, only when that differs, the one on the true
+/// windows: PureOn knows nothing in advance and reacts to the real
+/// activations.
+struct Problems {
+    planners: Problem,
+    truth: Option<Problem>,
+}
+
+impl Problems {
+    fn new(sc: &Scenario, choice: Option<crate::forecast::ForecastChoice>) -> Result<Self> {
+        let truth_tasks = sc.offline_tasks();
+        let tasks = match choice {
+            Some(c) if crate::forecast::has_histories(sc) => {
+                crate::forecast::planning_tasks(sc, Some(c), None)?.0
+            }
+            _ => truth_tasks.clone(),
+        };
+        let truth = (tasks != truth_tasks)
+            .then(|| Problem::new(sc, truth_tasks))
+            .transpose()
+            .map_err(|e| bad(e.to_string()))?;
+        let planners = Problem::new(sc, tasks).map_err(|e| bad(e.to_string()))?;
+        Ok(Self { planners, truth })
+    }
+
+    fn for_method(&self, method: Method) -> &Problem {
+        match (&self.truth, method) {
+            (Some(t), Method::Pureon) => t,
+            _ => &self.planners,
+        }
     }
 }

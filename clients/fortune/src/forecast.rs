@@ -65,6 +65,17 @@ pub fn forecaster(
     })
 }
 
+/// Whether there are Type-II PoIs and every one carries an observation
+/// history (so their windows can be forecast).
+pub fn has_histories(sc: &Scenario) -> bool {
+    let mut type2 = sc
+        .pois
+        .iter()
+        .filter(|p| p.kind == PoiKind::TypeII)
+        .peekable();
+    type2.peek().is_some() && type2.all(|p| p.observations.is_some())
+}
+
 /// The planning tasks: Type-II windows from the forecaster (default: the
 /// Transformer when every Type-II PoI carries observations, else the true
 /// windows). Returns the tasks and the name of what produced the windows.
@@ -73,12 +84,7 @@ pub fn planning_tasks(
     choice: Option<ForecastChoice>,
     models: Option<&Path>,
 ) -> Result<(Vec<Task>, String)> {
-    let type2: Vec<_> = sc
-        .pois
-        .iter()
-        .filter(|p| p.kind == PoiKind::TypeII)
-        .collect();
-    let has_history = !type2.is_empty() && type2.iter().all(|p| p.observations.is_some());
+    let has_history = has_histories(sc);
     let choice = match choice {
         Some(c) => c,
         None if has_history => ForecastChoice::Transformer,

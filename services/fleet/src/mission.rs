@@ -11,7 +11,7 @@ use fortune_model::validate::validate;
 use fortune_model::{Scenario, Target, Task, UavId};
 use fortune_plan::opt::{GenStats, Stopping};
 use fortune_plan::route::Route;
-use fortune_plan::{Method, Problem, ProblemError};
+use fortune_plan::{Method, PlanOutcome, Problem, ProblemError};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 use thiserror::Error;
@@ -134,14 +134,24 @@ pub fn run_mission(
     cfg: &MissionConfig,
     on_generation: &mut dyn FnMut(&GenStats),
 ) -> Result<MissionRecord, MissionError> {
-    let t_start = Instant::now();
     let pb = Problem::new(sc, tasks)?;
     let off = fortune_plan::run(&pb, cfg.offline, cfg.seed, &cfg.stop, on_generation);
-    let offline_plan_s = t_start.elapsed().as_secs_f64();
+    run_mission_from(sc, &pb, &off, cfg)
+}
+
+/// Run a mission from an offline plan already made on `pb` (e.g. shared by
+/// several online methods); `cfg.offline` and `cfg.stop` only label it.
+pub fn run_mission_from(
+    sc: &Scenario,
+    pb: &Problem,
+    off: &PlanOutcome,
+    cfg: &MissionConfig,
+) -> Result<MissionRecord, MissionError> {
+    let offline_plan_s = off.runtime.as_secs_f64();
     let off_eval = evaluate(sc, &off.plan);
-    let routes = Route::from_decoded(&pb, &off.decoded);
+    let routes = Route::from_decoded(pb, &off.decoded);
     let mut fleet = Fleet::new(sc, &off.plan);
-    let mut adj = Adjuster::new(&pb, routes, cfg.online, cfg.adjuster.clone(), cfg.seed);
+    let mut adj = Adjuster::new(pb, routes, cfg.online, cfg.adjuster.clone(), cfg.seed);
     let p = &sc.params;
     let mut decisions: Vec<(DecisionRecord, usize)> = Vec::new();
     let mut timings = Vec::new();

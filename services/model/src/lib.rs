@@ -10,6 +10,7 @@ pub mod evaluate;
 pub mod flows;
 pub mod geometry;
 pub mod ids;
+mod json;
 pub mod params;
 pub mod physics;
 pub mod plan;

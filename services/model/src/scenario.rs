@@ -219,19 +219,11 @@ impl Task {
 impl Scenario {
     /// Parse and check a scenario file. Errors name the JSON path.
     pub fn from_json(text: &str) -> Result<Self, ScenarioError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let sc: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            // serde_path_to_error writes "?" for a segment it could not name
-            // (e.g. inside a truncated object): report the known parent.
-            let raw = e.path().to_string();
-            let path = raw.trim_end_matches('?').trim_end_matches('.').to_string();
-            let inner = e.into_inner();
-            ScenarioError::Parse {
-                path: if path.is_empty() { ".".into() } else { path },
-                line: inner.line(),
-                column: inner.column(),
-                msg: inner.to_string(),
-            }
+        let sc: Scenario = crate::json::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: e.path,
+            line: e.line,
+            column: e.column,
+            msg: e.msg,
         })?;
         sc.validate()?;
         Ok(sc)

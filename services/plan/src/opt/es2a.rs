@@ -239,28 +239,5 @@ mod tests {
         assert_eq!(z, 0.0);
     }
 
-    #[test]
-    fn improves_on_sphere() {
-        testkit::check_sphere(&Es2a::default(), 0.01);
-    }
-
-    #[test]
-    fn improves_on_rastrigin() {
-        testkit::check_rastrigin(&Es2a::default(), 0.5);
-    }
-
-    #[test]
-    fn budget_and_call_count() {
-        testkit::check_budget(&Es2a::default(), 50);
-    }
-
-    #[test]
-    fn deterministic_across_thread_counts() {
-        testkit::check_deterministic(&Es2a::default());
-    }
-
-    #[test]
-    fn seeds_differ() {
-        testkit::check_seeds_differ(&Es2a::default());
-    }
+    testkit::optimizer_contract_tests!(Es2a::default(), 50);
 }

@@ -202,28 +202,5 @@ mod tests {
         assert!((400..600).contains(&crossed), "{crossed} crossed genes");
     }
 
-    #[test]
-    fn improves_on_sphere() {
-        testkit::check_sphere(&Ga::default(), 0.01);
-    }
-
-    #[test]
-    fn improves_on_rastrigin() {
-        testkit::check_rastrigin(&Ga::default(), 0.5);
-    }
-
-    #[test]
-    fn budget_and_call_count() {
-        testkit::check_budget(&Ga::default(), 48);
-    }
-
-    #[test]
-    fn deterministic_across_thread_counts() {
-        testkit::check_deterministic(&Ga::default());
-    }
-
-    #[test]
-    fn seeds_differ() {
-        testkit::check_seeds_differ(&Ga::default());
-    }
+    testkit::optimizer_contract_tests!(Ga::default(), 48);
 }

@@ -115,28 +115,5 @@ mod tests {
     use super::*;
     use crate::opt::testkit;
 
-    #[test]
-    fn improves_on_sphere() {
-        testkit::check_sphere(&Pso::default(), 0.01);
-    }
-
-    #[test]
-    fn improves_on_rastrigin() {
-        testkit::check_rastrigin(&Pso::default(), 0.5);
-    }
-
-    #[test]
-    fn budget_and_call_count() {
-        testkit::check_budget(&Pso::default(), 50);
-    }
-
-    #[test]
-    fn deterministic_across_thread_counts() {
-        testkit::check_deterministic(&Pso::default());
-    }
-
-    #[test]
-    fn seeds_differ() {
-        testkit::check_seeds_differ(&Pso::default());
-    }
+    testkit::optimizer_contract_tests!(Pso::default(), 50);
 }

@@ -226,28 +226,5 @@ mod tests {
     use super::*;
     use crate::opt::testkit;
 
-    #[test]
-    fn improves_on_sphere() {
-        testkit::check_sphere(&Ssa::default(), 0.01);
-    }
-
-    #[test]
-    fn improves_on_rastrigin() {
-        testkit::check_rastrigin(&Ssa::default(), 0.5);
-    }
-
-    #[test]
-    fn budget_and_call_count() {
-        testkit::check_budget(&Ssa::default(), 50);
-    }
-
-    #[test]
-    fn deterministic_across_thread_counts() {
-        testkit::check_deterministic(&Ssa::default());
-    }
-
-    #[test]
-    fn seeds_differ() {
-        testkit::check_seeds_differ(&Ssa::default());
-    }
+    testkit::optimizer_contract_tests!(Ssa::default(), 50);
 }

@@ -241,3 +241,37 @@ pub fn check_seeds_differ(opt: &dyn Optimizer) {
     assert_ne!(a.best, b.best);
     assert_ne!(a.trace, b.trace);
 }
+
+/// The contract tests every optimizer must pass: it improves on a smooth and
+/// on a rugged function, counts its calls exactly within the budget
+/// (`$per_gen` calls per generation), is deterministic across thread counts,
+/// and depends on its seed.
+macro_rules! optimizer_contract_tests {
+    ($opt:expr, $per_gen:expr) => {
+        #[test]
+        fn improves_on_sphere() {
+            testkit::check_sphere(&$opt, 0.01);
+        }
+
+        #[test]
+        fn improves_on_rastrigin() {
+            testkit::check_rastrigin(&$opt, 0.5);
+        }
+
+        #[test]
+        fn budget_and_call_count() {
+            testkit::check_budget(&$opt, $per_gen);
+        }
+
+        #[test]
+        fn deterministic_across_thread_counts() {
+            testkit::check_deterministic(&$opt);
+        }
+
+        #[test]
+        fn seeds_differ() {
+            testkit::check_seeds_differ(&$opt);
+        }
+    };
+}
+pub(crate) use optimizer_contract_tests;
