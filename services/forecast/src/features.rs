@@ -201,41 +201,8 @@ pub fn check_counts(at: &str, counts: &[f64]) -> Result<(), ForecastError> {
     }
 }
 
-/// Day number (days since 1970-01-01) of an ISO date `YYYY-MM-DD`, or
-/// `None`. (`fortune_model`'s calendar helpers are crate-private; this is
-/// Howard Hinnant's `days_from_civil`, as there.)
-pub fn parse_iso_date(s: &str) -> Option<i64> {
-    let b = s.as_bytes();
-    if b.len() != 10 || b[4] != b'-' || b[7] != b'-' {
-        return None;
-    }
-    let num = |r: std::ops::Range<usize>| -> Option<i64> {
-        let part = s.get(r)?;
-        if !part.bytes().all(|c| c.is_ascii_digit()) {
-            return None;
-        }
-        part.parse().ok()
-    };
-    let (y, m, d) = (num(0..4)?, num(5..7)?, num(8..10)?);
-    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
-    let dim = match m {
-        1 | 3 | 5 | 7 | 8 | 10 | 12 => 31,
-        4 | 6 | 9 | 11 => 30,
-        2 if leap => 29,
-        2 => 28,
-        _ => return None,
-    };
-    if d < 1 || d > dim {
-        return None;
-    }
-    let y = if m <= 2 { y - 1 } else { y };
-    let era = y.div_euclid(400);
-    let yoe = y - era * 400;
-    let mp = (m + 9) % 12;
-    let doy = (153 * mp + 2) / 5 + d - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    Some(era * 146_097 + doe - 719_468)
-}
+/// ISO dates as day numbers, shared with the scenario presets.
+pub use fortune_model::presets::calendar::parse_iso_date;
 
 #[cfg(test)]
 mod tests {

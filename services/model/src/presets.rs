@@ -11,7 +11,7 @@
 //! of the format.
 
 pub mod basel;
-mod calendar;
+pub mod calendar;
 mod city;
 mod layout;
 

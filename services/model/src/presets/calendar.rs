@@ -4,13 +4,14 @@
 
 /// Day number of `YYYY-MM-DD`, or `None` if the text is not exactly that
 /// form or not a real calendar date (e.g. 2015-02-29).
-pub(crate) fn parse_iso_date(s: &str) -> Option<i64> {
+pub fn parse_iso_date(s: &str) -> Option<i64> {
     let b = s.as_bytes();
     if b.len() != 10 || b[4] != b'-' || b[7] != b'-' {
         return None;
     }
     let num = |r: std::ops::Range<usize>| -> Option<i64> {
-        let part = &s[r];
+        // `get`: a multi-byte character must not make slicing panic.
+        let part = s.get(r)?;
         if !part.bytes().all(|c| c.is_ascii_digit()) {
             return None;
         }
@@ -24,13 +25,13 @@ pub(crate) fn parse_iso_date(s: &str) -> Option<i64> {
 }
 
 /// `YYYY-MM-DD` of a day number (years 0..=9999).
-pub(crate) fn format_iso_date(days: i64) -> String {
+pub fn format_iso_date(days: i64) -> String {
     let (y, m, d) = civil_from_days(days);
     format!("{y:04}-{m:02}-{d:02}")
 }
 
 /// ISO weekday, 1 = Monday … 7 = Sunday (1970-01-01 was a Thursday).
-pub(crate) fn isoweekday(days: i64) -> u8 {
+pub fn isoweekday(days: i64) -> u8 {
     ((days + 3).rem_euclid(7) + 1) as u8
 }
 
