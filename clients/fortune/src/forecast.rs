@@ -4,15 +4,11 @@
 use crate::{bad, read_text};
 use anyhow::Result;
 use clap::{Args, Subcommand, ValueEnum};
-use fortune_forecast::{Forecaster, OnnxForecaster, Persistence, SeasonalNaive};
-use fortune_model::{PoiKind, Scenario, Task};
+use fortune_forecast::Forecaster;
+use fortune_model::{Scenario, Task};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-/// The exported models, embedded so the binary needs no model files.
-const TRANSFORMER_ONNX: &[u8] = include_bytes!("../../../models/transformer.onnx");
-const LSTM_ONNX: &[u8] = include_bytes!("../../../models/lstm.onnx");
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ForecastChoice {
@@ -47,34 +43,10 @@ pub fn forecaster(
     choice: ForecastChoice,
     models: Option<&Path>,
 ) -> Result<Option<Box<dyn Forecaster>>> {
-    let onnx = |file: &str, embedded: &'static [u8]| -> Result<Box<dyn Forecaster>> {
-        let f = match models {
-            Some(dir) => OnnxForecaster::from_path(dir.join(file)),
-            None => OnnxForecaster::from_bytes(file.trim_end_matches(".onnx"), embedded),
-        };
-        Ok(Box::new(f.map_err(|e| {
-            bad(format!("cannot load the {file} model: {e}"))
-        })?))
-    };
-    Ok(match choice {
-        ForecastChoice::Transformer => Some(onnx("transformer.onnx", TRANSFORMER_ONNX)?),
-        ForecastChoice::Lstm => Some(onnx("lstm.onnx", LSTM_ONNX)?),
-        ForecastChoice::SeasonalNaive => Some(Box::new(SeasonalNaive)),
-        ForecastChoice::Persistence => Some(Box::new(Persistence)),
-        ForecastChoice::Oracle => None,
-    })
+    fortune_forecast::choice::by_name(choice.name(), models).map_err(bad)
 }
 
-/// Whether there are Type-II PoIs and every one carries an observation
-/// history (so their windows can be forecast).
-pub fn has_histories(sc: &Scenario) -> bool {
-    let mut type2 = sc
-        .pois
-        .iter()
-        .filter(|p| p.kind == PoiKind::TypeII)
-        .peekable();
-    type2.peek().is_some() && type2.all(|p| p.observations.is_some())
-}
+pub use fortune_forecast::choice::has_histories;
 
 /// The planning tasks: Type-II windows from the forecaster (default: the
 /// Transformer when every Type-II PoI carries observations, else the true

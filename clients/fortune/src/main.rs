@@ -7,6 +7,7 @@
 mod experiment;
 mod figures;
 mod forecast;
+mod up;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -74,9 +75,16 @@ enum Cmd {
     /// OffTCR, F3TSR, PrcNR).
     #[command(after_help = UNITS)]
     Mission(MissionArgs),
-    /// The embedded default end to end: generate the `city` preset (no data files needed),
-    /// forecast its Type-II windows with the embedded Transformer, plan with ES²A on them,
-    /// validate and score the plan on the true windows, print the metrics.
+    /// Run the whole system as processes (SPEC §5): fortune-forecast, fortune-plan,
+    /// fortune-adjust and fortune-fleet on their own iceoryx2 deployment, alerts fed by
+    /// fortune-inject; a service that dies is restarted. Lock-step (default) gives the same
+    /// record as `fortune mission`; --realtime runs slots on wall-clock.
+    #[command(after_help = UNITS)]
+    Up(up::UpArgs),
+    /// The embedded default end to end, as processes: generate the `city` preset (no data files
+    /// needed), then `fortune up` on it: Type-II windows forecast by the embedded Transformer,
+    /// ES²A offline plan, the scenario's Type-III alert stream decided by the greedy adjuster
+    /// in lock-step; prints the mission metrics.
     #[command(after_help = UNITS)]
     Demo(DemoArgs),
     /// Draw figures (PNG and SVG): `plot mission RECORD --scenario FILE -o DIR` draws the 3D
@@ -128,7 +136,7 @@ struct MissionArgs {
 struct DemoArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Folder for scenario.json and plan.json.
+    /// Folder for scenario.json and record.json (the mission record).
     #[arg(long, default_value = "fortune-demo")]
     out: PathBuf,
     #[arg(long)]
@@ -265,6 +273,7 @@ fn main() -> ExitCode {
         Cmd::Plan(a) => cmd_plan(a),
         Cmd::Experiment(a) => experiment::run(a),
         Cmd::Demo(a) => cmd_demo(a),
+        Cmd::Up(a) => up::run(a),
         Cmd::Mission(a) => cmd_mission(a),
         Cmd::Forecast(a) => forecast::run(a),
         Cmd::Plot(a) => figures::run_plot(a),
@@ -616,26 +625,36 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
     let scenario_path = a.out.join("scenario.json");
     write_text(&scenario_path, &sc.to_json(), "scenario")?;
     eprintln!(
-        "scenario {}: {} UAVs, {} PoIs ({} offline tasks), {} buildings -> {}",
+        "scenario {}: {} UAVs, {} PoIs ({} offline tasks), {} alerts, {} buildings -> {}",
         sc.name,
         sc.uavs.len(),
         sc.pois.len(),
         sc.n_offline_tasks(),
+        sc.alerts.len(),
         sc.buildings.len(),
         scenario_path.display()
     );
-    let plan_path = a.out.join("plan.json");
-    cmd_plan(PlanArgs {
+    up::run(up::UpArgs {
         scenario: scenario_path,
-        method: Method::Es2a,
-        seed: a.seed,
-        budget: None,
-        generations: None,
-        threads: a.threads,
-        out: Some(plan_path),
-        trace: Some(a.out.join("trace.csv")),
+        offline: Method::Es2a,
+        online: fortune_adjust::OnlineMethod::Greedy,
         forecast: None,
         models: None,
+        seed: a.seed,
+        budget: None,
+        threads: a.threads,
+        lockstep: true,
+        realtime: false,
+        speedup: 60.0,
+        alerts: None,
+        rate: None,
+        rate_duration_s: None,
+        spin_us: None,
+        out: Some(a.out.join("record.json")),
+        latencies: None,
+        deployment: None,
+        max_restarts: 5,
+        ready_timeout_s: 900.0,
         json: a.json,
     })
 }
@@ -644,7 +663,7 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
 /// order of the file's ids, as the evaluator indexes alerts by position).
 pub fn load_alert_file(sc: &mut Scenario, path: &Path) -> Result<()> {
     let text = read_text(path, "alert file")?;
-    let (mut lines, bad_lines) = fortune_adjust::parse_alert_lines(&text);
+    let (lines, bad_lines) = fortune_adjust::parse_alert_lines(&text);
     for e in &bad_lines {
         eprintln!(
             "{}:{}: alert rejected: {}",
@@ -653,21 +672,7 @@ pub fn load_alert_file(sc: &mut Scenario, path: &Path) -> Result<()> {
             e.reason
         );
     }
-    lines.sort_by_key(|a| a.id);
-    sc.alerts = lines
-        .iter()
-        .enumerate()
-        .map(|(i, a)| fortune_model::Alert {
-            id: fortune_model::AlertId(i as u32),
-            x: a.x,
-            y: a.y,
-            h: a.h,
-            start: a.start,
-            end: a.end,
-            data_mbit: a.data,
-            reward: a.reward,
-        })
-        .collect();
+    sc.alerts = fortune_adjust::alerts_from_lines(&lines);
     eprintln!(
         "{}: {} alerts read, {} lines rejected",
         path.display(),

@@ -100,6 +100,11 @@ pub enum RejectReason {
     NoCoveringGroup,
     /// The best group's net benefit is not positive.
     NotWorthIt,
+    /// Arrived with another schema version (services only).
+    SchemaMismatch,
+    /// Its id was decided before for an alert with other contents
+    /// (services only).
+    IdConflict,
 }
 
 impl fmt::Display for RejectReason {
@@ -114,6 +119,10 @@ impl fmt::Display for RejectReason {
                 f.write_str("no group within the collision limit can collect the data in time")
             }
             Self::NotWorthIt => f.write_str("net benefit of the best group is not positive"),
+            Self::SchemaMismatch => f.write_str("message schema version mismatch"),
+            Self::IdConflict => {
+                f.write_str("alert id already decided for an alert with other contents")
+            }
         }
     }
 }
@@ -145,6 +154,22 @@ pub struct DecisionRecord {
 }
 
 impl DecisionRecord {
+    /// The record of `decision`, with its human-readable reason.
+    pub fn new(alert: AlertId, slot: u32, decision: Decision) -> Self {
+        let reason = match &decision {
+            Decision::Accepted { group, delta_j } => {
+                format!("accepted: {} UAV(s), net benefit {delta_j:.4}", group.len())
+            }
+            Decision::Rejected { code, .. } => code.to_string(),
+        };
+        Self {
+            alert,
+            slot,
+            decision,
+            reason,
+        }
+    }
+
     pub fn accepted(&self) -> bool {
         matches!(self.decision, Decision::Accepted { .. })
     }
@@ -351,24 +376,18 @@ impl<'a> Adjuster<'a> {
         self.routes[uav].segments(&self.view())
     }
 
+    /// The decision taken on `alert`, if any.
+    pub fn decided(&self, alert: AlertId) -> Option<&DecisionRecord> {
+        self.decided.get(&alert)
+    }
+
     /// Decide one alert at slot `now`.
     pub fn decide(&mut self, alert: &Alert, now: u32) -> DecisionRecord {
         if let Some(d) = self.decided.get(&alert.id) {
             return d.clone();
         }
         let decision = self.decide_inner(alert, now);
-        let reason = match &decision {
-            Decision::Accepted { group, delta_j } => {
-                format!("accepted: {} UAV(s), net benefit {delta_j:.4}", group.len())
-            }
-            Decision::Rejected { code, .. } => code.to_string(),
-        };
-        let rec = DecisionRecord {
-            alert: alert.id,
-            slot: now,
-            decision,
-            reason,
-        };
+        let rec = DecisionRecord::new(alert.id, now, decision);
         self.decided.insert(alert.id, rec.clone());
         rec
     }

@@ -94,3 +94,24 @@ pub fn parse_alert_lines(text: &str) -> (Vec<AlertLine>, Vec<LineError>) {
     }
     (ok, bad)
 }
+
+/// The alerts of a stream in id order, renumbered 0, 1, … (the evaluator
+/// and the realised plan refer to alerts by position).
+pub fn alerts_from_lines(lines: &[AlertLine]) -> Vec<Alert> {
+    let mut sorted: Vec<&AlertLine> = lines.iter().collect();
+    sorted.sort_by_key(|a| a.id);
+    sorted
+        .iter()
+        .enumerate()
+        .map(|(i, a)| Alert {
+            id: fortune_model::AlertId(i as u32),
+            x: a.x,
+            y: a.y,
+            h: a.h,
+            start: a.start,
+            end: a.end,
+            data_mbit: a.data,
+            reward: a.reward,
+        })
+        .collect()
+}

@@ -16,4 +16,6 @@ mod alert;
 pub use adjuster::{
     Adjuster, AdjusterConfig, Decision, DecisionRecord, OnlineMethod, RejectReason,
 };
-pub use alert::{AlertCheck, AlertLine, LineError, check_alert, parse_alert_lines};
+pub use alert::{
+    AlertCheck, AlertLine, LineError, alerts_from_lines, check_alert, parse_alert_lines,
+};

@@ -8,7 +8,7 @@ use fortune_adjust::{Adjuster, AdjusterConfig, DecisionRecord, OnlineMethod};
 use fortune_model::evaluate::{TaskOutcome, evaluate};
 use fortune_model::plan::Plan;
 use fortune_model::validate::validate;
-use fortune_model::{Scenario, Target, Task, UavId};
+use fortune_model::{Alert, Scenario, Target, Task, UavId};
 use fortune_plan::opt::{GenStats, Stopping};
 use fortune_plan::route::Route;
 use fortune_plan::{Method, PlanOutcome, Problem, ProblemError};
@@ -148,7 +148,6 @@ pub fn run_mission_from(
     cfg: &MissionConfig,
 ) -> Result<MissionRecord, MissionError> {
     let offline_plan_s = off.runtime.as_secs_f64();
-    let off_eval = evaluate(sc, &off.plan);
     let routes = Route::from_decoded(pb, &off.decoded);
     let mut fleet = Fleet::new(sc, &off.plan);
     let mut adj = Adjuster::new(pb, routes, cfg.online, cfg.adjuster.clone(), cfg.seed);
@@ -189,35 +188,82 @@ pub fn run_mission_from(
     }
     let mission_s = t_mission.elapsed().as_secs_f64();
     let realised = fleet.realised(&format!("{}+{}", cfg.offline, cfg.online), Some(cfg.seed));
+    let decided = decisions
+        .into_iter()
+        .map(|(d, i)| (d, sc.alerts[i].clone()))
+        .collect();
+    Ok(finish_record(
+        sc,
+        &RecordLabels {
+            offline: cfg.offline.to_string(),
+            online: cfg.online.to_string(),
+            seed: cfg.seed,
+        },
+        &off.plan,
+        OfflineSummary {
+            method: cfg.offline.to_string(),
+            fitness: off.fitness,
+            decoder_calls: off.decoder_calls,
+            generations: off.generations,
+        },
+        decided,
+        realised,
+        Timings {
+            offline_plan_s,
+            mission_s,
+            decisions: timings,
+        },
+    ))
+}
+
+/// Method names and seed of a mission.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RecordLabels {
+    pub offline: String,
+    pub online: String,
+    pub seed: u64,
+}
+
+/// Score a finished mission: the offline plan against `sc` (whose alerts
+/// are the Type-III ground truth), the realised trajectories, and every
+/// decision (in the order taken) with its alert. Shared by the in-process
+/// driver and the fleet service, so both write the same record.
+pub fn finish_record(
+    sc: &Scenario,
+    labels: &RecordLabels,
+    offline_plan: &Plan,
+    offline: OfflineSummary,
+    decided: Vec<(DecisionRecord, Alert)>,
+    realised: Plan,
+    timings: Timings,
+) -> MissionRecord {
+    let off_eval = evaluate(sc, offline_plan);
     let ev = evaluate(sc, &realised);
     let violations = validate(sc, &realised).len();
-    let completed = |alert: usize| {
+    let completed = |id: fortune_model::AlertId| {
         ev.tasks
             .iter()
-            .any(|o| o.target == Target::Alert(fortune_model::AlertId(alert as u32)) && o.completed)
+            .any(|o| o.target == Target::Alert(id) && o.completed)
     };
-    let alerts: Vec<AlertRecord> = decisions
+    let alerts: Vec<AlertRecord> = decided
         .into_iter()
-        .map(|(d, i)| {
-            let a = &sc.alerts[i];
-            AlertRecord {
-                decision: d,
-                start: a.start,
-                end: a.end,
-                data_mbit: a.data_mbit,
-                reward: a.reward,
-                completed: completed(i),
-            }
+        .map(|(d, a)| AlertRecord {
+            completed: completed(a.id),
+            decision: d,
+            start: a.start,
+            end: a.end,
+            data_mbit: a.data_mbit,
+            reward: a.reward,
         })
         .collect();
     let accepted = alerts.iter().filter(|a| a.decision.accepted()).count();
-    Ok(MissionRecord {
+    MissionRecord {
         schema: MISSION_SCHEMA.into(),
         version: MISSION_VERSION,
         scenario: sc.name.clone(),
-        offline_method: cfg.offline.to_string(),
-        online_method: cfg.online.to_string(),
-        seed: cfg.seed,
+        offline_method: labels.offline.clone(),
+        online_method: labels.online.clone(),
+        seed: labels.seed,
         metrics: MissionMetrics {
             off_f2: off_eval.off_f2,
             off_tcr: off_eval.off_tcr,
@@ -233,19 +279,10 @@ pub fn run_mission_from(
             tasks_type_i_ii: ev.tasks_type_i_ii,
             energy_j: ev.energy_j,
         },
-        offline: OfflineSummary {
-            method: cfg.offline.to_string(),
-            fitness: off.fitness,
-            decoder_calls: off.decoder_calls,
-            generations: off.generations,
-        },
+        offline,
         alerts,
         tasks: ev.tasks,
         realised,
-        timings: Timings {
-            offline_plan_s,
-            mission_s,
-            decisions: timings,
-        },
-    })
+        timings,
+    }
 }

@@ -20,6 +20,8 @@
 //! * [`eval`]: the test-split MSE metrics (a) and (b) of the model card.
 
 pub mod baselines;
+pub mod choice;
+pub mod embedded;
 pub mod eval;
 pub mod features;
 pub mod onnx;

@@ -1,0 +1,449 @@
+//! `fortune up`: the supervisor. Starts the four services as child
+//! processes on a deployment of their own, waits until they are ready,
+//! feeds the alert stream through the injector, restarts a service that
+//! dies, and at the end prints the metrics of the mission record the fleet
+//! wrote (the same JSON as `fortune mission`).
+
+use crate::{bad, mission_json};
+use anyhow::{Context, Result};
+use clap::Args;
+use fortune_interfaces::iceoryx2::prelude::*;
+use fortune_interfaces::{Deployment, Ports, phase, role, state};
+use fortune_fleet::mission::MissionRecord;
+use serde_json::json;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Args, Clone)]
+pub struct UpArgs {
+    /// Scenario file (JSON).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: PathBuf,
+    /// Offline method: es2a, ssa, ga, pso, disg, pureon.
+    #[arg(long, default_value = "es2a")]
+    pub offline: fortune_plan::Method,
+    /// Online method: greedy, dist, reward, random, none.
+    #[arg(long, default_value = "greedy")]
+    pub online: fortune_adjust::OnlineMethod,
+    /// Type-II windows from: transformer, lstm, seasonal_naive, persistence,
+    /// oracle. Default: transformer when every Type-II PoI has
+    /// observations, else oracle.
+    #[arg(long)]
+    pub forecast: Option<String>,
+    /// Folder with transformer.onnx / lstm.onnx (default: embedded models).
+    #[arg(long, value_name = "DIR")]
+    pub models: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Planner budget in decoder calls (default: the SPEC's).
+    #[arg(long, value_name = "CALLS")]
+    pub budget: Option<u64>,
+    /// Planner threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Lock-step clock (the default): deterministic, same record as
+    /// `fortune mission`.
+    #[arg(long, conflicts_with = "realtime")]
+    pub lockstep: bool,
+    /// Real-time clock: a slot lasts dt / --speedup seconds of wall-clock.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Real time: speed-up over wall-clock (60 ⇒ a 60 s slot lasts 1 s).
+    #[arg(long, default_value_t = 60.0, value_name = "X")]
+    pub speedup: f64,
+    /// Type-III alerts from this JSONL file instead of the scenario's.
+    #[arg(long, value_name = "FILE")]
+    pub alerts: Option<PathBuf>,
+    /// Real time: a seeded Poisson alert stream at this rate (alerts/s)
+    /// instead of the scheduled alerts; needs --rate-duration-s.
+    #[arg(long, value_name = "PER_S", requires = "realtime")]
+    pub rate: Option<f64>,
+    /// Real time: how long the Poisson stream runs, seconds.
+    #[arg(long, value_name = "S", requires = "rate")]
+    pub rate_duration_s: Option<f64>,
+    /// Adjuster latency mode: poll this many µs after activity before
+    /// blocking (default: 0 in lock-step, 500 in real time).
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<u64>,
+    /// Write the mission record here.
+    #[arg(short, long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write the injector's per-alert latencies (CSV) here.
+    #[arg(long, value_name = "FILE")]
+    pub latencies: Option<PathBuf>,
+    /// Deployment name (default: up-<pid>): its own iceoryx2 root and
+    /// shared-memory prefix.
+    #[arg(long)]
+    pub deployment: Option<String>,
+    /// Restarts allowed per service before the supervisor gives up.
+    #[arg(long, default_value_t = 5)]
+    pub max_restarts: u32,
+    /// Seconds to wait for the services to become ready (planning included).
+    #[arg(long, default_value_t = 900.0, value_name = "S")]
+    pub ready_timeout_s: f64,
+    /// Print the metrics as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One supervised child.
+struct Proc {
+    name: &'static str,
+    role: u32,
+    args: Vec<String>,
+    child: Option<Child>,
+    restarts: u32,
+}
+
+fn bin_dir() -> Result<PathBuf> {
+    if let Ok(d) = std::env::var("FORTUNE_BIN_DIR") {
+        return Ok(PathBuf::from(d));
+    }
+    let exe = std::env::current_exe().context("locating the fortune binary")?;
+    Ok(exe.parent().map(Path::to_path_buf).unwrap_or_default())
+}
+
+impl Proc {
+    fn spawn(&mut self, dir: &Path, dep: &str) -> Result<()> {
+        let exe = dir.join(self.name);
+        if !exe.exists() {
+            return Err(bad(format!(
+                "{} not found next to fortune (in {}); build the workspace: cargo build --release --workspace",
+                self.name,
+                dir.display()
+            )));
+        }
+        let child = Command::new(&exe)
+            .args(&self.args)
+            .env(fortune_interfaces::DEPLOYMENT_ENV, dep)
+            .stdin(Stdio::null())
+            .stdout(if self.name == "fortune-inject" {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            })
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("starting {}", exe.display()))?;
+        self.child = Some(child);
+        Ok(())
+    }
+
+    fn terminate(&mut self, grace: Duration) {
+        let Some(c) = &mut self.child else { return };
+        if c.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        // SAFETY: signalling our own child by pid.
+        unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+        let t = Instant::now();
+        while t.elapsed() < grace {
+            if c.try_wait().ok().flatten().is_some() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+}
+
+fn describe(st: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (st.code(), st.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (_, Some(s)) => format!("signal {s}"),
+        _ => "unknown status".into(),
+    }
+}
+
+pub fn run(a: UpArgs) -> Result<ExitCode> {
+    let sc = crate::load_scenario(&a.scenario)?;
+    let scenario = a.scenario.display().to_string();
+    let forecast = match &a.forecast {
+        Some(f) => f.clone(),
+        None => fortune_forecast::choice::default_for(&sc).into(),
+    };
+    if !fortune_forecast::choice::NAMES.contains(&forecast.as_str()) {
+        return Err(bad(format!(
+            "unknown --forecast '{forecast}' (expected one of {})",
+            fortune_forecast::choice::NAMES.join(", ")
+        )));
+    }
+    if forecast != "oracle" && !fortune_forecast::choice::has_histories(&sc) {
+        return Err(bad(format!(
+            "--forecast {forecast} needs observation histories on every Type-II PoI; this scenario has none (use --forecast oracle)"
+        )));
+    }
+    if a.realtime && !(a.speedup.is_finite() && a.speedup > 0.0) {
+        return Err(bad(format!("--speedup must be positive, got {}", a.speedup)));
+    }
+    if a.rate.is_some() && a.rate_duration_s.is_none() {
+        return Err(bad("--rate needs --rate-duration-s"));
+    }
+    if let Some(path) = &a.alerts {
+        // Read it here too: a bad file is the user's error, before anything starts.
+        crate::read_text(path, "alert file")?;
+    }
+    let dep_name = a
+        .deployment
+        .clone()
+        .unwrap_or_else(|| format!("up-{}", std::process::id()));
+    let dep = Deployment::new(&dep_name).map_err(|e| bad(e.to_string()))?;
+    let state_dir = std::env::temp_dir().join(format!("fortune-up-{dep_name}"));
+    let _ = std::fs::remove_dir_all(&state_dir);
+    std::fs::create_dir_all(&state_dir).with_context(|| format!("creating {}", state_dir.display()))?;
+    let record_path = state_dir.join("record.json");
+    let journal = state_dir.join("adjust.journal");
+    let dir = bin_dir()?;
+
+    let common = |extra: &[String]| -> Vec<String> {
+        let mut v = vec!["--scenario".to_string(), scenario.clone()];
+        v.extend_from_slice(extra);
+        v
+    };
+    let s = |x: &str| x.to_string();
+    let mut fc = vec![s("--forecast"), forecast.clone()];
+    if let Some(m) = &a.models {
+        fc.extend([s("--models"), m.display().to_string()]);
+    }
+    let mut pl = vec![s("--method"), a.offline.to_string(), s("--seed"), a.seed.to_string()];
+    if let Some(b) = a.budget {
+        pl.extend([s("--budget"), b.to_string()]);
+    }
+    if let Some(t) = a.threads {
+        pl.extend([s("--threads"), t.to_string()]);
+    }
+    let spin = a.spin_us.unwrap_or(if a.realtime { 500 } else { 0 });
+    let mut ad = vec![
+        s("--online"),
+        a.online.to_string(),
+        s("--seed"),
+        a.seed.to_string(),
+        s("--journal"),
+        journal.display().to_string(),
+        s("--spin-us"),
+        spin.to_string(),
+    ];
+    let mut fl = vec![
+        s("--online"),
+        a.online.to_string(),
+        s("-o"),
+        record_path.display().to_string(),
+        // The supervisor stops it once the injector is done.
+        s("--linger-s"),
+        s("600"),
+    ];
+    let mut inj = vec![s("--json"), s("--connect-s"), a.ready_timeout_s.to_string()];
+    if a.realtime {
+        ad.push(s("--realtime"));
+        fl.extend([s("--realtime"), a.speedup.to_string()]);
+        if let Some(r) = a.rate {
+            inj.extend([s("--rate"), r.to_string()]);
+            inj.extend([s("--duration-s"), a.rate_duration_s.unwrap_or(0.0).to_string()]);
+        }
+    } else {
+        inj.push(s("--lockstep"));
+    }
+    if let Some(p) = &a.alerts {
+        inj.extend([s("--alerts"), p.display().to_string()]);
+    }
+    if let Some(p) = &a.latencies {
+        inj.extend([s("--latencies"), p.display().to_string()]);
+    }
+    let mut procs = vec![
+        Proc { name: "fortune-forecast", role: role::FORECAST, args: common(&fc), child: None, restarts: 0 },
+        Proc { name: "fortune-plan", role: role::PLAN, args: common(&pl), child: None, restarts: 0 },
+        Proc { name: "fortune-adjust", role: role::ADJUST, args: common(&ad), child: None, restarts: 0 },
+        Proc { name: "fortune-fleet", role: role::FLEET, args: common(&fl), child: None, restarts: 0 },
+    ];
+    let mut injector = Proc { name: "fortune-inject", role: role::INJECT, args: common(&inj), child: None, restarts: 0 };
+
+    let node = dep.node::<ipc::Service>("supervisor")?;
+    let ports = Ports::new(&node, role::SUPERVISOR);
+    let hb_in = ports.heartbeat_in()?;
+    let fleet_in = ports.fleet_in()?;
+    eprintln!(
+        "fortune up: deployment {dep_name}, {} on {} ({} UAVs), offline {}, online {}, forecast {forecast}, {}",
+        scenario,
+        sc.name,
+        sc.uavs.len(),
+        a.offline,
+        a.online,
+        if a.realtime { format!("real time ×{}", a.speedup) } else { "lock-step".into() }
+    );
+    for p in &mut procs {
+        p.spawn(&dir, &dep_name)?;
+    }
+    let result = supervise(&a, &dir, &dep_name, &node, &hb_in, &fleet_in, &mut procs, &mut injector);
+    // Shut down in order: the injector, then the services downstream first.
+    injector.terminate(Duration::from_secs(3));
+    for name in ["fortune-adjust", "fortune-fleet", "fortune-plan", "fortune-forecast"] {
+        if let Some(p) = procs.iter_mut().find(|p| p.name == name) {
+            p.terminate(Duration::from_secs(5));
+        }
+    }
+    let outcome = result?;
+    let restarts: HashMap<&str, u32> = procs.iter().map(|p| (p.name, p.restarts)).collect();
+    let Outcome::Done { inject_report, interrupted } = outcome;
+    if interrupted {
+        eprintln!("fortune up: interrupted; services stopped");
+        let _ = std::fs::remove_dir_all(&state_dir);
+        return Ok(ExitCode::from(130));
+    }
+    let text = std::fs::read_to_string(&record_path)
+        .with_context(|| format!("the fleet wrote no mission record ({})", record_path.display()))?;
+    let rec: MissionRecord = serde_json::from_str(&text).context("reading the mission record")?;
+    if let Some(o) = &a.out {
+        crate::write_text(o, &text, "mission record")?;
+    }
+    let _ = std::fs::remove_dir_all(&state_dir);
+    let missing = inject_report["missing"].as_u64().unwrap_or(0);
+    if a.json {
+        let mut v = mission_json(&rec);
+        v["forecast"] = json!(forecast);
+        v["clock"] = json!(if a.realtime { "realtime" } else { "lockstep" });
+        v["deployment"] = json!(dep_name);
+        v["restarts"] = json!(restarts);
+        v["inject"] = inject_report;
+        println!("{v}");
+    } else {
+        let m = &rec.metrics;
+        println!(
+            "{}+{} on {} (processes, {}): OffF2 {:.3}, OffTCR {}, F3TSR {}, PrcNR {:.3}; {}/{} alerts accepted, {} Type-III completed; {} violations; decision latency p50 {} µs, p99 {} µs",
+            rec.offline_method,
+            rec.online_method,
+            rec.scenario,
+            if a.realtime { "real time" } else { "lock-step" },
+            m.off_f2,
+            crate::fmt_opt(m.off_tcr),
+            crate::fmt_opt(m.f3tsr),
+            m.prc_nr,
+            m.accepted,
+            m.alerts,
+            m.completed_type_iii,
+            m.violations,
+            inject_report["latency_us"]["all"]["p50"],
+            inject_report["latency_us"]["all"]["p99"],
+        );
+    }
+    Ok(if missing > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+}
+
+enum Outcome {
+    Done {
+        inject_report: serde_json::Value,
+        interrupted: bool,
+    },
+}
+
+#[allow(clippy::too_many_arguments)]
+fn supervise(
+    a: &UpArgs,
+    dir: &Path,
+    dep: &str,
+    node: &Node<ipc::Service>,
+    hb_in: &fortune_interfaces::In<ipc::Service, fortune_interfaces::HeartbeatMsg, ()>,
+    fleet_in: &fortune_interfaces::In<ipc::Service, [fortune_interfaces::UavStateMsg], fortune_interfaces::FleetHeader>,
+    procs: &mut [Proc],
+    injector: &mut Proc,
+) -> Result<Outcome> {
+    let mut ready: HashMap<u32, u32> = HashMap::new();
+    let started = Instant::now();
+    let mut announced = false;
+    let mut fleet_done = false;
+    let mut inject_out: Option<String> = None;
+    let tick = Duration::from_millis(50);
+    loop {
+        if node.wait(tick).is_err() {
+            return Ok(Outcome::Done { inject_report: json!(null), interrupted: true });
+        }
+        while let Some(h) = hb_in.receive()? {
+            if h.header.schema_ok() {
+                ready.insert(h.header.sender, h.state);
+            }
+        }
+        while let Some(s) = fleet_in.receive()? {
+            if s.user_header().phase == phase::DONE {
+                fleet_done = true;
+            }
+        }
+        // Children.
+        for p in procs.iter_mut() {
+            let Some(c) = &mut p.child else { continue };
+            let Some(st) = c.try_wait()? else { continue };
+            if p.role == role::FLEET && st.success() {
+                fleet_done = true;
+                p.child = None;
+                continue;
+            }
+            if st.code() == Some(2) {
+                return Err(bad(format!("{} refused its input ({}); see its message above", p.name, describe(st))));
+            }
+            if p.role == role::FLEET {
+                return Err(anyhow::anyhow!(
+                    "fortune-fleet died ({}): the fleet holds the mission state and is not restarted",
+                    describe(st)
+                ));
+            }
+            if p.restarts >= a.max_restarts {
+                return Err(anyhow::anyhow!("{} died ({}) {} times; giving up", p.name, describe(st), p.restarts + 1));
+            }
+            p.restarts += 1;
+            ready.remove(&p.role);
+            eprintln!("fortune up: {} died ({}); restarting ({}/{})", p.name, describe(st), p.restarts, a.max_restarts);
+            // The new node of the restarted service removes the dead one's
+            // resources; do it here too so ports are free before it starts.
+            let _ = node.try_cleanup_dead_nodes();
+            p.spawn(dir, dep)?;
+        }
+        let all_ready = procs.iter().all(|p| {
+            // A fleet that already finished counts as ready.
+            let finished = p.role == role::FLEET && p.child.is_none();
+            finished || ready.get(&p.role) == Some(&state::READY)
+        });
+        if injector.child.is_none() && inject_out.is_none() {
+            if all_ready {
+                eprintln!(
+                    "fortune up: services ready after {:.1} s; injecting alerts",
+                    started.elapsed().as_secs_f64()
+                );
+                injector.spawn(dir, dep)?;
+            } else if started.elapsed().as_secs_f64() > a.ready_timeout_s {
+                let missing: Vec<&str> = procs
+                    .iter()
+                    .filter(|p| ready.get(&p.role) != Some(&state::READY))
+                    .map(|p| p.name)
+                    .collect();
+                return Err(anyhow::anyhow!(
+                    "services not ready after {:.0} s: {}",
+                    a.ready_timeout_s,
+                    missing.join(", ")
+                ));
+            } else if !announced && started.elapsed() > Duration::from_secs(2) {
+                announced = true;
+                eprintln!("fortune up: waiting for the forecast and the offline plan ...");
+            }
+        }
+        if let Some(c) = &mut injector.child
+            && let Some(st) = c.try_wait()?
+        {
+            let mut out = String::new();
+            if let Some(mut so) = c.stdout.take() {
+                use std::io::Read;
+                let _ = so.read_to_string(&mut out);
+            }
+            if !st.success() {
+                eprintln!("fortune up: fortune-inject ended with {}", describe(st));
+            }
+            inject_out = Some(out);
+            injector.child = None;
+        }
+        if fleet_done && inject_out.is_some() {
+            let report = serde_json::from_str(inject_out.as_deref().unwrap_or("").trim()).unwrap_or(json!(null));
+            return Ok(Outcome::Done { inject_report: report, interrupted: false });
+        }
+    }
+}

@@ -1,0 +1,556 @@
+//! fortune-inject: feeds Type-III alerts into a running deployment and
+//! reports, per alert, the end-to-end latency from its send timestamp to
+//! the arrival of its decision.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use fortune_interfaces::iceoryx2::prelude::ipc;
+use fortune_interfaces::{
+    AlertMsg, ClockMsg, DecisionMsg, Header, SCHEMA_VERSION, Wake, clock, now_ns, phase, reason, role,
+};
+use fortune_model::{Alert, AlertId, Scenario};
+use fortune_services::common::{self, CommonArgs, bad};
+use fortune_services::wire::alert_to_msg;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{Value, json};
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// FORTUNE alert injector. Sends Type-III alerts — from a JSONL file (one
+/// alert per line: id, x, y, h, start, end, data, reward), the scenario's
+/// own alerts, or a seeded Poisson stream — waits for every decision and
+/// prints a JSON report: counts, missing or duplicate decisions, and
+/// latency percentiles (µs) split into transport and decision compute, for
+/// accepted and rejected alerts separately.
+#[derive(Parser)]
+#[command(name = "fortune-inject", version)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Alerts from this JSONL file (ids renumbered 0.. in id order, as
+    /// `fortune mission --alerts`). Default: the scenario's alerts.
+    #[arg(long, value_name = "FILE", conflicts_with = "rate")]
+    alerts: Option<PathBuf>,
+    /// Lock-step: send the alerts of boundary b when the fleet reaches b,
+    /// then close b (SPEC §5). Without it alerts are sent as the open
+    /// boundary reaches their first slot.
+    #[arg(long)]
+    lockstep: bool,
+    /// Poisson stream at this many alerts per second (0: as fast as
+    /// possible), open loop: no send waits for a decision.
+    #[arg(long, value_name = "PER_S")]
+    rate: Option<f64>,
+    /// Poisson stream: stop after this many alerts.
+    #[arg(long, value_name = "N", requires = "rate")]
+    count: Option<u64>,
+    /// Poisson stream: stop after this many seconds.
+    #[arg(long, value_name = "S", requires = "rate")]
+    duration_s: Option<f64>,
+    /// Seed of the Poisson stream (arrival times and alert contents).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Send one alert of each malformed kind (NaN coordinate, outside the
+    /// map, end before start, window already past, foreign schema version)
+    /// and report how each was answered.
+    #[arg(long, conflicts_with_all = ["rate", "alerts", "lockstep"])]
+    probe_bad: bool,
+    /// Lock-step: re-send a boundary's undecided alerts and its close after
+    /// this long without an answer (an adjuster may have restarted).
+    #[arg(long, default_value_t = 1000, value_name = "MS")]
+    retry_ms: u64,
+    /// After the last send, wait this long for outstanding decisions.
+    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    drain_s: f64,
+    /// Give up if the deployment shows no fleet state for this long.
+    #[arg(long, default_value_t = 120.0, value_name = "S")]
+    connect_s: f64,
+    /// Print the JSON report on stdout (else a summary line).
+    #[arg(long)]
+    json: bool,
+    /// Also write the per-alert latencies (CSV: id,accepted,code,latency_us,compute_us).
+    #[arg(long, value_name = "FILE")]
+    latencies: Option<PathBuf>,
+}
+
+/// What became of one alert.
+#[derive(Clone, Debug, Default)]
+struct Sent {
+    header: Header,
+    boundary: u32,
+    decision: Option<(DecisionMsg, u64)>,
+    duplicates: u32,
+    label: Option<&'static str>,
+}
+
+/// The subscriptions (borrowed by the WaitSet for the whole run).
+struct Inputs {
+    decisions_in: fortune_interfaces::In<ipc::Service, DecisionMsg, ()>,
+    fleet_in: fortune_interfaces::In<ipc::Service, [fortune_interfaces::UavStateMsg], fortune_interfaces::FleetHeader>,
+    done_in: fortune_interfaces::In<ipc::Service, fortune_interfaces::SlotDoneMsg, ()>,
+}
+
+struct Injector<'i> {
+    inp: &'i Inputs,
+    alerts_out: fortune_interfaces::Out<ipc::Service, AlertMsg, ()>,
+    clock_out: fortune_interfaces::Out<ipc::Service, ClockMsg, ()>,
+    sent: BTreeMap<u32, Sent>,
+    /// Last decision sequence number per adjuster instance (gap check).
+    seqs: HashMap<u32, u64>,
+    seq_gaps: u64,
+    unknown: u64,
+    /// Latest fleet header seen.
+    fleet: Option<fortune_interfaces::FleetHeader>,
+    done_slots: std::collections::HashSet<u32>,
+}
+
+impl Injector<'_> {
+    fn send(&mut self, a: &AlertMsg, boundary: u32) -> Result<()> {
+        let h = self.alerts_out.send(*a)?;
+        let e = self.sent.entry(a.id).or_default();
+        e.header = h;
+        e.boundary = boundary;
+        Ok(())
+    }
+
+    fn poll(&mut self) -> Result<()> {
+        self.inp.decisions_in.clear_events();
+        while let Some(s) = self.inp.decisions_in.receive()? {
+            let at = now_ns();
+            let d = *s;
+            let inst = d.header.instance;
+            if let Some(&last) = self.seqs.get(&inst)
+                && d.header.seq != last + 1
+            {
+                self.seq_gaps += d.header.seq.saturating_sub(last + 1);
+            }
+            self.seqs.insert(inst, d.header.seq);
+            match self.sent.get_mut(&d.alert) {
+                Some(e) if e.decision.is_none() => e.decision = Some((d, at)),
+                Some(e) => e.duplicates += 1,
+                None => self.unknown += 1,
+            }
+        }
+        self.inp.fleet_in.clear_events();
+        while let Some(s) = self.inp.fleet_in.receive()? {
+            self.fleet = Some(*s.user_header());
+        }
+        self.inp.done_in.clear_events();
+        while let Some(s) = self.inp.done_in.receive()? {
+            self.done_slots.insert(s.slot);
+        }
+        Ok(())
+    }
+
+    fn undecided(&self) -> usize {
+        self.sent.values().filter(|e| e.decision.is_none()).count()
+    }
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    common::init_logging("inject");
+    common::exit(run(&a))
+}
+
+fn run(a: &Args) -> Result<()> {
+    let loaded = common::load_scenario(&a.common.scenario)?;
+    let sc = &loaded.scenario;
+    let dep = common::deployment(&a.common.deployment)?;
+    let node = dep.node::<ipc::Service>("inject")?;
+    let ports = fortune_interfaces::Ports::new(&node, role::INJECT);
+    let inp = Inputs {
+        decisions_in: ports.decisions_in()?,
+        fleet_in: ports.fleet_in()?,
+        done_in: ports.slot_done_in()?,
+    };
+    let mut inj = Injector {
+        inp: &inp,
+        alerts_out: ports.alerts_out()?,
+        clock_out: ports.clock_out()?,
+        sent: BTreeMap::new(),
+        seqs: HashMap::new(),
+        seq_gaps: 0,
+        unknown: 0,
+        fleet: None,
+        done_slots: Default::default(),
+    };
+    let ws = fortune_interfaces::waitset::<ipc::Service>()?;
+    let _g = [
+        ipc::Service::attach(&ws, inp.decisions_in.listener())?,
+        ipc::Service::attach(&ws, inp.fleet_in.listener())?,
+        ipc::Service::attach(&ws, inp.done_in.listener())?,
+    ];
+    use fortune_interfaces::Transport;
+    let wait = |ms: u64| fortune_interfaces::wait(&ws, Duration::from_millis(ms));
+
+    // A fleet state means the deployment runs (and tells the open boundary).
+    let connect = Instant::now();
+    while inj.fleet.is_none() {
+        if connect.elapsed().as_secs_f64() > a.connect_s {
+            return Err(anyhow::anyhow!(
+                "no fleet state on deployment '{}' after {:.0} s: is it running?",
+                dep.name(),
+                a.connect_s
+            ));
+        }
+        if wait(50)? == Wake::Terminate {
+            return Ok(());
+        }
+        inj.poll()?;
+    }
+    let started = Instant::now();
+    let mut terminated = false;
+    if a.probe_bad {
+        probe_bad(&mut inj, sc)?;
+    } else if let Some(rate) = a.rate {
+        if !(rate.is_finite() && rate >= 0.0) {
+            return Err(bad(format!("--rate must be a non-negative number, got {rate}")));
+        }
+        if a.count.is_none() && a.duration_s.is_none() {
+            return Err(bad("--rate needs --count or --duration-s"));
+        }
+        terminated = poisson(&mut inj, sc, a, rate, &ws)?;
+    } else {
+        let alerts = match &a.alerts {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| bad(format!("{}: cannot read alert file: {e}", path.display())))?;
+                let (lines, bad_lines) = fortune_adjust::parse_alert_lines(&text);
+                for e in &bad_lines {
+                    eprintln!("{}:{}: alert rejected: {}", path.display(), e.line, e.reason);
+                }
+                fortune_adjust::alerts_from_lines(&lines)
+            }
+            None => sc.alerts.clone(),
+        };
+        terminated = scheduled(&mut inj, sc, &alerts, a, &ws)?;
+    }
+    let sending_s = started.elapsed().as_secs_f64();
+    // Outstanding decisions.
+    let drain = Instant::now();
+    while !terminated && inj.undecided() > 0 && drain.elapsed().as_secs_f64() < a.drain_s {
+        if wait(50)? == Wake::Terminate {
+            break;
+        }
+        inj.poll()?;
+    }
+    inj.poll()?;
+    let report = report(&inj, sending_s);
+    if let Some(path) = &a.latencies {
+        let mut csv = String::from("id,accepted,code,latency_us,compute_us\n");
+        for (id, e) in &inj.sent {
+            if let Some((d, at)) = &e.decision {
+                csv.push_str(&format!(
+                    "{id},{},{},{:.3},{:.3}\n",
+                    d.accepted(),
+                    reason::name(d.code),
+                    at.saturating_sub(e.header.sent_ns) as f64 / 1e3,
+                    d.compute_ns as f64 / 1e3
+                ));
+            }
+        }
+        std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let missing = report["missing"].as_u64().unwrap_or(0);
+    if a.json {
+        println!("{report}");
+    } else {
+        println!(
+            "{} alerts sent, {} decided ({} accepted), {} missing, {} duplicate decisions; latency p50 {} µs, p99 {} µs",
+            report["sent"], report["decided"], report["accepted"], missing, report["duplicates"],
+            report["latency_us"]["all"]["p50"], report["latency_us"]["all"]["p99"]
+        );
+    }
+    if missing > 0 {
+        return Err(anyhow::anyhow!("{missing} alert(s) got no decision"));
+    }
+    Ok(())
+}
+
+/// Boundary at which an alert is due: its first slot, or t0 for alerts
+/// announced before take-off.
+fn due(sc: &Scenario, a: &Alert) -> u32 {
+    a.start.max(sc.params.t0)
+}
+
+/// Scenario or file alerts at their slots. Returns whether terminated.
+fn scheduled(
+    inj: &mut Injector<'_>,
+    sc: &Scenario,
+    alerts: &[Alert],
+    a: &Args,
+    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
+) -> Result<bool> {
+    let mut by_slot: BTreeMap<u32, Vec<AlertMsg>> = BTreeMap::new();
+    for al in alerts {
+        by_slot.entry(due(sc, al)).or_default().push(alert_to_msg(al));
+    }
+    for v in by_slot.values_mut() {
+        v.sort_by_key(|m| m.id);
+    }
+    let mut next_slot = sc.params.t0;
+    let retry = Duration::from_millis(a.retry_ms);
+    loop {
+        inj.poll()?;
+        let Some(f) = inj.fleet else { continue };
+        if f.phase == phase::DONE {
+            return Ok(false);
+        }
+        // Lock-step: the fleet waits at boundary f.slot. Real time: the
+        // first boundary still open is f.open.
+        let target = if a.lockstep { f.slot } else { f.open };
+        while next_slot <= target {
+            let b = next_slot;
+            let batch = by_slot.remove(&b).unwrap_or_default();
+            for m in &batch {
+                inj.send(m, b)?;
+            }
+            if a.lockstep && b == f.slot {
+                close(inj, b, batch.len() as u32)?;
+                let mut last = Instant::now();
+                // Wait for the adjuster's answer; re-send on silence.
+                while !inj.done_slots.contains(&b) {
+                    if fortune_interfaces::wait(ws, Duration::from_millis(50))? == Wake::Terminate {
+                        return Ok(true);
+                    }
+                    inj.poll()?;
+                    if inj.fleet.is_some_and(|f| f.phase == phase::DONE) {
+                        return Ok(false);
+                    }
+                    if last.elapsed() >= retry {
+                        let undecided: Vec<AlertMsg> = batch
+                            .iter()
+                            .filter(|m| inj.sent.get(&m.id).is_some_and(|e| e.decision.is_none()))
+                            .copied()
+                            .collect();
+                        tracing::warn!(slot = b, resend = undecided.len(), "no answer; re-sending");
+                        for m in &undecided {
+                            inj.send(m, b)?;
+                        }
+                        close(inj, b, batch.len() as u32)?;
+                        last = Instant::now();
+                    }
+                }
+            }
+            next_slot += 1;
+        }
+        if by_slot.is_empty() && !a.lockstep {
+            return Ok(false);
+        }
+        // Block only when the state seen so far leaves nothing to send (a
+        // state that arrived during the last poll has consumed its wake-up).
+        let seen = inj.fleet.map(|f| if a.lockstep { f.slot } else { f.open });
+        if seen.is_none_or(|t| t < next_slot)
+            && fortune_interfaces::wait(ws, Duration::from_millis(200))? == Wake::Terminate
+        {
+            return Ok(true);
+        }
+    }
+}
+
+fn close(inj: &mut Injector<'_>, slot: u32, alerts: u32) -> Result<()> {
+    inj.clock_out.send(ClockMsg {
+        kind: clock::CLOSE,
+        slot,
+        alerts,
+        ..Default::default()
+    })?;
+    Ok(())
+}
+
+/// A random alert (SPEC §1 ranges: 5-10 slots, 50-100 m, 40-120 Mbit,
+/// reward 4-8) at a uniform position clear of buildings, appearing at the
+/// open boundary.
+fn random_alert(rng: &mut ChaCha8Rng, sc: &Scenario, id: u32, start: u32) -> AlertMsg {
+    let p = &sc.params;
+    let dur = rng.random_range(5..=10u32);
+    let end = (start + dur - 1).min(p.slots.saturating_sub(1));
+    let (mut x, mut y) = (0.0, 0.0);
+    for _ in 0..10_000 {
+        x = rng.random_range(0.0..sc.map.width_m);
+        y = rng.random_range(0.0..sc.map.height_m);
+        if sc.inside_inflated_footprint(x, y).is_none() {
+            break;
+        }
+    }
+    alert_to_msg(&Alert {
+        id: AlertId(id),
+        x,
+        y,
+        h: rng.random_range(50.0..100.0),
+        start,
+        end,
+        data_mbit: rng.random_range(40.0..120.0),
+        reward: rng.random_range(4.0..8.0),
+    })
+}
+
+/// Open-loop Poisson stream. Returns whether terminated.
+fn poisson(
+    inj: &mut Injector<'_>,
+    sc: &Scenario,
+    a: &Args,
+    rate: f64,
+    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
+) -> Result<bool> {
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let exp = (rate > 0.0).then(|| rand_distr::Exp::new(rate).expect("positive finite rate"));
+    let start = Instant::now();
+    let mut next = Duration::ZERO;
+    let mut id = 0u32;
+    loop {
+        if a.count.is_some_and(|n| id as u64 >= n) {
+            return Ok(false);
+        }
+        if let Some(d) = a.duration_s
+            && start.elapsed().as_secs_f64() >= d
+        {
+            return Ok(false);
+        }
+        if let Some(e) = &exp {
+            next += Duration::from_secs_f64(rand_distr::Distribution::sample(e, &mut rng));
+            // Sleep (coarsely) then spin to the send time, draining decisions
+            // meanwhile so their queue never fills.
+            loop {
+                inj.poll()?;
+                let el = start.elapsed();
+                if el >= next {
+                    break;
+                }
+                let left = next - el;
+                if left > Duration::from_micros(300) {
+                    if fortune_interfaces::wait(ws, left - Duration::from_micros(200))? == Wake::Terminate {
+                        return Ok(true);
+                    }
+                } else {
+                    std::hint::spin_loop();
+                }
+            }
+        } else {
+            inj.poll()?;
+        }
+        let open = inj.fleet.map(|f| f.open).unwrap_or(sc.params.t0);
+        let m = random_alert(&mut rng, sc, id, open.min(sc.params.slots.saturating_sub(1)));
+        inj.send(&m, open)?;
+        id += 1;
+    }
+}
+
+/// One alert of each malformed kind, labelled.
+fn probe_bad(inj: &mut Injector<'_>, sc: &Scenario) -> Result<()> {
+    let open = inj.fleet.map(|f| f.open).unwrap_or(sc.params.t0);
+    let good = Alert {
+        id: AlertId(0),
+        x: sc.map.width_m / 2.0,
+        y: sc.map.height_m / 2.0,
+        h: 60.0,
+        start: open,
+        end: (open + 6).min(sc.params.slots - 1),
+        data_mbit: 60.0,
+        reward: 5.0,
+    };
+    let mut cases: Vec<(&'static str, AlertMsg, bool)> = Vec::new();
+    let mut m = alert_to_msg(&good);
+    m.x = f64::NAN;
+    cases.push(("nan_coordinate", m, false));
+    let mut m = alert_to_msg(&good);
+    m.x = sc.map.width_m + 500.0;
+    cases.push(("out_of_map", m, false));
+    let mut m = alert_to_msg(&good);
+    m.end = m.start.saturating_sub(1);
+    m.start += 1;
+    cases.push(("end_before_start", m, false));
+    let mut m = alert_to_msg(&good);
+    m.start = 0;
+    m.end = open.saturating_sub(1);
+    cases.push(("window_past", m, false));
+    let m = alert_to_msg(&good);
+    cases.push(("schema_version", m, true));
+    for (i, (label, mut m, foreign)) in cases.into_iter().enumerate() {
+        m.id = 1_000_000 + i as u32;
+        if foreign {
+            // A peer of another schema version: the header is its own.
+            m.header = Header {
+                schema: SCHEMA_VERSION + 1,
+                sender: role::INJECT,
+                instance: std::process::id(),
+                reserved: 0,
+                seq: 0,
+                sent_ns: now_ns(),
+            };
+            inj.alerts_out.send_raw(m)?;
+            let e = inj.sent.entry(m.id).or_default();
+            e.header = m.header;
+            e.boundary = open;
+        } else {
+            inj.send(&m, open)?;
+        }
+        inj.sent.get_mut(&m.id).expect("just sent").label = Some(label);
+    }
+    Ok(())
+}
+
+fn percentiles(mut v: Vec<f64>) -> Value {
+    if v.is_empty() {
+        return json!(null);
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let i = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+        (v[i] * 1000.0).round() / 1000.0
+    };
+    json!({"n": v.len(), "p50": q(0.50), "p90": q(0.90), "p99": q(0.99), "p999": q(0.999), "max": q(1.0)})
+}
+
+fn report(inj: &Injector, sending_s: f64) -> Value {
+    let mut lat = (Vec::new(), Vec::new(), Vec::new());
+    let mut comp = (Vec::new(), Vec::new());
+    let mut transport = Vec::new();
+    let mut by_reason: BTreeMap<&str, u64> = BTreeMap::new();
+    let mut probes = serde_json::Map::new();
+    let mut missing_ids = Vec::new();
+    let mut duplicates = 0u64;
+    for (id, e) in &inj.sent {
+        duplicates += e.duplicates as u64;
+        let Some((d, at)) = &e.decision else {
+            missing_ids.push(*id);
+            continue;
+        };
+        let l = at.saturating_sub(e.header.sent_ns) as f64 / 1e3;
+        let c = d.compute_ns as f64 / 1e3;
+        lat.0.push(l);
+        transport.push((l - c).max(0.0));
+        if d.accepted() {
+            lat.1.push(l);
+            comp.0.push(c);
+        } else {
+            lat.2.push(l);
+            comp.1.push(c);
+        }
+        *by_reason.entry(reason::name(d.code)).or_default() += 1;
+        if let Some(label) = e.label {
+            probes.insert(label.into(), json!(reason::name(d.code)));
+        }
+    }
+    let decided = lat.0.len();
+    json!({
+        "sent": inj.sent.len(),
+        "decided": decided,
+        "accepted": lat.1.len(),
+        "rejected": lat.2.len(),
+        "missing": missing_ids.len(),
+        "missing_ids": missing_ids.iter().take(20).collect::<Vec<_>>(),
+        "duplicates": duplicates,
+        "decision_seq_gaps": inj.seq_gaps,
+        "unknown_decisions": inj.unknown,
+        "sending_s": sending_s,
+        "by_reason": by_reason,
+        "probes": probes,
+        "latency_us": {"all": percentiles(lat.0), "accepted": percentiles(lat.1), "rejected": percentiles(lat.2)},
+        "transport_us": percentiles(transport),
+        "compute_us": {"accepted": percentiles(comp.0), "rejected": percentiles(comp.1)},
+    })
+}

@@ -1,0 +1,19 @@
+//! # fortune-services
+//!
+//! The FORTUNE processes (SPEC §5). Each module is one service's logic,
+//! generic over the iceoryx2 service type (`ipc` across processes, `local`
+//! in unit tests); the binaries in `src/bin` only parse arguments, create
+//! the node and call `serve`.
+//!
+//! ```text
+//! forecast ──windows──▶ plan ──plan, priority──▶ adjust ──updates, decisions──▶ fleet
+//!                                   ▲  alerts, closes          slot-done ▲        │
+//!                         inject ───┘                                    └────────┘ state
+//! ```
+
+pub mod adjust;
+pub mod common;
+pub mod fleet;
+pub mod forecast;
+pub mod plan;
+pub mod wire;
