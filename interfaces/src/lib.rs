@@ -117,6 +117,30 @@ impl Deployment {
     }
 }
 
+impl Deployment {
+    /// Remove what iceoryx2 leaves behind of a finished deployment (its
+    /// root directory and its global management segment in /dev/shm).
+    /// Does nothing while any node of the deployment is registered.
+    pub fn remove_files(&self) -> std::io::Result<()> {
+        let nodes = self.root().join("nodes");
+        if std::fs::read_dir(&nodes).is_ok_and(|mut d| d.next().is_some()) {
+            return Ok(());
+        }
+        let prefix = format!("ft_{}_", self.name);
+        if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+            for e in dir.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+        match std::fs::remove_dir_all(self.root()) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Outcome of one wait.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Wake {

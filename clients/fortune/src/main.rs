@@ -649,6 +649,8 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         alerts: None,
         rate: None,
         rate_duration_s: None,
+        rate_count: None,
+        pace_ms: 0,
         spin_us: None,
         out: Some(a.out.join("record.json")),
         latencies: None,

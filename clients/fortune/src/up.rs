@@ -63,6 +63,13 @@ pub struct UpArgs {
     /// Real time: how long the Poisson stream runs, seconds.
     #[arg(long, value_name = "S", requires = "rate")]
     pub rate_duration_s: Option<f64>,
+    /// Real time: stop the Poisson stream after this many alerts.
+    #[arg(long, value_name = "N", requires = "rate")]
+    pub rate_count: Option<u64>,
+    /// Lock-step pacing: each slot lasts at least this many ms (to watch a
+    /// mission; 0: as fast as the services answer).
+    #[arg(long, default_value_t = 0, value_name = "MS")]
+    pub pace_ms: u64,
     /// Adjuster latency mode: poll this many µs after activity before
     /// blocking (default: 0 in lock-step, 500 in real time).
     #[arg(long, value_name = "US")]
@@ -115,7 +122,17 @@ impl Proc {
                 dir.display()
             )));
         }
-        let child = Command::new(&exe)
+        use std::os::unix::process::CommandExt;
+        let mut cmd = Command::new(&exe);
+        // SAFETY: prctl is async-signal-safe; a child of a supervisor that
+        // dies (even by SIGKILL) gets SIGTERM and shuts down cleanly.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                Ok(())
+            });
+        }
+        let child = cmd
             .args(&self.args)
             .env(fortune_interfaces::DEPLOYMENT_ENV, dep)
             .stdin(Stdio::null())
@@ -180,8 +197,8 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     if a.realtime && !(a.speedup.is_finite() && a.speedup > 0.0) {
         return Err(bad(format!("--speedup must be positive, got {}", a.speedup)));
     }
-    if a.rate.is_some() && a.rate_duration_s.is_none() {
-        return Err(bad("--rate needs --rate-duration-s"));
+    if a.rate.is_some() && a.rate_duration_s.is_none() && a.rate_count.is_none() {
+        return Err(bad("--rate needs --rate-duration-s or --rate-count"));
     }
     if let Some(path) = &a.alerts {
         // Read it here too: a bad file is the user's error, before anything starts.
@@ -242,10 +259,16 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         fl.extend([s("--realtime"), a.speedup.to_string()]);
         if let Some(r) = a.rate {
             inj.extend([s("--rate"), r.to_string()]);
-            inj.extend([s("--duration-s"), a.rate_duration_s.unwrap_or(0.0).to_string()]);
+            if let Some(d) = a.rate_duration_s {
+                inj.extend([s("--duration-s"), d.to_string()]);
+            }
+            if let Some(n) = a.rate_count {
+                inj.extend([s("--count"), n.to_string()]);
+            }
         }
     } else {
         inj.push(s("--lockstep"));
+        fl.extend([s("--min-slot-ms"), a.pace_ms.to_string()]);
     }
     if let Some(p) = &a.alerts {
         inj.extend([s("--alerts"), p.display().to_string()]);
@@ -285,6 +308,11 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
             p.terminate(Duration::from_secs(5));
         }
     }
+    drop(hb_in);
+    drop(fleet_in);
+    drop(ports);
+    drop(node);
+    let _ = dep.remove_files();
     let outcome = result?;
     let restarts: HashMap<&str, u32> = procs.iter().map(|p| (p.name, p.restarts)).collect();
     let Outcome::Done { inject_report, interrupted } = outcome;

@@ -204,6 +204,13 @@ fn run(a: &Args) -> Result<()> {
     let started = Instant::now();
     let mut terminated = false;
     if a.probe_bad {
+        // A window that is already past needs a boundary behind us.
+        while inj.fleet.is_some_and(|f| f.open < sc.params.t0 + 2 && f.phase != phase::DONE) {
+            if wait(50)? == Wake::Terminate {
+                return Ok(());
+            }
+            inj.poll()?;
+        }
         probe_bad(&mut inj, sc)?;
     } else if let Some(rate) = a.rate {
         if !(rate.is_finite() && rate >= 0.0) {

@@ -303,7 +303,10 @@ pub fn serve<S: Transport>(
             }
         }
         if cfg.realtime && !pending.is_empty() {
-            let n = ctx.decide_all(&mut adj, &mut pending, open)?;
+            // A boundary close that arrives meanwhile is answered first: the
+            // fleet waits for it, the queued alerts can wait for the next
+            // boundary.
+            let n = ctx.decide_all(&mut adj, &mut pending, open, &|| clock_in.has_samples())?;
             let e = per_slot.entry(open).or_default();
             e.0 += n.0;
             e.1 += n.1;
@@ -334,7 +337,7 @@ pub fn serve<S: Transport>(
             let b = c.slot;
             if b >= open {
                 if !pending.is_empty() {
-                    let n = ctx.decide_all(&mut adj, &mut pending, b)?;
+                    let n = ctx.decide_all(&mut adj, &mut pending, b, &|| false)?;
                     let e = per_slot.entry(b).or_default();
                     e.0 += n.0;
                     e.1 += n.1;
@@ -397,17 +400,28 @@ impl<S: Transport> Ctx<'_, S> {
         Ok(())
     }
 
-    /// Decide `pending` at boundary `now` in the method's order; returns
-    /// (decisions, updates).
-    fn decide_all(&mut self, adj: &mut Adjuster<'_>, pending: &mut Vec<AlertMsg>, now: u32) -> Result<(u32, u32)> {
-        let batch: Vec<AlertMsg> = std::mem::take(pending);
-        let alerts: Vec<fortune_model::Alert> = batch.iter().map(msg_to_alert).collect();
+    /// Decide `pending` at boundary `now` in the method's order until
+    /// `interrupt` says stop (the rest stays pending); returns (decisions,
+    /// updates).
+    fn decide_all(
+        &mut self,
+        adj: &mut Adjuster<'_>,
+        pending: &mut Vec<AlertMsg>,
+        now: u32,
+        interrupt: &dyn Fn() -> bool,
+    ) -> Result<(u32, u32)> {
+        let batch: HashMap<u32, AlertMsg> = pending.drain(..).map(|m| (m.id, m)).collect();
+        let alerts: Vec<fortune_model::Alert> = batch.values().map(msg_to_alert).collect();
         let order: Vec<fortune_model::Alert> = adj.slot_order(&alerts).into_iter().cloned().collect();
         let mut n = (0, 0);
-        for a in order {
-            let m = batch.iter().find(|m| m.id == a.id.0).expect("from the batch");
+        for (k, a) in order.iter().enumerate() {
+            if k > 0 && interrupt() {
+                pending.extend(order[k..].iter().map(|a| batch[&a.id.0]));
+                break;
+            }
+            let m = &batch[&a.id.0];
             let clock = Instant::now();
-            let rec = adj.decide(&a, now);
+            let rec = adj.decide(a, now);
             let compute_ns = clock.elapsed().as_nanos() as u64;
             self.journal.append(&Entry::Decide {
                 id: m.id,

@@ -38,6 +38,9 @@ pub struct FleetConfig {
     pub record: Option<PathBuf>,
     /// How long a boundary waits for the adjuster in real time.
     pub boundary_timeout: Duration,
+    /// Lock-step pacing: each boundary lasts at least this long (0: as fast
+    /// as the services answer), so operators and tests can watch a mission.
+    pub min_slot: Duration,
     /// How long to stay up after the mission (so late subscribers see the
     /// final state), unless terminated earlier.
     pub linger: Duration,
@@ -175,6 +178,7 @@ pub fn serve<S: Transport>(
         hb.slot = b;
         match cfg.clock {
             Clock::Lockstep => {
+                let paced = Instant::now() + cfg.min_slot;
                 publish(&mut state_out, &fleet, b, phase::BOUNDARY, heard.applied.len() as u32)?;
                 let mut since = Instant::now();
                 loop {
@@ -197,6 +201,14 @@ pub fn serve<S: Transport>(
                     }
                     state_out.update_connections();
                     hb.tick()?;
+                }
+                while Instant::now() < paced {
+                    drain(&mut heard)?;
+                    let left = paced.saturating_duration_since(Instant::now());
+                    if fortune_interfaces::wait(&ws, left)? == Wake::Terminate {
+                        terminated = true;
+                        break 'slots;
+                    }
                 }
             }
             Clock::Realtime { .. } => {

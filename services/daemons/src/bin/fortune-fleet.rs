@@ -30,6 +30,9 @@ struct Args {
     /// Real time: how long a boundary waits for the adjuster, ms.
     #[arg(long, default_value_t = 2000, value_name = "MS")]
     boundary_timeout_ms: u64,
+    /// Lock-step pacing: each boundary lasts at least this many ms.
+    #[arg(long, default_value_t = 0, value_name = "MS")]
+    min_slot_ms: u64,
     /// Stay up this long after the mission, seconds (SIGTERM ends it
     /// earlier).
     #[arg(long, default_value_t = 2.0, value_name = "S")]
@@ -56,6 +59,7 @@ fn main() -> ExitCode {
             record: a.record.clone(),
             boundary_timeout: Duration::from_millis(a.boundary_timeout_ms),
             linger: Duration::from_secs_f64(a.linger_s),
+            min_slot: Duration::from_millis(a.min_slot_ms),
         };
         let node = dep.node::<ipc::Service>("fleet")?;
         match fortune_services::fleet::serve(&node, &loaded, &cfg)? {

@@ -1,0 +1,373 @@
+//! The services as real processes over iceoryx2 (SPEC §5): `fortune up`
+//! against the in-process `fortune mission`, a killed adjuster and planner,
+//! a 10 000-alert open-loop burst, and malformed alerts on the wire.
+//!
+//! Every test runs on a deployment of its own (unique iceoryx2 root and
+//! prefix) and under a watchdog, so tests run in parallel and a hang fails
+//! instead of blocking CI. The service binaries are built by `cargo test
+//! --workspace` next to `fortune` (they belong to workspace members with
+//! integration tests).
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin_dir() -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_fortune"))
+        .parent()
+        .expect("target dir")
+        .to_path_buf()
+}
+
+fn require_bins() {
+    for b in [
+        "fortune-forecast",
+        "fortune-plan",
+        "fortune-adjust",
+        "fortune-fleet",
+        "fortune-inject",
+    ] {
+        assert!(
+            bin_dir().join(b).exists(),
+            "{b} is not built next to fortune: run `cargo test --release --workspace` (or cargo build --release --workspace first)"
+        );
+    }
+}
+
+struct Tmp(PathBuf);
+
+impl Tmp {
+    fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("fortune-svc-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Tmp(p)
+    }
+    fn path(&self, f: &str) -> PathBuf {
+        self.0.join(f)
+    }
+}
+
+impl Drop for Tmp {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn deployment(tag: &str) -> String {
+    format!("t-{tag}-{}", std::process::id())
+}
+
+fn fortune(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fortune"));
+    c.args(args);
+    c
+}
+
+/// Wait for `child` at most `limit`; kill it (and fail) on timeout.
+fn wait_with_watchdog(mut child: Child, limit: Duration, what: &str) -> (i32, String, String) {
+    let t = Instant::now();
+    loop {
+        if let Some(_st) = child.try_wait().unwrap() {
+            let out = child.wait_with_output().unwrap();
+            return (
+                out.status.code().unwrap_or(-1),
+                String::from_utf8_lossy(&out.stdout).into_owned(),
+                String::from_utf8_lossy(&out.stderr).into_owned(),
+            );
+        }
+        if t.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "{what}: watchdog fired after {limit:?}\nstderr:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn run_ok(mut c: Command, limit: Duration, what: &str) -> String {
+    let child = c
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (code, out, err) = wait_with_watchdog(child, limit, what);
+    assert_eq!(code, 0, "{what} failed ({code}):\n{err}");
+    out
+}
+
+fn s1(tmp: &Tmp) -> PathBuf {
+    let p = tmp.path("s1.json");
+    run_ok(
+        fortune(&["scenario", "--preset", "s1", "--seed", "1", "-o", p.to_str().unwrap()]),
+        Duration::from_secs(60),
+        "fortune scenario",
+    );
+    p
+}
+
+fn alert_file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/alerts-s1.jsonl")
+}
+
+fn record_without_timings(path: &Path) -> Value {
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("timings");
+    v
+}
+
+/// The in-process mission with the same inputs, for comparison.
+fn in_process(tmp: &Tmp, sc: &Path, alerts: Option<&Path>, tag: &str) -> Value {
+    let rec = tmp.path(&format!("inproc-{tag}.json"));
+    let mut args = vec![
+        "mission", "--scenario", sc.to_str().unwrap(), "--offline", "es2a", "--online", "greedy",
+        "--seed", "1", "--forecast", "oracle", "-o", rec.to_str().unwrap(), "--json",
+    ];
+    if let Some(a) = alerts {
+        args.extend(["--alerts", a.to_str().unwrap()]);
+    }
+    run_ok(fortune(&args), Duration::from_secs(120), "fortune mission");
+    record_without_timings(&rec)
+}
+
+fn up_args<'a>(sc: &'a str, dep: &'a str, rec: &'a str) -> Vec<&'a str> {
+    vec![
+        "up", "--scenario", sc, "--offline", "es2a", "--online", "greedy", "--seed", "1",
+        "--forecast", "oracle", "--deployment", dep, "-o", rec, "--json",
+    ]
+}
+
+#[test]
+fn up_in_lockstep_writes_the_same_record_as_the_in_process_mission() {
+    require_bins();
+    let tmp = Tmp::new("e2e");
+    let sc = s1(&tmp);
+    let alerts = alert_file();
+    let rec = tmp.path("up.json");
+    let dep = deployment("e2e");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    args.extend(["--lockstep", "--alerts", alerts.to_str().unwrap()]);
+    let out = run_ok(fortune(&args), Duration::from_secs(180), "fortune up");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["clock"], "lockstep");
+    assert_eq!(v["inject"]["missing"], 0);
+    assert_eq!(v["inject"]["duplicates"], 0);
+    assert_eq!(v["inject"]["sent"], 34);
+    let inproc = in_process(&tmp, &sc, Some(&alerts), "e2e");
+    let up = record_without_timings(&rec);
+    assert_eq!(up["metrics"], inproc["metrics"]);
+    assert_eq!(up, inproc, "the process deployment and the in-process mission differ");
+    // The file's alerts were renumbered in id order and all decided.
+    assert_eq!(up["metrics"]["alerts"], 34);
+    // Nothing of the deployment is left in shared memory.
+    let leftovers: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&format!("ft_{dep}_")))
+        .collect();
+    assert!(leftovers.is_empty(), "left in /dev/shm: {leftovers:?}");
+}
+
+/// Children of `pid` called `name` (from /proc).
+fn child_pid(pid: u32, name: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...
+        let Some(close) = stat.rfind(')') else { continue };
+        let comm = &stat[stat.find('(').unwrap_or(0) + 1..close];
+        let ppid: u32 = stat[close + 2..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|x| x.parse().ok())
+            .unwrap_or(0);
+        // comm is truncated to 15 characters by the kernel.
+        if ppid == pid && name.starts_with(comm) {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// Kill `victim` with SIGKILL in the middle of a paced lock-step mission;
+/// the mission must complete with every alert decided exactly once, and,
+/// since the adjuster replays its journal deterministically, with the
+/// record of an undisturbed run.
+fn kill_mid_mission(victim: &str, tag: &str) {
+    require_bins();
+    let tmp = Tmp::new(tag);
+    let sc = s1(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment(tag);
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    // 60 slots × 60 ms: long enough to strike in the middle.
+    args.extend(["--lockstep", "--pace-ms", "60"]);
+    let child = fortune(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let up_pid = child.id();
+    let journal = std::env::temp_dir().join(format!("fortune-up-{dep}/adjust.journal"));
+    // Strike once a quarter of the boundaries are decided.
+    let t = Instant::now();
+    let pid = loop {
+        let closes = std::fs::read_to_string(&journal)
+            .map(|j| j.matches("\"close\"").count())
+            .unwrap_or(0);
+        if closes >= 15
+            && let Some(p) = child_pid(up_pid, victim)
+        {
+            break p;
+        }
+        assert!(t.elapsed() < Duration::from_secs(120), "the mission never got going");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    // SAFETY: signalling a process of this test.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    let (code, out, err) = wait_with_watchdog(child, Duration::from_secs(240), "fortune up");
+    assert_eq!(code, 0, "fortune up failed after the kill:\n{err}");
+    assert!(
+        err.contains(&format!("{victim} died (signal 9); restarting")),
+        "the supervisor did not report the restart:\n{err}"
+    );
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["restarts"][victim], 1);
+    assert_eq!(v["inject"]["missing"], 0, "{}", v["inject"]);
+    assert_eq!(v["inject"]["duplicates"], 0);
+    assert_eq!(v["inject"]["decided"], v["inject"]["sent"]);
+    let inproc = in_process(&tmp, &sc, None, tag);
+    assert_eq!(record_without_timings(&rec), inproc);
+}
+
+#[test]
+fn a_killed_adjuster_is_restarted_and_resumes_from_its_journal() {
+    kill_mid_mission("fortune-adjust", "killadj");
+}
+
+#[test]
+fn a_killed_planner_is_restarted_and_the_mission_completes() {
+    kill_mid_mission("fortune-plan", "killplan");
+}
+
+#[test]
+fn ten_thousand_open_loop_alerts_each_get_exactly_one_decision() {
+    require_bins();
+    let tmp = Tmp::new("load");
+    let sc = s1(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("load");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    args.extend([
+        "--realtime", "--speedup", "600", "--rate", "0", "--rate-count", "10000",
+    ]);
+    let out = run_ok(fortune(&args), Duration::from_secs(300), "fortune up (load)");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    let inj = &v["inject"];
+    assert_eq!(inj["sent"], 10_000);
+    assert_eq!(inj["decided"], 10_000, "{inj}");
+    assert_eq!(inj["missing"], 0);
+    assert_eq!(inj["duplicates"], 0);
+    assert_eq!(inj["decision_seq_gaps"], 0);
+    assert_eq!(inj["unknown_decisions"], 0);
+    let acc = inj["accepted"].as_u64().unwrap();
+    let rej = inj["rejected"].as_u64().unwrap();
+    assert_eq!(acc + rej, 10_000);
+    // Percentiles for each class that occurred, ordered.
+    for (class, n) in [("accepted", acc), ("rejected", rej)] {
+        let p = &inj["latency_us"][class];
+        if n == 0 {
+            assert!(p.is_null());
+            continue;
+        }
+        let q: Vec<f64> = ["p50", "p90", "p99", "p999", "max"]
+            .iter()
+            .map(|k| p[k].as_f64().unwrap())
+            .collect();
+        assert!(q.windows(2).all(|w| w[0] <= w[1]), "{class}: {p}");
+        assert_eq!(p["n"], n);
+    }
+    // The fleet heard and recorded every alert.
+    assert_eq!(v["alerts"], 10_000);
+    assert_eq!(v["violations"], 0);
+}
+
+#[test]
+fn malformed_alerts_are_rejected_with_their_reason_and_the_service_keeps_running() {
+    require_bins();
+    let tmp = Tmp::new("bad");
+    let sc = s1(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("bad");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    // Real time, 0.2 s per slot: the mission runs while the probes arrive.
+    args.extend(["--realtime", "--speedup", "300"]);
+    let up = fortune(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let probe = Command::new(bin_dir().join("fortune-inject"))
+        .args([
+            "--scenario", sc.to_str().unwrap(), "--deployment", &dep, "--probe-bad", "--json",
+            "--connect-s", "120",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (code, out, err) = wait_with_watchdog(probe, Duration::from_secs(180), "fortune-inject --probe-bad");
+    assert_eq!(code, 0, "probe injector failed:\n{err}");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    let probes = &v["probes"];
+    assert_eq!(probes["nan_coordinate"], "not_finite", "{v}");
+    assert_eq!(probes["out_of_map"], "out_of_map");
+    assert_eq!(probes["end_before_start"], "end_before_start");
+    assert_eq!(probes["window_past"], "window_past");
+    assert_eq!(probes["schema_version"], "schema_mismatch");
+    assert_eq!(v["missing"], 0);
+    // The adjuster kept serving: the mission (with the scenario's own
+    // alerts) completes normally.
+    let (code, out, err) = wait_with_watchdog(up, Duration::from_secs(240), "fortune up");
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    let m: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(m["inject"]["missing"], 0);
+    assert_eq!(m["restarts"]["fortune-adjust"], 0);
+}
+
+#[test]
+fn up_refuses_bad_input_with_exit_code_2() {
+    require_bins();
+    let tmp = Tmp::new("badin");
+    let sc = s1(&tmp);
+    let dep = deployment("badin");
+    let missing = tmp.path("nope.json");
+    for (args, needle) in [
+        (
+            vec!["up", "--scenario", missing.to_str().unwrap(), "--deployment", &dep],
+            "cannot read scenario",
+        ),
+        (
+            vec!["up", "--scenario", sc.to_str().unwrap(), "--deployment", "bad/name"],
+            "deployment name",
+        ),
+        (
+            vec!["up", "--scenario", sc.to_str().unwrap(), "--forecast", "transformer", "--deployment", &dep],
+            "observation histories",
+        ),
+    ] {
+        let out = fortune(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
