@@ -27,6 +27,7 @@ fn require_bins() {
         "fortune-adjust",
         "fortune-fleet",
         "fortune-inject",
+        "fortune-monitor",
     ] {
         assert!(
             bin_dir().join(b).exists(),
@@ -311,6 +312,14 @@ fn malformed_alerts_are_rejected_with_their_reason_and_the_service_keeps_running
     let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
     // Real time, 0.2 s per slot: the mission runs while the probes arrive.
     args.extend(["--realtime", "--speedup", "300"]);
+    // An operator's monitor follows the deployment slot by slot.
+    let view = tmp.path("monitor.jsonl");
+    let monitor = Command::new(bin_dir().join("fortune-monitor"))
+        .args(["--deployment", &dep, "-o", view.to_str().unwrap(), "--max-s", "200"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let up = fortune(&args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -342,6 +351,23 @@ fn malformed_alerts_are_rejected_with_their_reason_and_the_service_keeps_running
     let m: Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(m["inject"]["missing"], 0);
     assert_eq!(m["restarts"]["fortune-adjust"], 0);
+    let (code, _, err) = wait_with_watchdog(monitor, Duration::from_secs(60), "fortune-monitor");
+    assert_eq!(code, 0, "monitor failed:\n{err}");
+    let lines: Vec<Value> = std::fs::read_to_string(&view)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(lines.len() > 10, "the monitor saw {} slots", lines.len());
+    let last = lines.last().unwrap();
+    assert_eq!(last["phase"], "done", "{last}");
+    let rejected: u64 = lines
+        .iter()
+        .filter_map(|l| l["rejected"].as_object())
+        .flat_map(|r| r.values().filter_map(|v| v.as_u64()))
+        .sum();
+    assert!(rejected >= 5, "the monitor missed the probes' rejections");
+    assert!(lines.iter().any(|l| l["services"]["adjust"] == "ready"));
 }
 
 #[test]

@@ -4,6 +4,7 @@
 //! Exit codes: 0 success; 1 `validate` found violations; 2 bad input (the
 //! message says what is wrong and where); 3 an internal failure.
 
+mod bench;
 mod experiment;
 mod figures;
 mod forecast;
@@ -81,6 +82,10 @@ enum Cmd {
     /// record as `fortune mission`; --realtime runs slots on wall-clock.
     #[command(after_help = UNITS)]
     Up(up::UpArgs),
+    /// Benchmarks: `alerts` (alert → decision end to end through `fortune up --realtime`),
+    /// `plan` (ES²A at fleet scale), `forecast` (inference), `ipc` (iceoryx2 vs Unix socket).
+    /// Figures come with percentiles and the machine; `--json` for one object on stdout.
+    Bench(bench::BenchArgs),
     /// The embedded default end to end, as processes: generate the `city` preset (no data files
     /// needed), then `fortune up` on it: Type-II windows forecast by the embedded Transformer,
     /// ES²A offline plan, the scenario's Type-III alert stream decided by the greedy adjuster
@@ -274,6 +279,7 @@ fn main() -> ExitCode {
         Cmd::Experiment(a) => experiment::run(a),
         Cmd::Demo(a) => cmd_demo(a),
         Cmd::Up(a) => up::run(a),
+        Cmd::Bench(a) => bench::run(a),
         Cmd::Mission(a) => cmd_mission(a),
         Cmd::Forecast(a) => forecast::run(a),
         Cmd::Plot(a) => figures::run_plot(a),

@@ -516,6 +516,10 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
     let mut lat = (Vec::new(), Vec::new(), Vec::new());
     let mut comp = (Vec::new(), Vec::new());
     let mut transport = Vec::new();
+    // Split of the latency at the decision's send time: alert hop +
+    // queueing + compute on the adjuster side, and the return hop.
+    let mut inbound = Vec::new();
+    let mut back = Vec::new();
     let mut by_reason: BTreeMap<&str, u64> = BTreeMap::new();
     let mut probes = serde_json::Map::new();
     let mut missing_ids = Vec::new();
@@ -530,6 +534,8 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         let c = d.compute_ns as f64 / 1e3;
         lat.0.push(l);
         transport.push((l - c).max(0.0));
+        inbound.push(d.header.sent_ns.saturating_sub(e.header.sent_ns) as f64 / 1e3);
+        back.push(at.saturating_sub(d.header.sent_ns) as f64 / 1e3);
         if d.accepted() {
             lat.1.push(l);
             comp.0.push(c);
@@ -558,6 +564,8 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         "probes": probes,
         "latency_us": {"all": percentiles(lat.0), "accepted": percentiles(lat.1), "rejected": percentiles(lat.2)},
         "transport_us": percentiles(transport),
+        "to_decision_sent_us": percentiles(inbound),
+        "return_hop_us": percentiles(back),
         "compute_us": {"accepted": percentiles(comp.0), "rejected": percentiles(comp.1)},
     })
 }

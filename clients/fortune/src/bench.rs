@@ -1,0 +1,238 @@
+//! `fortune bench`: the latency and scale benchmarks. `alerts` runs here
+//! (it drives `fortune up`); `plan`, `forecast` and `ipc` are forwarded to
+//! the benchmark binaries built beside `fortune`.
+
+use crate::bad;
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use serde_json::{Value, json};
+use std::path::PathBuf;
+use std::process::{Command, ExitCode, Stdio};
+
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    what: BenchCmd,
+}
+
+#[derive(Subcommand)]
+enum BenchCmd {
+    /// Type-III alert → decision, end to end: `fortune up --realtime` on each preset, the
+    /// injector open-loop at each rate; latency from the alert's send timestamp to the
+    /// decision's arrival, split into transport and decision compute, accepted and rejected
+    /// separately.
+    Alerts(AlertsArgs),
+    /// ES²A at fleet scale (forwarded to fortune-bench plan).
+    Plan(Forward),
+    /// Forecast inference latency (forwarded to fortune-bench forecast).
+    Forecast(Forward),
+    /// IPC hop, iceoryx2 vs a Unix socket (forwarded to fortune-bench-ipc).
+    Ipc(Forward),
+}
+
+#[derive(Args)]
+struct Forward {
+    /// Arguments for the benchmark binary (see its --help).
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    args: Vec<String>,
+}
+
+#[derive(Args)]
+struct AlertsArgs {
+    /// Presets to run (scenarios generated with --seed).
+    #[arg(long, value_delimiter = ',', default_value = "s1,s3")]
+    presets: Vec<fortune_model::presets::Preset>,
+    /// Offered alert rates, alerts per second.
+    #[arg(long, value_delimiter = ',', default_value = "10,100,1000")]
+    rates: Vec<f64>,
+    /// Seconds each rate runs.
+    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    duration_s: f64,
+    /// Adjuster latency mode: µs of polling after activity before blocking.
+    #[arg(long, default_value_t = 500, value_name = "US")]
+    spin_us: u64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Offline method of the plan the adjuster works on.
+    #[arg(long, default_value = "es2a")]
+    offline: fortune_plan::Method,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: BenchArgs) -> Result<ExitCode> {
+    match a.what {
+        BenchCmd::Alerts(x) => alerts(x),
+        BenchCmd::Plan(f) => forward("fortune-bench", "plan", f),
+        BenchCmd::Forecast(f) => forward("fortune-bench", "forecast", f),
+        BenchCmd::Ipc(f) => forward("fortune-bench-ipc", "", f),
+    }
+}
+
+fn sibling(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating fortune")?;
+    let p = exe.with_file_name(name);
+    if !p.exists() {
+        return Err(bad(format!(
+            "{name} not found next to fortune; build the workspace: cargo build --release --workspace"
+        )));
+    }
+    Ok(p)
+}
+
+fn forward(bin: &str, sub: &str, f: Forward) -> Result<ExitCode> {
+    let mut c = Command::new(sibling(bin)?);
+    if !sub.is_empty() {
+        c.arg(sub);
+    }
+    let st = c.args(&f.args).status().with_context(|| format!("running {bin}"))?;
+    Ok(ExitCode::from(st.code().unwrap_or(1).clamp(0, 255) as u8))
+}
+
+fn machine() -> Value {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_default();
+    json!({
+        "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        "cpu": cpu,
+        "kernel": std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default().trim(),
+    })
+}
+
+fn alerts(a: AlertsArgs) -> Result<ExitCode> {
+    if !(a.duration_s.is_finite() && a.duration_s > 0.0) {
+        return Err(bad("--duration-s must be positive"));
+    }
+    if let Some(r) = a.rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        return Err(bad(format!("rates must be positive, got {r}")));
+    }
+    let me = std::env::current_exe().context("locating fortune")?;
+    let dir = std::env::temp_dir().join(format!("fortune-bench-alerts-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let mut rows = Vec::new();
+    for preset in &a.presets {
+        let sc = crate::generate(*preset, a.seed, None)?;
+        let path = dir.join(format!("{}.json", preset.name()));
+        crate::write_text(&path, &sc.to_json(), "scenario")?;
+        // The mission outlasts the stream by 10 s, so every alert arrives
+        // while slots still run, spread over most of the horizon.
+        let horizon_s = (sc.params.slots - sc.params.t0) as f64 * sc.params.dt_s;
+        let speedup = horizon_s / (a.duration_s + 10.0);
+        for &rate in &a.rates {
+            eprintln!(
+                "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s, speed-up {speedup:.1} ({:.2} s per slot) ...",
+                preset.name(),
+                sc.uavs.len(),
+                a.duration_s,
+                sc.params.dt_s / speedup
+            );
+            let out = Command::new(&me)
+                .args(["up", "--scenario"])
+                .arg(&path)
+                .args(["--offline", a.offline.name(), "--online", "greedy", "--forecast", "oracle"])
+                .args(["--seed", &a.seed.to_string(), "--realtime", "--speedup", &speedup.to_string()])
+                .args(["--rate", &rate.to_string(), "--rate-duration-s", &a.duration_s.to_string()])
+                .args(["--spin-us", &a.spin_us.to_string(), "--json"])
+                .stderr(Stdio::inherit())
+                .output()
+                .context("running fortune up")?;
+            if !out.status.success() {
+                return Err(anyhow::anyhow!("fortune up failed for {} at {rate}/s", preset.name()));
+            }
+            let v: Value = serde_json::from_slice(&out.stdout).context("reading fortune up's JSON")?;
+            let inj = &v["inject"];
+            let sent = inj["sent"].as_f64().unwrap_or(0.0);
+            let achieved = sent / inj["sending_s"].as_f64().unwrap_or(f64::NAN);
+            // Decision capacity of one adjuster: 1 / mean compute time.
+            let mean_compute_us = mean_compute(inj);
+            let utilisation = rate * mean_compute_us * 1e-6;
+            rows.push(json!({
+                "preset": preset.name(),
+                "uavs": sc.uavs.len(),
+                "rate_per_s": rate,
+                "achieved_rate_per_s": achieved,
+                "duration_s": a.duration_s,
+                "speedup": speedup,
+                "spin_us": a.spin_us,
+                "sent": inj["sent"],
+                "decided": inj["decided"],
+                "missing": inj["missing"],
+                "duplicates": inj["duplicates"],
+                "accepted": inj["accepted"],
+                "rejected": inj["rejected"],
+                "latency_us": inj["latency_us"],
+                "transport_us": inj["transport_us"],
+                "compute_us": inj["compute_us"],
+                "mean_compute_us": mean_compute_us,
+                "adjuster_utilisation": utilisation,
+                "saturated": utilisation >= 0.8,
+            }));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    print_table(&rows);
+    let target = rows
+        .iter()
+        .find(|r| r["preset"] == "s3" && r["rate_per_s"] == 100.0)
+        .map(|r| {
+            let p99 = r["latency_us"]["all"]["p99"].as_f64().unwrap_or(f64::NAN);
+            json!({"what": "p99 <= 1000 us at 100 alerts/s on s3", "p99_us": p99, "met": p99 <= 1000.0})
+        });
+    let lost: u64 = rows.iter().map(|r| r["missing"].as_u64().unwrap_or(0)).sum();
+    if a.json {
+        println!(
+            "{}",
+            json!({"machine": machine(), "alerts": rows, "target": target, "lost_alerts": lost})
+        );
+    }
+    Ok(if lost == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+fn mean_compute(inj: &Value) -> f64 {
+    // The report has percentiles per class; the mean is approximated from
+    // class sizes and medians (the compute distribution is narrow).
+    let mut num = 0.0;
+    let mut den = 0.0;
+    for class in ["accepted", "rejected"] {
+        let c = &inj["compute_us"][class];
+        if let (Some(n), Some(p50)) = (c["n"].as_f64(), c["p50"].as_f64()) {
+            num += n * p50;
+            den += n;
+        }
+    }
+    if den > 0.0 { num / den } else { 0.0 }
+}
+
+fn print_table(rows: &[Value]) {
+    eprintln!(
+        "\n{:<6} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
+        "preset", "rate/s", "achieved", "lost", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "acc p99", "rej p99", "comp p50", "util"
+    );
+    for r in rows {
+        let l = &r["latency_us"]["all"];
+        let f = |v: &Value| v.as_f64().map(|x| format!("{x:.0}")).unwrap_or_else(|| "-".into());
+        eprintln!(
+            "{:<6} {:>8} {:>9.1} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8.2}",
+            r["preset"].as_str().unwrap_or(""),
+            r["rate_per_s"],
+            r["achieved_rate_per_s"].as_f64().unwrap_or(0.0),
+            r["missing"],
+            f(&l["p50"]),
+            f(&l["p99"]),
+            f(&l["p999"]),
+            f(&l["max"]),
+            f(&r["latency_us"]["accepted"]["p99"]),
+            f(&r["latency_us"]["rejected"]["p99"]),
+            format!("{:.0}", r["mean_compute_us"].as_f64().unwrap_or(0.0)),
+            r["adjuster_utilisation"].as_f64().unwrap_or(0.0),
+        );
+    }
+}

@@ -1,0 +1,152 @@
+//! fortune-monitor: subscribes to every topic of a deployment and shows one
+//! line per slot (what the UAVs do, alerts and decisions since the last
+//! slot, which services are alive), or writes it as JSON lines.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use fortune_interfaces::iceoryx2::prelude::ipc;
+use fortune_interfaces::{Ports, Transport, Wake, activity, phase, reason, role, state};
+use fortune_services::common;
+use serde_json::json;
+use std::collections::{BTreeMap, HashMap};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// FORTUNE monitor. Attach to a running deployment (`fortune up` prints its
+/// name) and follow it slot by slot until the mission ends or Ctrl-C.
+#[derive(Parser)]
+#[command(name = "fortune-monitor", version)]
+struct Args {
+    /// Deployment to watch.
+    #[arg(long, env = fortune_interfaces::DEPLOYMENT_ENV, default_value = "default")]
+    deployment: String,
+    /// Write one JSON object per slot to this file instead of text lines on
+    /// stdout.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Stop after this many seconds (default: when the mission ends).
+    #[arg(long, value_name = "S")]
+    max_s: Option<f64>,
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    common::exit(run(&a))
+}
+
+#[derive(Default)]
+struct Since {
+    alerts: u64,
+    accepted: u64,
+    rejected: BTreeMap<&'static str, u64>,
+    updates: u64,
+}
+
+fn run(a: &Args) -> Result<()> {
+    let dep = common::deployment(&a.deployment)?;
+    let node = dep.node::<ipc::Service>("monitor")?;
+    let ports = Ports::new(&node, role::MONITOR);
+    let fleet_in = ports.fleet_in()?;
+    let alerts_in = ports.alerts_in()?;
+    let decisions_in = ports.decisions_in()?;
+    let updates_in = ports.updates_in()?;
+    let hb_in = ports.heartbeat_in()?;
+    let ws = fortune_interfaces::waitset::<ipc::Service>()?;
+    let _g = [
+        ipc::Service::attach(&ws, fleet_in.listener())?,
+        ipc::Service::attach(&ws, alerts_in.listener())?,
+        ipc::Service::attach(&ws, decisions_in.listener())?,
+        ipc::Service::attach(&ws, updates_in.listener())?,
+    ];
+    let mut file = match &a.out {
+        Some(p) => Some(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?),
+        None => None,
+    };
+    let mut since = Since::default();
+    let mut services: HashMap<u32, (u32, Instant)> = HashMap::new();
+    let start = Instant::now();
+    loop {
+        if a.max_s.is_some_and(|m| start.elapsed().as_secs_f64() >= m) {
+            return Ok(());
+        }
+        if fortune_interfaces::wait(&ws, Duration::from_millis(200))? == Wake::Terminate {
+            return Ok(());
+        }
+        while let Some(h) = hb_in.receive()? {
+            services.insert(h.header.sender, (h.state, Instant::now()));
+        }
+        alerts_in.clear_events();
+        while alerts_in.receive()?.is_some() {
+            since.alerts += 1;
+        }
+        decisions_in.clear_events();
+        while let Some(d) = decisions_in.receive()? {
+            if d.repeat == 1 {
+                continue;
+            }
+            if d.accepted() {
+                since.accepted += 1;
+            } else {
+                *since.rejected.entry(reason::name(d.code)).or_default() += 1;
+            }
+        }
+        updates_in.clear_events();
+        while updates_in.receive()?.is_some() {
+            since.updates += 1;
+        }
+        fleet_in.clear_events();
+        while let Some(s) = fleet_in.receive()? {
+            let h = *s.user_header();
+            let mut doing: BTreeMap<&str, usize> = BTreeMap::new();
+            let mut energy_left = 0.0;
+            for u in s.payload() {
+                *doing.entry(activity::name(u.activity)).or_default() += 1;
+                energy_left += u.energy_left_j;
+            }
+            let alive: BTreeMap<&str, &str> = services
+                .iter()
+                .map(|(r, (st, at))| {
+                    let label = if at.elapsed() > Duration::from_secs(3) { "silent" } else { state::name(*st) };
+                    (role::name(*r), label)
+                })
+                .collect();
+            let line = json!({
+                "slot": h.slot,
+                "phase": match h.phase { phase::BOUNDARY => "boundary", phase::RUNNING => "running", phase::DONE => "done", _ => "unknown" },
+                "plan_revision": h.plan_revision,
+                "uavs": doing,
+                "energy_left_mj": (energy_left / 1e6 * 1000.0).round() / 1000.0,
+                "alerts": since.alerts,
+                "accepted": since.accepted,
+                "rejected": since.rejected,
+                "path_updates": since.updates,
+                "updates_applied_total": h.updates_applied,
+                "services": alive,
+            });
+            match &mut file {
+                Some(f) => writeln!(f, "{line}")?,
+                None => {
+                    let uavs: Vec<String> = doing.iter().map(|(k, v)| format!("{v} {k}")).collect();
+                    let rej: u64 = since.rejected.values().sum();
+                    println!(
+                        "slot {:>4} [{}] uavs: {} | alerts +{} decided {} acc / {} rej, updates {} | {}",
+                        h.slot,
+                        line["phase"].as_str().unwrap_or(""),
+                        uavs.join(", "),
+                        since.alerts,
+                        since.accepted,
+                        rej,
+                        since.updates,
+                        alive.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+                    );
+                }
+            }
+            since = Since::default();
+            if h.phase == phase::DONE {
+                return Ok(());
+            }
+        }
+    }
+}
