@@ -437,6 +437,9 @@ pub mod command {
     /// Plan again from the current windows (the planner publishes a new
     /// revision).
     pub const REPLAN: u32 = 1;
+    /// Stop (as SIGTERM does): for services that share a process, e.g.
+    /// in-process tests on `local` services.
+    pub const SHUTDOWN: u32 = 2;
 }
 
 /// Requests to the services.

@@ -121,6 +121,7 @@ pub fn serve<S: Transport>(
     let fleet_in = ports.fleet_in()?;
     let alerts_in = ports.alerts_in()?;
     let clock_in = ports.clock_in()?;
+    let control = ports.control_in()?;
     let mut decisions_out = ports.decisions_out()?;
     let mut updates_out = ports.updates_out()?;
     let mut done_out = ports.slot_done_out()?;
@@ -132,6 +133,7 @@ pub fn serve<S: Transport>(
         S::attach(&ws, fleet_in.listener())?,
         S::attach(&ws, alerts_in.listener())?,
         S::attach(&ws, clock_in.listener())?,
+        S::attach(&ws, control.listener())?,
     ];
 
     // Phase 1: wait for the plan. Alerts wait in their (lossless) queue.
@@ -336,7 +338,10 @@ pub fn serve<S: Transport>(
         for c in ready {
             let b = c.slot;
             if b >= open {
-                if !pending.is_empty() {
+                // Lock-step: the close ends this boundary's batch. Real time:
+                // alerts still queued missed boundary b and are decided at
+                // the next one, after the fleet has its answer.
+                if !cfg.realtime && !pending.is_empty() {
                     let n = ctx.decide_all(&mut adj, &mut pending, b, &|| false)?;
                     let e = per_slot.entry(b).or_default();
                     e.0 += n.0;
@@ -354,6 +359,14 @@ pub fn serve<S: Transport>(
                 ..Default::default()
             })?;
             hb.slot = open;
+        }
+        control.clear_events();
+        let mut stop = false;
+        while let Some(c) = control.receive()? {
+            stop |= c.header.schema_ok() && c.command == fortune_interfaces::command::SHUTDOWN;
+        }
+        if stop {
+            break;
         }
         if any {
             last_activity = Instant::now();

@@ -72,8 +72,13 @@ pub fn serve<S: Transport>(
             Wake::Terminate => break,
             Wake::Activity => {
                 control.clear_events();
-                // No command concerns the forecaster yet; drain them.
-                while control.receive()?.is_some() {}
+                let mut stop = false;
+                while let Some(c) = control.receive()? {
+                    stop |= c.header.schema_ok() && c.command == fortune_interfaces::command::SHUTDOWN;
+                }
+                if stop {
+                    break;
+                }
             }
             Wake::Timeout => {}
         }

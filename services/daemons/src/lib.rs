@@ -17,3 +17,6 @@ pub mod fleet;
 pub mod forecast;
 pub mod plan;
 pub mod wire;
+
+#[cfg(test)]
+mod inprocess_tests;

@@ -82,11 +82,16 @@ pub fn serve<S: Transport>(
             }
         }
         control.clear_events();
+        let mut stop = false;
         while let Some(c) = control.receive()? {
             if c.header.schema_ok() && c.command == command::REPLAN {
                 tracing::info!("re-plan requested");
                 replan = true;
             }
+            stop |= c.header.schema_ok() && c.command == command::SHUTDOWN;
+        }
+        if stop {
+            break;
         }
         if replan && let Some(w) = &windows {
             replan = false;
