@@ -14,6 +14,7 @@ pub mod basel;
 pub mod calendar;
 mod city;
 mod layout;
+pub mod scaled;
 
 pub use basel::{BaselData, BaselError, BaselSeries};
 
