@@ -22,7 +22,7 @@
 set -u -o pipefail
 
 if [ $# -gt 1 ] || [ "${1:-}" = "-h" ] || [ "${1:-}" = "--help" ]; then
-    sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'
+    sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'
     [ $# -gt 1 ] && exit 2
     exit 0
 fi
@@ -82,7 +82,10 @@ else
 fi
 
 if [ -x "$bin/fortune" ] && "$bin/fortune" bench alerts --help >/dev/null 2>&1; then
-    run_part alerts "$bin/fortune" bench alerts --json
+    # 20 s per rate (6 runs) keeps the suite, build included, within its
+    # 15-minute budget; `fortune bench alerts` alone defaults to 30 s.
+    # shellcheck disable=SC2086
+    run_part alerts "$bin/fortune" bench alerts --json ${FORTUNE_BENCH_ALERTS_ARGS:---duration-s 20}
 else
     echo "'target/release/fortune bench alerts' does not exist (alert benchmark not in this tree)" >"$tmp/alerts.missing"
     echo "== alerts: skipped, $(cat "$tmp/alerts.missing")" >&2
