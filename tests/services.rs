@@ -104,7 +104,15 @@ fn run_ok(mut c: Command, limit: Duration, what: &str) -> String {
 fn s1(tmp: &Tmp) -> PathBuf {
     let p = tmp.path("s1.json");
     run_ok(
-        fortune(&["scenario", "--preset", "s1", "--seed", "1", "-o", p.to_str().unwrap()]),
+        fortune(&[
+            "scenario",
+            "--preset",
+            "s1",
+            "--seed",
+            "1",
+            "-o",
+            p.to_str().unwrap(),
+        ]),
         Duration::from_secs(60),
         "fortune scenario",
     );
@@ -125,8 +133,20 @@ fn record_without_timings(path: &Path) -> Value {
 fn in_process(tmp: &Tmp, sc: &Path, alerts: Option<&Path>, tag: &str) -> Value {
     let rec = tmp.path(&format!("inproc-{tag}.json"));
     let mut args = vec![
-        "mission", "--scenario", sc.to_str().unwrap(), "--offline", "es2a", "--online", "greedy",
-        "--seed", "1", "--forecast", "oracle", "-o", rec.to_str().unwrap(), "--json",
+        "mission",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--offline",
+        "es2a",
+        "--online",
+        "greedy",
+        "--seed",
+        "1",
+        "--forecast",
+        "oracle",
+        "-o",
+        rec.to_str().unwrap(),
+        "--json",
     ];
     if let Some(a) = alerts {
         args.extend(["--alerts", a.to_str().unwrap()]);
@@ -137,8 +157,22 @@ fn in_process(tmp: &Tmp, sc: &Path, alerts: Option<&Path>, tag: &str) -> Value {
 
 fn up_args<'a>(sc: &'a str, dep: &'a str, rec: &'a str) -> Vec<&'a str> {
     vec![
-        "up", "--scenario", sc, "--offline", "es2a", "--online", "greedy", "--seed", "1",
-        "--forecast", "oracle", "--deployment", dep, "-o", rec, "--json",
+        "up",
+        "--scenario",
+        sc,
+        "--offline",
+        "es2a",
+        "--online",
+        "greedy",
+        "--seed",
+        "1",
+        "--forecast",
+        "oracle",
+        "--deployment",
+        dep,
+        "-o",
+        rec,
+        "--json",
     ]
 }
 
@@ -161,7 +195,10 @@ fn up_in_lockstep_writes_the_same_record_as_the_in_process_mission() {
     let inproc = in_process(&tmp, &sc, Some(&alerts), "e2e");
     let up = record_without_timings(&rec);
     assert_eq!(up["metrics"], inproc["metrics"]);
-    assert_eq!(up, inproc, "the process deployment and the in-process mission differ");
+    assert_eq!(
+        up, inproc,
+        "the process deployment and the in-process mission differ"
+    );
     // The file's alerts were renumbered in id order and all decided.
     assert_eq!(up["metrics"]["alerts"], 34);
     // Nothing of the deployment is left in shared memory.
@@ -184,7 +221,9 @@ fn child_pid(pid: u32, name: &str) -> Option<i32> {
             continue;
         };
         // pid (comm) state ppid ...
-        let Some(close) = stat.rfind(')') else { continue };
+        let Some(close) = stat.rfind(')') else {
+            continue;
+        };
         let comm = &stat[stat.find('(').unwrap_or(0) + 1..close];
         let ppid: u32 = stat[close + 2..]
             .split_whitespace()
@@ -230,7 +269,10 @@ fn kill_mid_mission(victim: &str, tag: &str) {
         {
             break p;
         }
-        assert!(t.elapsed() < Duration::from_secs(120), "the mission never got going");
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "the mission never got going"
+        );
         std::thread::sleep(Duration::from_millis(10));
     };
     // SAFETY: signalling a process of this test.
@@ -269,9 +311,19 @@ fn ten_thousand_open_loop_alerts_each_get_exactly_one_decision() {
     let dep = deployment("load");
     let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
     args.extend([
-        "--realtime", "--speedup", "600", "--rate", "0", "--rate-count", "10000",
+        "--realtime",
+        "--speedup",
+        "600",
+        "--rate",
+        "0",
+        "--rate-count",
+        "10000",
     ]);
-    let out = run_ok(fortune(&args), Duration::from_secs(300), "fortune up (load)");
+    let out = run_ok(
+        fortune(&args),
+        Duration::from_secs(300),
+        "fortune up (load)",
+    );
     let v: Value = serde_json::from_str(out.trim()).unwrap();
     let inj = &v["inject"];
     assert_eq!(inj["sent"], 10_000);
@@ -315,7 +367,14 @@ fn malformed_alerts_are_rejected_with_their_reason_and_the_service_keeps_running
     // An operator's monitor follows the deployment slot by slot.
     let view = tmp.path("monitor.jsonl");
     let monitor = Command::new(bin_dir().join("fortune-monitor"))
-        .args(["--deployment", &dep, "-o", view.to_str().unwrap(), "--max-s", "200"])
+        .args([
+            "--deployment",
+            &dep,
+            "-o",
+            view.to_str().unwrap(),
+            "--max-s",
+            "200",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -327,14 +386,24 @@ fn malformed_alerts_are_rejected_with_their_reason_and_the_service_keeps_running
         .unwrap();
     let probe = Command::new(bin_dir().join("fortune-inject"))
         .args([
-            "--scenario", sc.to_str().unwrap(), "--deployment", &dep, "--probe-bad", "--json",
-            "--connect-s", "120",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--deployment",
+            &dep,
+            "--probe-bad",
+            "--json",
+            "--connect-s",
+            "120",
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let (code, out, err) = wait_with_watchdog(probe, Duration::from_secs(180), "fortune-inject --probe-bad");
+    let (code, out, err) = wait_with_watchdog(
+        probe,
+        Duration::from_secs(180),
+        "fortune-inject --probe-bad",
+    );
     assert_eq!(code, 0, "probe injector failed:\n{err}");
     let v: Value = serde_json::from_str(out.trim()).unwrap();
     let probes = &v["probes"];
@@ -379,15 +448,35 @@ fn up_refuses_bad_input_with_exit_code_2() {
     let missing = tmp.path("nope.json");
     for (args, needle) in [
         (
-            vec!["up", "--scenario", missing.to_str().unwrap(), "--deployment", &dep],
+            vec![
+                "up",
+                "--scenario",
+                missing.to_str().unwrap(),
+                "--deployment",
+                &dep,
+            ],
             "cannot read scenario",
         ),
         (
-            vec!["up", "--scenario", sc.to_str().unwrap(), "--deployment", "bad/name"],
+            vec![
+                "up",
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--deployment",
+                "bad/name",
+            ],
             "deployment name",
         ),
         (
-            vec!["up", "--scenario", sc.to_str().unwrap(), "--forecast", "transformer", "--deployment", &dep],
+            vec![
+                "up",
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--forecast",
+                "transformer",
+                "--deployment",
+                &dep,
+            ],
             "observation histories",
         ),
     ] {

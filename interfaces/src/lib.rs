@@ -96,7 +96,8 @@ impl Deployment {
         let mut c = Config::default();
         let root = format!("{}/", self.root().display());
         // Both are validated above: ASCII, short, no separators.
-        c.global.set_root_path(&Path::new(root.as_bytes()).expect("valid root path"));
+        c.global
+            .set_root_path(&Path::new(root.as_bytes()).expect("valid root path"));
         c.global.prefix =
             FileName::new(format!("ft_{}_", self.name).as_bytes()).expect("valid prefix");
         c

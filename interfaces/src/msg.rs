@@ -176,10 +176,12 @@ pub mod activity {
     pub const LANDED: u32 = 6;
 
     pub fn name(a: u32) -> &'static str {
-        ["ground", "climb", "descend", "cruise", "hover", "collect", "landed"]
-            .get(a as usize)
-            .copied()
-            .unwrap_or("unknown")
+        [
+            "ground", "climb", "descend", "cruise", "hover", "collect", "landed",
+        ]
+        .get(a as usize)
+        .copied()
+        .unwrap_or("unknown")
     }
 }
 

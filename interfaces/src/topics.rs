@@ -307,8 +307,11 @@ impl<S: Service, P: Debug + ZeroCopySend + Copy + HasHeader + 'static> Out<S, P,
     }
 }
 
-impl<S: Service, T: Debug + ZeroCopySend + Copy + Default + 'static, H: Debug + ZeroCopySend + Default + HasHeader>
-    Out<S, [T], H>
+impl<
+    S: Service,
+    T: Debug + ZeroCopySend + Copy + Default + 'static,
+    H: Debug + ZeroCopySend + Default + HasHeader,
+> Out<S, [T], H>
 {
     /// Send `items` under user header `user` (its header is stamped).
     pub fn send_slice(&mut self, mut user: H, items: &[T]) -> Result<Header, IpcError> {

@@ -86,7 +86,10 @@ fn forward(bin: &str, sub: &str, f: Forward) -> Result<ExitCode> {
     if !sub.is_empty() {
         c.arg(sub);
     }
-    let st = c.args(&f.args).status().with_context(|| format!("running {bin}"))?;
+    let st = c
+        .args(&f.args)
+        .status()
+        .with_context(|| format!("running {bin}"))?;
     Ok(ExitCode::from(st.code().unwrap_or(1).clamp(0, 255) as u8))
 }
 
@@ -137,17 +140,39 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
             let out = Command::new(&me)
                 .args(["up", "--scenario"])
                 .arg(&path)
-                .args(["--offline", a.offline.name(), "--online", "greedy", "--forecast", "oracle"])
-                .args(["--seed", &a.seed.to_string(), "--realtime", "--speedup", &speedup.to_string()])
-                .args(["--rate", &rate.to_string(), "--rate-duration-s", &a.duration_s.to_string()])
+                .args([
+                    "--offline",
+                    a.offline.name(),
+                    "--online",
+                    "greedy",
+                    "--forecast",
+                    "oracle",
+                ])
+                .args([
+                    "--seed",
+                    &a.seed.to_string(),
+                    "--realtime",
+                    "--speedup",
+                    &speedup.to_string(),
+                ])
+                .args([
+                    "--rate",
+                    &rate.to_string(),
+                    "--rate-duration-s",
+                    &a.duration_s.to_string(),
+                ])
                 .args(["--spin-us", &a.spin_us.to_string(), "--json"])
                 .stderr(Stdio::inherit())
                 .output()
                 .context("running fortune up")?;
             if !out.status.success() {
-                return Err(anyhow::anyhow!("fortune up failed for {} at {rate}/s", preset.name()));
+                return Err(anyhow::anyhow!(
+                    "fortune up failed for {} at {rate}/s",
+                    preset.name()
+                ));
             }
-            let v: Value = serde_json::from_slice(&out.stdout).context("reading fortune up's JSON")?;
+            let v: Value =
+                serde_json::from_slice(&out.stdout).context("reading fortune up's JSON")?;
             let inj = &v["inject"];
             let sent = inj["sent"].as_f64().unwrap_or(0.0);
             let achieved = sent / inj["sending_s"].as_f64().unwrap_or(f64::NAN);
@@ -186,14 +211,21 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
             let p99 = r["latency_us"]["all"]["p99"].as_f64().unwrap_or(f64::NAN);
             json!({"what": "p99 <= 1000 us at 100 alerts/s on s3", "p99_us": p99, "met": p99 <= 1000.0})
         });
-    let lost: u64 = rows.iter().map(|r| r["missing"].as_u64().unwrap_or(0)).sum();
+    let lost: u64 = rows
+        .iter()
+        .map(|r| r["missing"].as_u64().unwrap_or(0))
+        .sum();
     if a.json {
         println!(
             "{}",
             json!({"machine": machine(), "alerts": rows, "target": target, "lost_alerts": lost})
         );
     }
-    Ok(if lost == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if lost == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 fn mean_compute(inj: &Value) -> f64 {
@@ -214,11 +246,26 @@ fn mean_compute(inj: &Value) -> f64 {
 fn print_table(rows: &[Value]) {
     eprintln!(
         "\n{:<6} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
-        "preset", "rate/s", "achieved", "lost", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "acc p99", "rej p99", "comp p50", "util"
+        "preset",
+        "rate/s",
+        "achieved",
+        "lost",
+        "p50 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs",
+        "acc p99",
+        "rej p99",
+        "comp p50",
+        "util"
     );
     for r in rows {
         let l = &r["latency_us"]["all"];
-        let f = |v: &Value| v.as_f64().map(|x| format!("{x:.0}")).unwrap_or_else(|| "-".into());
+        let f = |v: &Value| {
+            v.as_f64()
+                .map(|x| format!("{x:.0}"))
+                .unwrap_or_else(|| "-".into())
+        };
         eprintln!(
             "{:<6} {:>8} {:>9.1} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8.2}",
             r["preset"].as_str().unwrap_or(""),

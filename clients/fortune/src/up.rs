@@ -7,9 +7,9 @@
 use crate::{bad, mission_json};
 use anyhow::{Context, Result};
 use clap::Args;
+use fortune_fleet::mission::MissionRecord;
 use fortune_interfaces::iceoryx2::prelude::*;
 use fortune_interfaces::{Deployment, Ports, phase, role, state};
-use fortune_fleet::mission::MissionRecord;
 use serde_json::json;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -195,7 +195,10 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         )));
     }
     if a.realtime && !(a.speedup.is_finite() && a.speedup > 0.0) {
-        return Err(bad(format!("--speedup must be positive, got {}", a.speedup)));
+        return Err(bad(format!(
+            "--speedup must be positive, got {}",
+            a.speedup
+        )));
     }
     if a.rate.is_some() && a.rate_duration_s.is_none() && a.rate_count.is_none() {
         return Err(bad("--rate needs --rate-duration-s or --rate-count"));
@@ -211,7 +214,8 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let dep = Deployment::new(&dep_name).map_err(|e| bad(e.to_string()))?;
     let state_dir = std::env::temp_dir().join(format!("fortune-up-{dep_name}"));
     let _ = std::fs::remove_dir_all(&state_dir);
-    std::fs::create_dir_all(&state_dir).with_context(|| format!("creating {}", state_dir.display()))?;
+    std::fs::create_dir_all(&state_dir)
+        .with_context(|| format!("creating {}", state_dir.display()))?;
     let record_path = state_dir.join("record.json");
     let journal = state_dir.join("adjust.journal");
     let dir = bin_dir()?;
@@ -226,7 +230,12 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     if let Some(m) = &a.models {
         fc.extend([s("--models"), m.display().to_string()]);
     }
-    let mut pl = vec![s("--method"), a.offline.to_string(), s("--seed"), a.seed.to_string()];
+    let mut pl = vec![
+        s("--method"),
+        a.offline.to_string(),
+        s("--seed"),
+        a.seed.to_string(),
+    ];
     if let Some(b) = a.budget {
         pl.extend([s("--budget"), b.to_string()]);
     }
@@ -277,12 +286,42 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         inj.extend([s("--latencies"), p.display().to_string()]);
     }
     let mut procs = vec![
-        Proc { name: "fortune-forecast", role: role::FORECAST, args: common(&fc), child: None, restarts: 0 },
-        Proc { name: "fortune-plan", role: role::PLAN, args: common(&pl), child: None, restarts: 0 },
-        Proc { name: "fortune-adjust", role: role::ADJUST, args: common(&ad), child: None, restarts: 0 },
-        Proc { name: "fortune-fleet", role: role::FLEET, args: common(&fl), child: None, restarts: 0 },
+        Proc {
+            name: "fortune-forecast",
+            role: role::FORECAST,
+            args: common(&fc),
+            child: None,
+            restarts: 0,
+        },
+        Proc {
+            name: "fortune-plan",
+            role: role::PLAN,
+            args: common(&pl),
+            child: None,
+            restarts: 0,
+        },
+        Proc {
+            name: "fortune-adjust",
+            role: role::ADJUST,
+            args: common(&ad),
+            child: None,
+            restarts: 0,
+        },
+        Proc {
+            name: "fortune-fleet",
+            role: role::FLEET,
+            args: common(&fl),
+            child: None,
+            restarts: 0,
+        },
     ];
-    let mut injector = Proc { name: "fortune-inject", role: role::INJECT, args: common(&inj), child: None, restarts: 0 };
+    let mut injector = Proc {
+        name: "fortune-inject",
+        role: role::INJECT,
+        args: common(&inj),
+        child: None,
+        restarts: 0,
+    };
 
     let node = dep.node::<ipc::Service>("supervisor")?;
     let ports = Ports::new(&node, role::SUPERVISOR);
@@ -295,15 +334,33 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         sc.uavs.len(),
         a.offline,
         a.online,
-        if a.realtime { format!("real time ×{}", a.speedup) } else { "lock-step".into() }
+        if a.realtime {
+            format!("real time ×{}", a.speedup)
+        } else {
+            "lock-step".into()
+        }
     );
     for p in &mut procs {
         p.spawn(&dir, &dep_name)?;
     }
-    let result = supervise(&a, &dir, &dep_name, &node, &hb_in, &fleet_in, &mut procs, &mut injector);
+    let result = supervise(
+        &a,
+        &dir,
+        &dep_name,
+        &node,
+        &hb_in,
+        &fleet_in,
+        &mut procs,
+        &mut injector,
+    );
     // Shut down in order: the injector, then the services downstream first.
     injector.terminate(Duration::from_secs(3));
-    for name in ["fortune-adjust", "fortune-fleet", "fortune-plan", "fortune-forecast"] {
+    for name in [
+        "fortune-adjust",
+        "fortune-fleet",
+        "fortune-plan",
+        "fortune-forecast",
+    ] {
         if let Some(p) = procs.iter_mut().find(|p| p.name == name) {
             p.terminate(Duration::from_secs(5));
         }
@@ -315,14 +372,21 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let _ = dep.remove_files();
     let outcome = result?;
     let restarts: HashMap<&str, u32> = procs.iter().map(|p| (p.name, p.restarts)).collect();
-    let Outcome::Done { inject_report, interrupted } = outcome;
+    let Outcome::Done {
+        inject_report,
+        interrupted,
+    } = outcome;
     if interrupted {
         eprintln!("fortune up: interrupted; services stopped");
         let _ = std::fs::remove_dir_all(&state_dir);
         return Ok(ExitCode::from(130));
     }
-    let text = std::fs::read_to_string(&record_path)
-        .with_context(|| format!("the fleet wrote no mission record ({})", record_path.display()))?;
+    let text = std::fs::read_to_string(&record_path).with_context(|| {
+        format!(
+            "the fleet wrote no mission record ({})",
+            record_path.display()
+        )
+    })?;
     let rec: MissionRecord = serde_json::from_str(&text).context("reading the mission record")?;
     if let Some(o) = &a.out {
         crate::write_text(o, &text, "mission record")?;
@@ -357,7 +421,11 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
             inject_report["latency_us"]["all"]["p99"],
         );
     }
-    Ok(if missing > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+    Ok(if missing > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 enum Outcome {
@@ -374,7 +442,11 @@ fn supervise(
     dep: &str,
     node: &Node<ipc::Service>,
     hb_in: &fortune_interfaces::In<ipc::Service, fortune_interfaces::HeartbeatMsg, ()>,
-    fleet_in: &fortune_interfaces::In<ipc::Service, [fortune_interfaces::UavStateMsg], fortune_interfaces::FleetHeader>,
+    fleet_in: &fortune_interfaces::In<
+        ipc::Service,
+        [fortune_interfaces::UavStateMsg],
+        fortune_interfaces::FleetHeader,
+    >,
     procs: &mut [Proc],
     injector: &mut Proc,
 ) -> Result<Outcome> {
@@ -386,7 +458,10 @@ fn supervise(
     let tick = Duration::from_millis(50);
     loop {
         if node.wait(tick).is_err() {
-            return Ok(Outcome::Done { inject_report: json!(null), interrupted: true });
+            return Ok(Outcome::Done {
+                inject_report: json!(null),
+                interrupted: true,
+            });
         }
         while let Some(h) = hb_in.receive()? {
             if h.header.schema_ok() {
@@ -408,7 +483,11 @@ fn supervise(
                 continue;
             }
             if st.code() == Some(2) {
-                return Err(bad(format!("{} refused its input ({}); see its message above", p.name, describe(st))));
+                return Err(bad(format!(
+                    "{} refused its input ({}); see its message above",
+                    p.name,
+                    describe(st)
+                )));
             }
             if p.role == role::FLEET {
                 return Err(anyhow::anyhow!(
@@ -417,11 +496,22 @@ fn supervise(
                 ));
             }
             if p.restarts >= a.max_restarts {
-                return Err(anyhow::anyhow!("{} died ({}) {} times; giving up", p.name, describe(st), p.restarts + 1));
+                return Err(anyhow::anyhow!(
+                    "{} died ({}) {} times; giving up",
+                    p.name,
+                    describe(st),
+                    p.restarts + 1
+                ));
             }
             p.restarts += 1;
             ready.remove(&p.role);
-            eprintln!("fortune up: {} died ({}); restarting ({}/{})", p.name, describe(st), p.restarts, a.max_restarts);
+            eprintln!(
+                "fortune up: {} died ({}); restarting ({}/{})",
+                p.name,
+                describe(st),
+                p.restarts,
+                a.max_restarts
+            );
             // The new node of the restarted service removes the dead one's
             // resources; do it here too so ports are free before it starts.
             let _ = node.try_cleanup_dead_nodes();
@@ -470,8 +560,12 @@ fn supervise(
             injector.child = None;
         }
         if fleet_done && inject_out.is_some() {
-            let report = serde_json::from_str(inject_out.as_deref().unwrap_or("").trim()).unwrap_or(json!(null));
-            return Ok(Outcome::Done { inject_report: report, interrupted: false });
+            let report = serde_json::from_str(inject_out.as_deref().unwrap_or("").trim())
+                .unwrap_or(json!(null));
+            return Ok(Outcome::Done {
+                inject_report: report,
+                interrupted: false,
+            });
         }
     }
 }

@@ -6,7 +6,8 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::{
-    AlertMsg, ClockMsg, DecisionMsg, Header, SCHEMA_VERSION, Wake, clock, now_ns, phase, reason, role,
+    AlertMsg, ClockMsg, DecisionMsg, Header, SCHEMA_VERSION, Wake, clock, now_ns, phase, reason,
+    role,
 };
 use fortune_model::{Alert, AlertId, Scenario};
 use fortune_services::common::{self, CommonArgs, bad};
@@ -88,7 +89,11 @@ struct Sent {
 /// The subscriptions (borrowed by the WaitSet for the whole run).
 struct Inputs {
     decisions_in: fortune_interfaces::In<ipc::Service, DecisionMsg, ()>,
-    fleet_in: fortune_interfaces::In<ipc::Service, [fortune_interfaces::UavStateMsg], fortune_interfaces::FleetHeader>,
+    fleet_in: fortune_interfaces::In<
+        ipc::Service,
+        [fortune_interfaces::UavStateMsg],
+        fortune_interfaces::FleetHeader,
+    >,
     done_in: fortune_interfaces::In<ipc::Service, fortune_interfaces::SlotDoneMsg, ()>,
 }
 
@@ -205,7 +210,10 @@ fn run(a: &Args) -> Result<()> {
     let mut terminated = false;
     if a.probe_bad {
         // A window that is already past needs a boundary behind us.
-        while inj.fleet.is_some_and(|f| f.open < sc.params.t0 + 2 && f.phase != phase::DONE) {
+        while inj
+            .fleet
+            .is_some_and(|f| f.open < sc.params.t0 + 2 && f.phase != phase::DONE)
+        {
             if wait(50)? == Wake::Terminate {
                 return Ok(());
             }
@@ -214,7 +222,9 @@ fn run(a: &Args) -> Result<()> {
         probe_bad(&mut inj, sc)?;
     } else if let Some(rate) = a.rate {
         if !(rate.is_finite() && rate >= 0.0) {
-            return Err(bad(format!("--rate must be a non-negative number, got {rate}")));
+            return Err(bad(format!(
+                "--rate must be a non-negative number, got {rate}"
+            )));
         }
         if a.count.is_none() && a.duration_s.is_none() {
             return Err(bad("--rate needs --count or --duration-s"));
@@ -227,7 +237,12 @@ fn run(a: &Args) -> Result<()> {
                     .map_err(|e| bad(format!("{}: cannot read alert file: {e}", path.display())))?;
                 let (lines, bad_lines) = fortune_adjust::parse_alert_lines(&text);
                 for e in &bad_lines {
-                    eprintln!("{}:{}: alert rejected: {}", path.display(), e.line, e.reason);
+                    eprintln!(
+                        "{}:{}: alert rejected: {}",
+                        path.display(),
+                        e.line,
+                        e.reason
+                    );
                 }
                 fortune_adjust::alerts_from_lines(&lines)
             }
@@ -267,8 +282,13 @@ fn run(a: &Args) -> Result<()> {
     } else {
         println!(
             "{} alerts sent, {} decided ({} accepted), {} missing, {} duplicate decisions; latency p50 {} µs, p99 {} µs",
-            report["sent"], report["decided"], report["accepted"], missing, report["duplicates"],
-            report["latency_us"]["all"]["p50"], report["latency_us"]["all"]["p99"]
+            report["sent"],
+            report["decided"],
+            report["accepted"],
+            missing,
+            report["duplicates"],
+            report["latency_us"]["all"]["p50"],
+            report["latency_us"]["all"]["p99"]
         );
     }
     if missing > 0 {
@@ -293,7 +313,10 @@ fn scheduled(
 ) -> Result<bool> {
     let mut by_slot: BTreeMap<u32, Vec<AlertMsg>> = BTreeMap::new();
     for al in alerts {
-        by_slot.entry(due(sc, al)).or_default().push(alert_to_msg(al));
+        by_slot
+            .entry(due(sc, al))
+            .or_default()
+            .push(alert_to_msg(al));
     }
     for v in by_slot.values_mut() {
         v.sort_by_key(|m| m.id);
@@ -429,7 +452,9 @@ fn poisson(
                 }
                 let left = next - el;
                 if left > Duration::from_micros(300) {
-                    if fortune_interfaces::wait(ws, left - Duration::from_micros(200))? == Wake::Terminate {
+                    if fortune_interfaces::wait(ws, left - Duration::from_micros(200))?
+                        == Wake::Terminate
+                    {
                         return Ok(true);
                     }
                 } else {
@@ -440,7 +465,12 @@ fn poisson(
             inj.poll()?;
         }
         let open = inj.fleet.map(|f| f.open).unwrap_or(sc.params.t0);
-        let m = random_alert(&mut rng, sc, id, open.min(sc.params.slots.saturating_sub(1)));
+        let m = random_alert(
+            &mut rng,
+            sc,
+            id,
+            open.min(sc.params.slots.saturating_sub(1)),
+        );
         inj.send(&m, open)?;
         id += 1;
     }

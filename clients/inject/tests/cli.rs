@@ -18,7 +18,12 @@ fn help_lists_the_modes() {
 #[test]
 fn bad_arguments_are_exit_code_2() {
     let out = Command::new(BIN)
-        .args(["--scenario", "/nonexistent/s.json", "--deployment", "inject-cli"])
+        .args([
+            "--scenario",
+            "/nonexistent/s.json",
+            "--deployment",
+            "inject-cli",
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));

@@ -61,7 +61,9 @@ fn run(a: &Args) -> Result<()> {
         ipc::Service::attach(&ws, updates_in.listener())?,
     ];
     let mut file = match &a.out {
-        Some(p) => Some(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?),
+        Some(p) => {
+            Some(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)
+        }
         None => None,
     };
     let mut since = Since::default();
@@ -108,7 +110,11 @@ fn run(a: &Args) -> Result<()> {
             let alive: BTreeMap<&str, &str> = services
                 .iter()
                 .map(|(r, (st, at))| {
-                    let label = if at.elapsed() > Duration::from_secs(3) { "silent" } else { state::name(*st) };
+                    let label = if at.elapsed() > Duration::from_secs(3) {
+                        "silent"
+                    } else {
+                        state::name(*st)
+                    };
                     (role::name(*r), label)
                 })
                 .collect();
@@ -139,7 +145,11 @@ fn run(a: &Args) -> Result<()> {
                         since.accepted,
                         rej,
                         since.updates,
-                        alive.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+                        alive
+                            .iter()
+                            .map(|(k, v)| format!("{k} {v}"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     );
                 }
             }

@@ -14,7 +14,10 @@ fn help_explains_the_options() {
 
 #[test]
 fn a_bad_deployment_name_is_exit_code_2() {
-    let out = Command::new(BIN).args(["--deployment", "no/slash"]).output().unwrap();
+    let out = Command::new(BIN)
+        .args(["--deployment", "no/slash"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
 
@@ -25,5 +28,9 @@ fn an_idle_deployment_ends_after_max_s() {
         .args(["--deployment", &dep, "--max-s", "0.3"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

@@ -18,8 +18,8 @@ use crate::wire::{decision_to_msg, msg_to_alert, msgs_to_windows, same_alert, se
 use anyhow::{Context, Result};
 use fortune_adjust::{Adjuster, AdjusterConfig, Decision, DecisionRecord, OnlineMethod};
 use fortune_interfaces::{
-    AlertMsg, DecisionMsg, Header, MAX_GROUP, Ports, SegmentMsg, SlotDoneMsg, Transport, UpdateHeader,
-    Wake, clock, opt_to_wire, phase, reason, role, state,
+    AlertMsg, DecisionMsg, Header, MAX_GROUP, Ports, SegmentMsg, SlotDoneMsg, Transport,
+    UpdateHeader, Wake, clock, opt_to_wire, phase, reason, role, state,
 };
 use fortune_model::{AlertId, UavId};
 use fortune_plan::decoder::{Decoder, Scratch};
@@ -75,7 +75,8 @@ impl Journal {
             line.push('\n');
             // One write per entry: a killed process loses at most the entry
             // being written, and a torn last line is skipped on replay.
-            f.write_all(line.as_bytes()).context("writing the journal")?;
+            f.write_all(line.as_bytes())
+                .context("writing the journal")?;
         }
         Ok(())
     }
@@ -154,7 +155,8 @@ pub fn serve<S: Transport>(
         priority_in.clear_events();
         while let Some(s) = priority_in.receive()? {
             if s.user_header().header.schema_ok() {
-                inp.priority.insert(s.user_header().revision, s.payload().to_vec());
+                inp.priority
+                    .insert(s.user_header().revision, s.payload().to_vec());
             }
         }
         plan_in.clear_events();
@@ -178,7 +180,10 @@ pub fn serve<S: Transport>(
         hb.tick()?;
     }
     let plan_h = inp.plan.expect("checked above");
-    let priority = inp.priority.remove(&plan_h.revision).expect("checked above");
+    let priority = inp
+        .priority
+        .remove(&plan_h.revision)
+        .expect("checked above");
     let method = *Method::ALL
         .get(plan_h.method as usize)
         .ok_or_else(|| bad(format!("plan names unknown method code {}", plan_h.method)))?;
@@ -270,7 +275,10 @@ pub fn serve<S: Transport>(
     let mut last_activity = Instant::now();
     let mut received: HashMap<u32, std::collections::HashSet<u32>> = HashMap::new();
     for (id, m) in &seen {
-        received.entry(m.start.max(sc.params.t0)).or_default().insert(*id);
+        received
+            .entry(m.start.max(sc.params.t0))
+            .or_default()
+            .insert(*id);
     }
     let mut closes: Vec<fortune_interfaces::ClockMsg> = Vec::new();
     loop {
@@ -299,7 +307,10 @@ pub fn serve<S: Transport>(
                 }
                 None => {
                     seen.insert(m.id, m);
-                    received.entry(m.start.max(sc.params.t0)).or_default().insert(m.id);
+                    received
+                        .entry(m.start.max(sc.params.t0))
+                        .or_default()
+                        .insert(m.id);
                     pending.push(m);
                 }
             }
@@ -400,7 +411,11 @@ struct Ctx<'a, S: Transport> {
 
 impl<S: Transport> Ctx<'_, S> {
     fn reject(&mut self, m: &AlertMsg, open: u32, code: u32) -> Result<()> {
-        tracing::warn!(alert = m.id, reason = reason::name(code), "alert rejected on the wire");
+        tracing::warn!(
+            alert = m.id,
+            reason = reason::name(code),
+            "alert rejected on the wire"
+        );
         self.decisions_out.send(DecisionMsg {
             alert: m.id,
             slot: open,
@@ -425,7 +440,8 @@ impl<S: Transport> Ctx<'_, S> {
     ) -> Result<(u32, u32)> {
         let batch: HashMap<u32, AlertMsg> = pending.drain(..).map(|m| (m.id, m)).collect();
         let alerts: Vec<fortune_model::Alert> = batch.values().map(msg_to_alert).collect();
-        let order: Vec<fortune_model::Alert> = adj.slot_order(&alerts).into_iter().cloned().collect();
+        let order: Vec<fortune_model::Alert> =
+            adj.slot_order(&alerts).into_iter().cloned().collect();
         let mut n = (0, 0);
         for (k, a) in order.iter().enumerate() {
             if k > 0 && interrupt() {
@@ -498,7 +514,13 @@ impl<S: Transport> Ctx<'_, S> {
         d.alert_seq = alert.seq;
         d.repeat = repeat as u32;
         self.decisions_out.send(d)?;
-        tracing::debug!(alert = rec.alert.0, slot = rec.slot, accepted = rec.accepted(), compute_us = compute_ns as f64 / 1e3, "decided");
+        tracing::debug!(
+            alert = rec.alert.0,
+            slot = rec.slot,
+            accepted = rec.accepted(),
+            compute_us = compute_ns as f64 / 1e3,
+            "decided"
+        );
         Ok(())
     }
 }

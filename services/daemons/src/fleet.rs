@@ -12,10 +12,12 @@ use crate::common::{Heartbeat, Loaded, bad};
 use crate::wire::{msg_to_alert, msg_to_decision, msgs_to_paths, msgs_to_plan, state_to_msg};
 use anyhow::{Context, Result};
 use fortune_fleet::Fleet;
-use fortune_fleet::mission::{DecisionTiming, MissionRecord, OfflineSummary, RecordLabels, Timings, finish_record};
+use fortune_fleet::mission::{
+    DecisionTiming, MissionRecord, OfflineSummary, RecordLabels, Timings, finish_record,
+};
 use fortune_interfaces::{
-    AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, SegmentMsg, Transport, UpdateHeader,
-    Wake, clock, phase, reason, role, state,
+    AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, SegmentMsg, Transport,
+    UpdateHeader, Wake, clock, phase, reason, role, state,
 };
 use fortune_model::UavId;
 use fortune_plan::Method;
@@ -27,7 +29,9 @@ use std::time::{Duration, Instant};
 pub enum Clock {
     Lockstep,
     /// Wall-clock slots, `dt / speedup` long.
-    Realtime { speedup: f64 },
+    Realtime {
+        speedup: f64,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -145,28 +149,29 @@ pub fn serve<S: Transport>(
         Ok(())
     };
 
-    let publish = |out: &mut fortune_interfaces::Out<S, [fortune_interfaces::UavStateMsg], FleetHeader>,
-                   fleet: &Fleet<'_>,
-                   open: u32,
-                   ph: u32,
-                   applied: u32|
-     -> Result<()> {
-        let st = fleet.state(fleet.slot());
-        let msgs: Vec<_> = st.uavs.iter().map(state_to_msg).collect();
-        out.send_slice(
-            FleetHeader {
-                slot: st.slot,
-                open,
-                phase: ph,
-                n_uavs: msgs.len() as u32,
-                plan_revision: plan_h.revision,
-                updates_applied: applied,
-                ..Default::default()
-            },
-            &msgs,
-        )?;
-        Ok(())
-    };
+    let publish =
+        |out: &mut fortune_interfaces::Out<S, [fortune_interfaces::UavStateMsg], FleetHeader>,
+         fleet: &Fleet<'_>,
+         open: u32,
+         ph: u32,
+         applied: u32|
+         -> Result<()> {
+            let st = fleet.state(fleet.slot());
+            let msgs: Vec<_> = st.uavs.iter().map(state_to_msg).collect();
+            out.send_slice(
+                FleetHeader {
+                    slot: st.slot,
+                    open,
+                    phase: ph,
+                    n_uavs: msgs.len() as u32,
+                    plan_revision: plan_h.revision,
+                    updates_applied: applied,
+                    ..Default::default()
+                },
+                &msgs,
+            )?;
+            Ok(())
+        };
 
     let t_mission = Instant::now();
     let mut terminated = false;
@@ -179,7 +184,13 @@ pub fn serve<S: Transport>(
         match cfg.clock {
             Clock::Lockstep => {
                 let paced = Instant::now() + cfg.min_slot;
-                publish(&mut state_out, &fleet, b, phase::BOUNDARY, heard.applied.len() as u32)?;
+                publish(
+                    &mut state_out,
+                    &fleet,
+                    b,
+                    phase::BOUNDARY,
+                    heard.applied.len() as u32,
+                )?;
                 let mut since = Instant::now();
                 loop {
                     drain(&mut heard)?;
@@ -194,7 +205,13 @@ pub fn serve<S: Transport>(
                         _ => {
                             // Peers that restarted need the boundary again.
                             if since.elapsed() > Duration::from_secs(1) {
-                                publish(&mut state_out, &fleet, b, phase::BOUNDARY, heard.applied.len() as u32)?;
+                                publish(
+                                    &mut state_out,
+                                    &fleet,
+                                    b,
+                                    phase::BOUNDARY,
+                                    heard.applied.len() as u32,
+                                )?;
                                 since = Instant::now();
                             }
                         }
@@ -240,7 +257,10 @@ pub fn serve<S: Transport>(
                     }
                     let now = Instant::now();
                     if now >= deadline {
-                        tracing::warn!(slot = b, "adjuster did not confirm the boundary in time; flying on");
+                        tracing::warn!(
+                            slot = b,
+                            "adjuster did not confirm the boundary in time; flying on"
+                        );
                         break;
                     }
                     if fortune_interfaces::wait(&ws, deadline - now)? == Wake::Terminate {
@@ -252,7 +272,13 @@ pub fn serve<S: Transport>(
         }
         apply(&mut fleet, &mut heard, sc, b)?;
         if let Clock::Realtime { .. } = cfg.clock {
-            publish(&mut state_out, &fleet, b + 1, phase::RUNNING, heard.applied.len() as u32)?;
+            publish(
+                &mut state_out,
+                &fleet,
+                b + 1,
+                phase::RUNNING,
+                heard.applied.len() as u32,
+            )?;
         }
         fleet.advance();
         hb.tick()?;
@@ -267,10 +293,17 @@ pub fn serve<S: Transport>(
     let deadline = Instant::now() + Duration::from_secs(5);
     loop {
         drain(&mut heard)?;
-        let undecided = heard.alerts.keys().filter(|id| !heard.decided.contains(id)).count();
+        let undecided = heard
+            .alerts
+            .keys()
+            .filter(|id| !heard.decided.contains(id))
+            .count();
         if undecided == 0 || Instant::now() >= deadline {
             if undecided > 0 {
-                tracing::error!(undecided, "alerts without a decision at the end of the mission");
+                tracing::error!(
+                    undecided,
+                    "alerts without a decision at the end of the mission"
+                );
             }
             break;
         }
@@ -286,7 +319,10 @@ pub fn serve<S: Transport>(
     let mut timings = Vec::new();
     for d in &heard.decisions {
         let Some(a) = heard.alerts.get(&d.alert) else {
-            tracing::error!(alert = d.alert, "decision for an alert never heard; left out of the record");
+            tracing::error!(
+                alert = d.alert,
+                "decision for an alert never heard; left out of the record"
+            );
             continue;
         };
         let rec = msg_to_decision(d).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -326,7 +362,13 @@ pub fn serve<S: Transport>(
             .and_then(|_| std::fs::rename(&tmp, path))
             .with_context(|| format!("writing the mission record to {}", path.display()))?;
     }
-    publish(&mut state_out, &fleet, p.slots, phase::DONE, heard.applied.len() as u32)?;
+    publish(
+        &mut state_out,
+        &fleet,
+        p.slots,
+        phase::DONE,
+        heard.applied.len() as u32,
+    )?;
     tracing::info!(
         alerts = record.metrics.alerts,
         accepted = record.metrics.accepted,
@@ -349,7 +391,12 @@ pub fn serve<S: Transport>(
 
 /// Apply the path updates that take effect at boundary `b`, in the order
 /// they were decided; each alert's update once.
-fn apply(fleet: &mut Fleet<'_>, heard: &mut Heard, sc: &fortune_model::Scenario, b: u32) -> Result<()> {
+fn apply(
+    fleet: &mut Fleet<'_>,
+    heard: &mut Heard,
+    sc: &fortune_model::Scenario,
+    b: u32,
+) -> Result<()> {
     let updates = std::mem::take(&mut heard.updates);
     for (h, segs) in updates {
         if h.slot > b {
@@ -360,10 +407,16 @@ fn apply(fleet: &mut Fleet<'_>, heard: &mut Heard, sc: &fortune_model::Scenario,
             continue;
         }
         if h.slot < b {
-            tracing::error!(alert = h.alert, slot = h.slot, now = b, "path update arrived after its boundary; refused");
+            tracing::error!(
+                alert = h.alert,
+                slot = h.slot,
+                now = b,
+                "path update arrived after its boundary; refused"
+            );
             continue;
         }
-        let paths = msgs_to_paths(sc, &segs).map_err(|e| anyhow::anyhow!("update of alert {}: {e}", h.alert))?;
+        let paths = msgs_to_paths(sc, &segs)
+            .map_err(|e| anyhow::anyhow!("update of alert {}: {e}", h.alert))?;
         for &u in &h.uavs[..(h.n_uavs as usize).min(h.uavs.len())] {
             let path = paths
                 .iter()

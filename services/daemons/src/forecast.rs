@@ -74,7 +74,8 @@ pub fn serve<S: Transport>(
                 control.clear_events();
                 let mut stop = false;
                 while let Some(c) = control.receive()? {
-                    stop |= c.header.schema_ok() && c.command == fortune_interfaces::command::SHUTDOWN;
+                    stop |=
+                        c.header.schema_ok() && c.command == fortune_interfaces::command::SHUTDOWN;
                 }
                 if stop {
                     break;

@@ -8,7 +8,9 @@ use crate::fleet::{Clock, FleetConfig};
 use crate::plan::PlanConfig;
 use crate::wire::alert_to_msg;
 use fortune_interfaces::iceoryx2::prelude::local;
-use fortune_interfaces::{ClockMsg, ControlMsg, Deployment, Ports, Transport, clock, command, phase, role};
+use fortune_interfaces::{
+    ClockMsg, ControlMsg, Deployment, Ports, Transport, clock, command, phase, role,
+};
 use fortune_model::presets::{Preset, generate};
 use std::time::{Duration, Instant};
 
@@ -29,7 +31,8 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
     let l = loaded();
     let sc = l.scenario.clone();
 
-    let spawn = |name: &'static str, f: Box<dyn FnOnce(&Deployment) -> anyhow::Result<()> + Send>| {
+    let spawn = |name: &'static str,
+                 f: Box<dyn FnOnce(&Deployment) -> anyhow::Result<()> + Send>| {
         let d = dep.clone();
         std::thread::Builder::new()
             .name(name.into())
@@ -94,7 +97,10 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
     let mut next = sc.params.t0;
     let t = Instant::now();
     loop {
-        assert!(t.elapsed() < Duration::from_secs(120), "mission stuck at boundary {next}");
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "mission stuck at boundary {next}"
+        );
         let Some(s) = fleet_in.receive().unwrap() else {
             std::thread::sleep(Duration::from_millis(1));
             continue;
@@ -142,7 +148,8 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
         stop: Default::default(),
         adjuster: Default::default(),
     };
-    let reference = fortune_fleet::mission::run_mission(&sc, sc.offline_tasks(), &cfg, &mut |_| {}).unwrap();
+    let reference =
+        fortune_fleet::mission::run_mission(&sc, sc.offline_tasks(), &cfg, &mut |_| {}).unwrap();
     assert!(record.metrics.alerts > 0);
     assert_eq!(record.without_timings(), reference.without_timings());
     let _ = <local::Service as Transport>::attach;

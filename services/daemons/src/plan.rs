@@ -67,7 +67,10 @@ pub fn serve<S: Transport>(
         while let Some(s) = windows_in.receive()? {
             let h = s.user_header();
             if !h.header.schema_ok() {
-                tracing::error!(schema = h.header.schema, "windows with another schema version ignored");
+                tracing::error!(
+                    schema = h.header.schema,
+                    "windows with another schema version ignored"
+                );
                 continue;
             }
             if h.scenario_hash != loaded.hash {
@@ -99,9 +102,13 @@ pub fn serve<S: Transport>(
             let pb = Problem::new(sc, sc.tasks_with_windows(w))
                 .map_err(|e| bad(format!("cannot plan this scenario: {e}")))?;
             tracing::info!(method = %cfg.method, tasks = pb.tasks.len(), "planning");
-            let out = pool.install(|| fortune_plan::run(&pb, cfg.method, cfg.seed, &cfg.stop, &mut |_| {}));
+            let out = pool
+                .install(|| fortune_plan::run(&pb, cfg.method, cfg.seed, &cfg.stop, &mut |_| {}));
             revision += 1;
-            let method_code = Method::ALL.iter().position(|m| *m == cfg.method).unwrap_or(0) as u32;
+            let method_code = Method::ALL
+                .iter()
+                .position(|m| *m == cfg.method)
+                .unwrap_or(0) as u32;
             prio_out.send_slice(
                 PriorityHeader {
                     revision,

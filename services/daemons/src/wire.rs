@@ -5,8 +5,8 @@
 use fortune_adjust::{AlertCheck, Decision, DecisionRecord, RejectReason};
 use fortune_fleet::{Activity, UavState};
 use fortune_interfaces::{
-    AlertMsg, DecisionMsg, MAX_GROUP, PoiWindowMsg, SegmentMsg, UavStateMsg, activity, opt_from_wire,
-    opt_to_wire, reason, segment, target,
+    AlertMsg, DecisionMsg, MAX_GROUP, PoiWindowMsg, SegmentMsg, UavStateMsg, activity,
+    opt_from_wire, opt_to_wire, reason, segment, target,
 };
 use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
 use fortune_model::{Alert, AlertId, PoiId, Scenario, Target, UavId};
@@ -87,7 +87,10 @@ pub fn plan_to_msgs(plan: &Plan) -> Vec<SegmentMsg> {
 
 /// Segments grouped by UAV, in the order they came (checked against the
 /// scenario's fleet).
-pub fn msgs_to_paths(sc: &Scenario, msgs: &[SegmentMsg]) -> Result<Vec<(UavId, Vec<Segment>)>, WireError> {
+pub fn msgs_to_paths(
+    sc: &Scenario,
+    msgs: &[SegmentMsg],
+) -> Result<Vec<(UavId, Vec<Segment>)>, WireError> {
     let mut out: Vec<(UavId, Vec<Segment>)> = Vec::new();
     for (i, m) in msgs.iter().enumerate() {
         if m.uav as usize >= sc.uavs.len() {
@@ -349,7 +352,10 @@ mod tests {
             code: 999,
             ..Default::default()
         };
-        assert!(matches!(msg_to_decision(&bad), Err(WireError::Reason { .. })));
+        assert!(matches!(
+            msg_to_decision(&bad),
+            Err(WireError::Reason { .. })
+        ));
     }
 
     #[test]

@@ -16,7 +16,10 @@ fn help_explains_every_service() {
         let out = Command::new(b).arg("--help").output().unwrap();
         assert!(out.status.success(), "{b} --help");
         let text = String::from_utf8_lossy(&out.stdout);
-        assert!(text.contains("--scenario") && text.contains("--deployment"), "{b}: {text}");
+        assert!(
+            text.contains("--scenario") && text.contains("--deployment"),
+            "{b}: {text}"
+        );
     }
 }
 
@@ -29,7 +32,12 @@ fn a_missing_or_invalid_scenario_is_exit_code_2() {
     for b in BINS {
         for path in [dir.join("missing.json"), bad.clone()] {
             let out = Command::new(b)
-                .args(["--scenario", path.to_str().unwrap(), "--deployment", "cli-test"])
+                .args([
+                    "--scenario",
+                    path.to_str().unwrap(),
+                    "--deployment",
+                    "cli-test",
+                ])
                 .output()
                 .unwrap();
             let err = String::from_utf8_lossy(&out.stderr);

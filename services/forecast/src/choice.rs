@@ -18,14 +18,15 @@ pub const NAMES: [&str; 5] = [
 /// `models` (a folder with transformer.onnx / lstm.onnx) or the embedded
 /// copies.
 pub fn by_name(name: &str, models: Option<&Path>) -> Result<Option<Box<dyn Forecaster>>, String> {
-    let onnx = |file: &str, embedded: &'static [u8]| -> Result<Option<Box<dyn Forecaster>>, String> {
-        let f = match models {
-            Some(dir) => OnnxForecaster::from_path(dir.join(file)),
-            None => OnnxForecaster::from_bytes(file.trim_end_matches(".onnx"), embedded),
+    let onnx =
+        |file: &str, embedded: &'static [u8]| -> Result<Option<Box<dyn Forecaster>>, String> {
+            let f = match models {
+                Some(dir) => OnnxForecaster::from_path(dir.join(file)),
+                None => OnnxForecaster::from_bytes(file.trim_end_matches(".onnx"), embedded),
+            };
+            f.map(|f| Some(Box::new(f) as Box<dyn Forecaster>))
+                .map_err(|e| format!("cannot load the {file} model: {e}"))
         };
-        f.map(|f| Some(Box::new(f) as Box<dyn Forecaster>))
-            .map_err(|e| format!("cannot load the {file} model: {e}"))
-    };
     match name {
         "transformer" => onnx("transformer.onnx", embedded::TRANSFORMER_ONNX),
         "lstm" => onnx("lstm.onnx", embedded::LSTM_ONNX),
@@ -53,5 +54,9 @@ pub fn has_histories(sc: &Scenario) -> bool {
 /// The default forecaster of a scenario: the Transformer when it can run,
 /// else the true windows.
 pub fn default_for(sc: &Scenario) -> &'static str {
-    if has_histories(sc) { "transformer" } else { "oracle" }
+    if has_histories(sc) {
+        "transformer"
+    } else {
+        "oracle"
+    }
 }

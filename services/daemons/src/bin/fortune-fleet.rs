@@ -48,7 +48,11 @@ fn main() -> ExitCode {
         let clock = match a.realtime {
             None => Clock::Lockstep,
             Some(x) if x.is_finite() && x > 0.0 => Clock::Realtime { speedup: x },
-            Some(x) => return Err(common::bad(format!("--realtime must be a positive speed-up, got {x}"))),
+            Some(x) => {
+                return Err(common::bad(format!(
+                    "--realtime must be a positive speed-up, got {x}"
+                )));
+            }
         };
         if !(a.linger_s.is_finite() && a.linger_s >= 0.0) {
             return Err(common::bad("--linger-s must be a non-negative number"));
