@@ -156,7 +156,7 @@ impl Injector<'_> {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    common::init_logging("inject");
+    let _log = common::init_logging("inject");
     common::exit(run(&a))
 }
 

@@ -46,7 +46,10 @@ pub struct CommonArgs {
 }
 
 /// Structured logs on stderr; `RUST_LOG` sets the level (default info).
-pub fn init_logging(service: &str) {
+/// Every line carries the service's name (the returned span; keep it
+/// alive for the life of `main`), so the interleaved logs of a deployment
+/// stay readable.
+pub fn init_logging(service: &'static str) -> tracing::span::EnteredSpan {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let _ = tracing_subscriber::fmt()
@@ -54,7 +57,7 @@ pub fn init_logging(service: &str) {
         .with_writer(std::io::stderr)
         .with_target(false)
         .try_init();
-    tracing::debug!(service, "logging started");
+    tracing::info_span!("svc", name = service).entered()
 }
 
 /// The scenario, checked once, and the hash of its file.

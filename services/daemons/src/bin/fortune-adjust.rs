@@ -39,7 +39,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    common::init_logging("adjust");
+    let _log = common::init_logging("adjust");
     common::exit((|| {
         let loaded = common::load_scenario(&a.common.scenario)?;
         let dep = common::deployment(&a.common.deployment)?;

@@ -41,7 +41,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    common::init_logging("fleet");
+    let _log = common::init_logging("fleet");
     common::exit((|| {
         let loaded = common::load_scenario(&a.common.scenario)?;
         let dep = common::deployment(&a.common.deployment)?;
