@@ -33,7 +33,13 @@ struct Args {
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    common::exit(run(&a))
+    let r = run(&a);
+    // The last participant out removes the deployment's files (a no-op
+    // while any node of it is still registered).
+    if let Ok(d) = fortune_interfaces::Deployment::new(&a.deployment) {
+        let _ = d.remove_files();
+    }
+    common::exit(r)
 }
 
 #[derive(Default)]
