@@ -107,8 +107,6 @@ pub mod reason {
     pub const SCHEMA_MISMATCH: u32 = 11;
     /// The same id was decided before for an alert with other contents.
     pub const ID_CONFLICT: u32 = 12;
-    /// The mission is over.
-    pub const MISSION_OVER: u32 = 13;
 
     pub fn name(code: u32) -> &'static str {
         match code {
@@ -125,7 +123,6 @@ pub mod reason {
             NOT_WORTH_IT => "not_worth_it",
             SCHEMA_MISMATCH => "schema_mismatch",
             ID_CONFLICT => "id_conflict",
-            MISSION_OVER => "mission_over",
             _ => "unknown",
         }
     }

@@ -513,21 +513,7 @@ fn cmd_validate(a: EvalArgs) -> Result<ExitCode> {
 }
 
 pub fn stopping(budget: Option<u64>, generations: Option<u32>) -> Result<Stopping> {
-    let mut s = Stopping::default();
-    if let Some(b) = budget {
-        if b == 0 {
-            return Err(bad("--budget must be at least 1 decoder call"));
-        }
-        s.max_calls = b;
-        if generations.is_none() {
-            // A budget alone sets the limit; generations follow from it.
-            s.max_generations = u32::MAX;
-        }
-    }
-    if let Some(g) = generations {
-        s.max_generations = g;
-    }
-    Ok(s)
+    Stopping::with_limits(budget, generations).map_err(bad)
 }
 
 pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {

@@ -372,7 +372,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let _ = dep.remove_files();
     let outcome = result?;
     let restarts: HashMap<&str, u32> = procs.iter().map(|p| (p.name, p.restarts)).collect();
-    let Outcome::Done {
+    let Outcome {
         inject_report,
         interrupted,
     } = outcome;
@@ -428,11 +428,9 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     })
 }
 
-enum Outcome {
-    Done {
-        inject_report: serde_json::Value,
-        interrupted: bool,
-    },
+struct Outcome {
+    inject_report: serde_json::Value,
+    interrupted: bool,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -458,7 +456,7 @@ fn supervise(
     let tick = Duration::from_millis(50);
     loop {
         if node.wait(tick).is_err() {
-            return Ok(Outcome::Done {
+            return Ok(Outcome {
                 inject_report: json!(null),
                 interrupted: true,
             });
@@ -562,7 +560,7 @@ fn supervise(
         if fleet_done && inject_out.is_some() {
             let report = serde_json::from_str(inject_out.as_deref().unwrap_or("").trim())
                 .unwrap_or(json!(null));
-            return Ok(Outcome::Done {
+            return Ok(Outcome {
                 inject_report: report,
                 interrupted: false,
             });

@@ -25,15 +25,7 @@ pub struct PlanConfig {
 
 /// The stopping rule of `fortune plan` / `fortune mission` for a budget.
 pub fn stopping(budget: Option<u64>) -> Result<Stopping> {
-    let mut s = Stopping::default();
-    if let Some(b) = budget {
-        if b == 0 {
-            return Err(bad("--budget must be at least 1 decoder call"));
-        }
-        s.max_calls = b;
-        s.max_generations = u32::MAX;
-    }
-    Ok(s)
+    Stopping::with_limits(budget, None).map_err(bad)
 }
 
 pub fn serve<S: Transport>(

@@ -184,7 +184,7 @@ pub fn code_reason(code: u32) -> Option<RejectReason> {
         reason::NOT_FINITE => RejectReason::Invalid(AlertCheck::NotFinite),
         reason::OUT_OF_MAP => RejectReason::Invalid(AlertCheck::OutOfMap),
         reason::END_BEFORE_START => RejectReason::Invalid(AlertCheck::EndBeforeStart),
-        reason::WINDOW_PAST | reason::MISSION_OVER => RejectReason::Invalid(AlertCheck::WindowPast),
+        reason::WINDOW_PAST => RejectReason::Invalid(AlertCheck::WindowPast),
         reason::INSIDE_BUILDING => RejectReason::Invalid(AlertCheck::InsideBuilding),
         reason::BAD_VALUE => RejectReason::Invalid(AlertCheck::BadValue),
         reason::DISABLED => RejectReason::Disabled,

@@ -61,6 +61,28 @@ pub struct Stopping {
     pub max_wall: Option<Duration>,
 }
 
+impl Stopping {
+    /// The default rule with an optional call budget and generation limit,
+    /// as the command line and the planning service take them. A budget
+    /// alone sets the limit (generations follow from it).
+    pub fn with_limits(budget: Option<u64>, generations: Option<u32>) -> Result<Self, String> {
+        let mut s = Self::default();
+        if let Some(b) = budget {
+            if b == 0 {
+                return Err("--budget must be at least 1 decoder call".into());
+            }
+            s.max_calls = b;
+            if generations.is_none() {
+                s.max_generations = u32::MAX;
+            }
+        }
+        if let Some(g) = generations {
+            s.max_generations = g;
+        }
+        Ok(s)
+    }
+}
+
 impl Default for Stopping {
     fn default() -> Self {
         // SPEC §1: population 50, 300 generations, one decoder call per
