@@ -27,7 +27,7 @@ fn decision(c: &mut Criterion) {
     );
     let mid = 60;
     for a in sc.alerts.iter().filter(|a| a.start < mid) {
-        adj.decide(a, a.start.max(sc.params.t0));
+        adj.decide(a, a.due_slot(sc.params.t0));
     }
     let pending: Vec<_> = sc
         .alerts

@@ -9,7 +9,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// Bumped whenever the meaning of a field changes. iceoryx2 already refuses
 /// to connect ports whose types differ in name, size or alignment; this
 /// catches the same layout with different semantics.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// Largest cooperative group a decision or path update can name. Scenarios
 /// with `max_collectors` above it are refused by the services at start.
@@ -323,7 +323,7 @@ pub struct PlanHeader {
     /// The windows revision it was planned on.
     pub windows_revision: u64,
     pub seed: u64,
-    /// Index into `fortune_plan::Method::ALL`.
+    /// A [`method`] code.
     pub method: u32,
     pub n_uavs: u32,
     pub n_tasks: u32,
@@ -336,21 +336,82 @@ pub struct PlanHeader {
     pub scenario_hash: u64,
 }
 
-/// User header of a plan's priority vector (`[f64]`, one key per task; empty
-/// for the fixed-order methods). Lets a consumer rebuild the decoder's exact
-/// routes instead of reverse-engineering them from segments.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+/// `PlanHeader::method`: the offline methods. Named here so that every
+/// participant maps the same number to the same method; the mapping from
+/// the planner's registry is one exhaustive match (fortune-services).
+pub mod method {
+    pub const ES2A: u32 = 1;
+    pub const SSA: u32 = 2;
+    pub const GA: u32 = 3;
+    pub const PSO: u32 = 4;
+    pub const DISG: u32 = 5;
+    pub const PUREON: u32 = 6;
+}
+
+/// `RouteStepMsg::kind`.
+pub mod step {
+    /// A visit: fly to `place`, wait, collect slots `first..=last`.
+    pub const VISIT: u32 = 1;
+    /// The flight home after the last visit (`speed`, `depart`).
+    pub const HOME: u32 = 2;
+}
+
+/// `RouteStepMsg::place_kind` and `task_kind`.
+pub mod place {
+    /// A precomputed stop (depot, or PoI at the UAV's collection altitude)
+    /// / an offline task: an index into the planner's problem.
+    pub const STOP: u32 = 1;
+    /// A Type-III alert (its id).
+    pub const ALERT: u32 = 2;
+}
+
+/// One step of a UAV's route: the visits a plan revision or a path update
+/// is made of, so that a receiver adopts the planner's routes exactly
+/// instead of re-deriving them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("fortune::PriorityHeader")]
-pub struct PriorityHeader {
-    pub header: Header,
-    pub revision: u64,
-    pub n_keys: u32,
+#[type_name("fortune::RouteStepMsg")]
+pub struct RouteStepMsg {
+    pub uav: u32,
+    /// A [`step`] code.
+    pub kind: u32,
+    /// A [`place`] code and the stop index or alert id.
+    pub place_kind: u32,
+    pub place: u32,
+    /// A [`place`] code and the task index or alert id.
+    pub task_kind: u32,
+    pub task: u32,
+    /// A [`target`] code and id.
+    pub target_kind: u32,
+    pub target_id: u32,
+    /// Inclusive window of the task.
+    pub window_start: u32,
+    pub window_end: u32,
+    /// Speed level index.
+    pub speed: u32,
+    pub depart: u32,
+    pub arrive: u32,
+    pub first: u32,
+    pub last: u32,
     pub reserved: u32,
 }
 
-/// User header of a path update (`[SegmentMsg]`: the new complete paths of
-/// the UAVs in `uavs`, which replace theirs from slot `slot` on).
+/// User header of a plan revision's routes (`[RouteStepMsg]`, every UAV's
+/// steps in UAV order).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fortune::RoutesHeader")]
+pub struct RoutesHeader {
+    pub header: Header,
+    pub revision: u64,
+    pub n_steps: u32,
+    pub n_uavs: u32,
+    pub scenario_hash: u64,
+}
+
+/// User header of a path update: on the updates topic `[SegmentMsg]`, the
+/// new complete paths of the UAVs in `uavs`, which replace theirs from slot
+/// `slot` on; on the update-routes topic `[RouteStepMsg]`, their new routes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("fortune::UpdateHeader")]
@@ -467,6 +528,8 @@ mod tests {
         assert_eq!(size_of::<SegmentMsg>(), 16 + 16 + 48 + 8);
         assert_eq!(size_of::<PlanHeader>(), 32 + 24 + 16 + 8 + 8 + 8 + 16);
         assert_eq!(size_of::<UpdateHeader>(), 32 + 16 + 4 * MAX_GROUP + 8);
+        assert_eq!(size_of::<RouteStepMsg>(), 16 * 4);
+        assert_eq!(size_of::<RoutesHeader>(), 32 + 8 + 8 + 8);
     }
 
     #[test]
@@ -475,12 +538,40 @@ mod tests {
         assert_eq!(opt_from_wire(opt_to_wire(Some(-2.5))), Some(-2.5));
     }
 
+    /// Every code up to the first gap has its own name, and nothing past
+    /// it has one: a code added without a name (or a name without a code
+    /// in sequence) fails here.
     #[test]
-    fn code_names_are_total() {
-        assert_eq!(reason::name(reason::NOT_WORTH_IT), "not_worth_it");
-        assert_eq!(reason::name(999), "unknown");
-        assert_eq!(source::code("lstm"), Some(source::LSTM));
-        assert_eq!(source::name(source::code("oracle").unwrap()), "oracle");
-        assert_eq!(activity::name(99), "unknown");
+    fn code_names_are_total_and_distinct() {
+        fn check(what: &str, name: fn(u32) -> &'static str, first: u32, last: u32) {
+            let mut names = std::collections::HashSet::new();
+            for c in first..=last {
+                let n = name(c);
+                assert_ne!(n, "unknown", "{what} code {c} has no name");
+                assert!(names.insert(n), "{what} name {n} used twice");
+            }
+            for c in (last + 1..last + 64).chain([u32::MAX]) {
+                assert_eq!(name(c), "unknown", "{what} code {c} past the last");
+            }
+        }
+        check(
+            "reason",
+            reason::name,
+            reason::ACCEPTED,
+            reason::ID_CONFLICT,
+        );
+        check(
+            "activity",
+            activity::name,
+            activity::GROUND,
+            activity::LANDED,
+        );
+        check("state", state::name, state::STARTING, state::STOPPING);
+        check("role", role::name, role::FORECAST, role::SUPERVISOR);
+        check("source", source::name, source::ORACLE, source::PERSISTENCE);
+        for (i, n) in source::NAMES.iter().enumerate() {
+            assert_eq!(source::code(n), Some(i as u32));
+        }
+        assert_eq!(source::code("nonsense"), None);
     }
 }

@@ -115,11 +115,12 @@ pub const PLAN: Topic = Topic {
     },
 };
 
-/// The priority vector of each plan revision.
-pub const PRIORITY: Topic = Topic {
-    name: "fortune/plan/priority",
+/// The routes of each plan revision (planner → adjuster, fleet): the
+/// visits the segments on [`PLAN`] fly.
+pub const ROUTES: Topic = Topic {
+    name: "fortune/plan/routes",
     qos: Qos {
-        initial_slice_len: 1_024,
+        initial_slice_len: 4_096,
         ..SNAPSHOT
     },
 };
@@ -131,6 +132,18 @@ pub const UPDATES: Topic = Topic {
         buffer: 256,
         max_subscribers: 4,
         initial_slice_len: 512,
+        ..LOSSLESS
+    },
+};
+
+/// The new routes of the UAVs of each path update (adjuster → fleet),
+/// published before the segments on [`UPDATES`].
+pub const UPDATE_ROUTES: Topic = Topic {
+    name: "fortune/plan/update-routes",
+    qos: Qos {
+        buffer: 256,
+        max_subscribers: 4,
+        initial_slice_len: 128,
         ..LOSSLESS
     },
 };
@@ -172,14 +185,15 @@ pub const CONTROL: Topic = Topic {
     },
 };
 
-pub const ALL: [Topic; 11] = [
+pub const ALL: [Topic; 12] = [
     ALERTS,
     DECISIONS,
     FLEET_STATE,
     WINDOWS,
     PLAN,
-    PRIORITY,
+    ROUTES,
     UPDATES,
+    UPDATE_ROUTES,
     CLOCK,
     SLOT_DONE,
     HEARTBEAT,
@@ -212,7 +226,7 @@ has_header!(
     FleetHeader,
     WindowsHeader,
     PlanHeader,
-    PriorityHeader,
+    RoutesHeader,
     UpdateHeader
 );
 
@@ -492,8 +506,9 @@ impl<'n, S: Service> Ports<'n, S> {
     topic_fns!(fleet_out, fleet_in, FLEET_STATE, slice UavStateMsg, FleetHeader);
     topic_fns!(windows_out, windows_in, WINDOWS, slice PoiWindowMsg, WindowsHeader);
     topic_fns!(plan_out, plan_in, PLAN, slice SegmentMsg, PlanHeader);
-    topic_fns!(priority_out, priority_in, PRIORITY, slice f64, PriorityHeader);
+    topic_fns!(routes_out, routes_in, ROUTES, slice RouteStepMsg, RoutesHeader);
     topic_fns!(updates_out, updates_in, UPDATES, slice SegmentMsg, UpdateHeader);
+    topic_fns!(update_routes_out, update_routes_in, UPDATE_ROUTES, slice RouteStepMsg, UpdateHeader);
     topic_fns!(clock_out, clock_in, CLOCK, fixed ClockMsg);
     topic_fns!(slot_done_out, slot_done_in, SLOT_DONE, fixed SlotDoneMsg);
     topic_fns!(heartbeat_out, heartbeat_in, HEARTBEAT, fixed HeartbeatMsg);

@@ -10,8 +10,8 @@ use fortune_interfaces::{
     role,
 };
 use fortune_model::{Alert, AlertId, Scenario};
-use fortune_services::common::{self, CommonArgs, bad};
-use fortune_services::wire::alert_to_msg;
+use fortune_wire::convert::alert_to_msg;
+use fortune_wire::service::{self as common, CommonArgs, bad};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Value, json};
@@ -221,9 +221,9 @@ fn run(a: &Args) -> Result<()> {
         }
         probe_bad(&mut inj, sc)?;
     } else if let Some(rate) = a.rate {
-        if !(rate.is_finite() && rate >= 0.0) {
+        if !(rate.is_finite() && (rate == 0.0 || rate >= MIN_RATE)) {
             return Err(bad(format!(
-                "--rate must be a non-negative number, got {rate}"
+                "--rate must be 0 (as fast as possible) or at least {MIN_RATE} alerts/s, got {rate}"
             )));
         }
         if a.count.is_none() && a.duration_s.is_none() {
@@ -235,7 +235,7 @@ fn run(a: &Args) -> Result<()> {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
                     .map_err(|e| bad(format!("{}: cannot read alert file: {e}", path.display())))?;
-                let (lines, bad_lines) = fortune_adjust::parse_alert_lines(&text);
+                let (lines, bad_lines) = fortune_model::alerts::parse_alert_lines(&text);
                 for e in &bad_lines {
                     eprintln!(
                         "{}:{}: alert rejected: {}",
@@ -244,7 +244,7 @@ fn run(a: &Args) -> Result<()> {
                         e.reason
                     );
                 }
-                fortune_adjust::alerts_from_lines(&lines)
+                fortune_model::alerts::alerts_from_lines(&lines)
             }
             None => sc.alerts.clone(),
         };
@@ -297,12 +297,6 @@ fn run(a: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Boundary at which an alert is due: its first slot, or t0 for alerts
-/// announced before take-off.
-fn due(sc: &Scenario, a: &Alert) -> u32 {
-    a.start.max(sc.params.t0)
-}
-
 /// Scenario or file alerts at their slots. Returns whether terminated.
 fn scheduled(
     inj: &mut Injector<'_>,
@@ -314,7 +308,7 @@ fn scheduled(
     let mut by_slot: BTreeMap<u32, Vec<AlertMsg>> = BTreeMap::new();
     for al in alerts {
         by_slot
-            .entry(due(sc, al))
+            .entry(al.due_slot(sc.params.t0))
             .or_default()
             .push(alert_to_msg(al));
     }
@@ -418,6 +412,11 @@ fn random_alert(rng: &mut ChaCha8Rng, sc: &Scenario, id: u32, start: u32) -> Ale
     })
 }
 
+/// The slowest open-loop stream: one alert a day on average. Slower rates
+/// would schedule the next alert past any mission (and past what a
+/// `Duration` holds).
+const MIN_RATE: f64 = 1.0 / 86_400.0;
+
 /// Open-loop Poisson stream. Returns whether terminated.
 fn poisson(
     inj: &mut Injector<'_>,
@@ -427,7 +426,11 @@ fn poisson(
     ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
 ) -> Result<bool> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-    let exp = (rate > 0.0).then(|| rand_distr::Exp::new(rate).expect("positive finite rate"));
+    let exp = if rate > 0.0 {
+        Some(rand_distr::Exp::new(rate).map_err(|e| bad(format!("--rate {rate}: {e}")))?)
+    } else {
+        None
+    };
     let start = Instant::now();
     let mut next = Duration::ZERO;
     let mut id = 0u32;
@@ -441,7 +444,16 @@ fn poisson(
             return Ok(false);
         }
         if let Some(e) = &exp {
-            next += Duration::from_secs_f64(rand_distr::Distribution::sample(e, &mut rng));
+            let gap: f64 = rand_distr::Distribution::sample(e, &mut rng);
+            // The gap of a valid rate fits a Duration; stop rather than
+            // panic if it somehow does not.
+            let Some(at) = Duration::try_from_secs_f64(gap)
+                .ok()
+                .and_then(|g| next.checked_add(g))
+            else {
+                return Ok(false);
+            };
+            next = at;
             // Sleep (coarsely) then spin to the send time, draining decisions
             // meanwhile so their queue never fills.
             loop {

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::{Ports, Transport, Wake, activity, phase, reason, role, state};
-use fortune_services::common;
+use fortune_wire::service as common;
 use serde_json::json;
 use std::collections::{BTreeMap, HashMap};
 use std::io::Write;

@@ -1,7 +1,7 @@
 //! The online adjuster: keeps every UAV's route and inserts Type-III visits.
 
-use crate::alert::{AlertCheck, check_alert};
-use fortune_model::plan::{Plan, UavPlan};
+use fortune_model::alerts::check_alert;
+use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
 use fortune_model::{Alert, AlertId, Target, UavId, physics};
 use fortune_plan::leg::LegEnd;
 use fortune_plan::problem::{Leg, Problem, Stop};
@@ -41,6 +41,17 @@ impl OnlineMethod {
         Self::Random,
         Self::None,
     ];
+    /// The order in which this method decides the alerts due at one slot
+    /// boundary: by descending reward for `reward`, by id otherwise.
+    pub fn decision_order(self, alerts: &mut [Alert]) {
+        match self {
+            OnlineMethod::Reward => {
+                alerts.sort_by(|a, b| b.reward.total_cmp(&a.reward).then(a.id.cmp(&b.id)))
+            }
+            _ => alerts.sort_by_key(|a| a.id),
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Self::Greedy => "greedy",
@@ -83,95 +94,6 @@ pub struct AdjusterConfig {
 impl Default for AdjusterConfig {
     fn default() -> Self {
         Self { candidates: 8 }
-    }
-}
-
-/// Why an alert was rejected.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RejectReason {
-    /// The alert itself is malformed or already over.
-    Invalid(AlertCheck),
-    /// The online method is `none`.
-    Disabled,
-    /// No UAV can arrive before the deadline and still finish its plan.
-    NoFeasibleUav,
-    /// No group of at most `max_collectors` UAVs can collect `d_i` in time.
-    NoCoveringGroup,
-    /// The best group's net benefit is not positive.
-    NotWorthIt,
-    /// Arrived with another schema version (services only).
-    SchemaMismatch,
-    /// Its id was decided before for an alert with other contents
-    /// (services only).
-    IdConflict,
-}
-
-impl fmt::Display for RejectReason {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Invalid(c) => write!(f, "invalid alert: {c:?}"),
-            Self::Disabled => f.write_str("online adjustment disabled"),
-            Self::NoFeasibleUav => {
-                f.write_str("no UAV can reach it in time and still finish its plan")
-            }
-            Self::NoCoveringGroup => {
-                f.write_str("no group within the collision limit can collect the data in time")
-            }
-            Self::NotWorthIt => f.write_str("net benefit of the best group is not positive"),
-            Self::SchemaMismatch => f.write_str("message schema version mismatch"),
-            Self::IdConflict => {
-                f.write_str("alert id already decided for an alert with other contents")
-            }
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "decision", rename_all = "snake_case")]
-pub enum Decision {
-    Accepted {
-        group: Vec<UavId>,
-        delta_j: f64,
-    },
-    /// `code` is machine-readable; the record's `reason` is the text.
-    Rejected {
-        code: RejectReason,
-        delta_j: Option<f64>,
-    },
-}
-
-/// One alert and what was decided (compute time lives elsewhere, so that
-/// records of two runs compare equal).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DecisionRecord {
-    pub alert: AlertId,
-    pub slot: u32,
-    #[serde(flatten)]
-    pub decision: Decision,
-    /// Human-readable reason.
-    pub reason: String,
-}
-
-impl DecisionRecord {
-    /// The record of `decision`, with its human-readable reason.
-    pub fn new(alert: AlertId, slot: u32, decision: Decision) -> Self {
-        let reason = match &decision {
-            Decision::Accepted { group, delta_j } => {
-                format!("accepted: {} UAV(s), net benefit {delta_j:.4}", group.len())
-            }
-            Decision::Rejected { code, .. } => code.to_string(),
-        };
-        Self {
-            alert,
-            slot,
-            decision,
-            reason,
-        }
-    }
-
-    pub fn accepted(&self) -> bool {
-        matches!(self.decision, Decision::Accepted { .. })
     }
 }
 
@@ -282,10 +204,6 @@ impl<'a> Adjuster<'a> {
         a
     }
 
-    pub fn routes(&self) -> &[Route] {
-        &self.routes
-    }
-
     pub fn method(&self) -> OnlineMethod {
         self.method
     }
@@ -328,52 +246,17 @@ impl<'a> Adjuster<'a> {
         }
     }
 
-    /// The current plan of every UAV.
-    pub fn plan(&self, method: &str, seed: Option<u64>) -> Plan {
-        let view = self.view();
-        let mut plan = Plan::new(&self.pb.scenario, method, seed);
-        for r in &self.routes {
-            let segments = r.segments(&view);
-            if !segments.is_empty() {
-                plan.uavs.push(UavPlan {
-                    uav: UavId(r.uav as u32),
-                    segments,
-                });
-            }
-        }
-        plan
-    }
-
-    /// Decide `alerts` appearing at slot `now` (in the method's order: id
-    /// order, or by descending reward for `reward`). Decisions are idempotent
-    /// by alert id: an alert decided before gets its earlier decision.
-    pub fn decide_slot(&mut self, alerts: &[Alert], now: u32) -> Vec<DecisionRecord> {
-        self.slot_order(alerts)
-            .into_iter()
-            .map(|a| self.decide(a, now))
-            .collect()
-    }
-
-    /// The order in which this method decides the alerts of one slot.
-    pub fn slot_order<'b>(&self, alerts: &'b [Alert]) -> Vec<&'b Alert> {
-        let mut order: Vec<&Alert> = alerts.iter().collect();
-        match self.method {
-            OnlineMethod::Reward => {
-                order.sort_by(|a, b| b.reward.total_cmp(&a.reward).then(a.id.cmp(&b.id)))
-            }
-            _ => order.sort_by_key(|a| a.id),
-        }
-        order
-    }
-
-    /// UAVs whose route the last accepted decision changed.
-    pub fn route_of(&self, uav: usize) -> &Route {
-        &self.routes[uav]
+    /// One UAV's current route.
+    pub fn route(&self, uav: UavId) -> Option<&Route> {
+        self.routes.get(uav.idx())
     }
 
     /// Segments of one UAV's current route.
-    pub fn segments_of(&self, uav: usize) -> Vec<fortune_model::plan::Segment> {
-        self.routes[uav].segments(&self.view())
+    pub fn segments_of(&self, uav: UavId) -> Vec<fortune_model::plan::Segment> {
+        self.routes
+            .get(uav.idx())
+            .map(|r| r.segments(&self.view()))
+            .unwrap_or_default()
     }
 
     /// The decision taken on `alert`, if any.

@@ -7,24 +7,29 @@
 //! boundary when it reaches it. Either way "boundary decided" follows the
 //! last path update of that boundary on the wire.
 //!
-//! Every decision is appended to a journal before it is published. A
-//! restarted adjuster rebuilds the decoder's routes from the plan's priority
-//! vector, replays the journal (the adjuster is deterministic), and answers
-//! re-sent alerts with their earlier decision: decisions are idempotent by
-//! alert id.
+//! The adjuster keeps a replica of the mission ([`Mission`] with the online
+//! method as its decider), built from the plan revision's routes and
+//! advanced from the same inputs as the fleet's. Every decision is appended
+//! to a journal before it is published. A restarted adjuster adopts the
+//! revision's routes, replays the journal (the mission is deterministic),
+//! and answers re-sent alerts with their earlier decision: decisions are
+//! idempotent by alert id.
 
 use crate::common::{Heartbeat, Loaded, bad};
-use crate::wire::{decision_to_msg, msg_to_alert, msgs_to_windows, same_alert, segment_to_msg};
-use anyhow::{Context, Result};
-use fortune_adjust::{Adjuster, AdjusterConfig, Decision, DecisionRecord, OnlineMethod};
-use fortune_interfaces::{
-    AlertMsg, DecisionMsg, Header, MAX_GROUP, Ports, SegmentMsg, SlotDoneMsg, Transport,
-    UpdateHeader, Wake, clock, opt_to_wire, phase, reason, role, state,
+use crate::routes::{code_method, msgs_to_routes, routes_to_msgs};
+use crate::wire::{
+    decision_to_msg, msg_to_alert, msgs_to_plan, msgs_to_windows, same_alert, segment_to_msg,
 };
-use fortune_model::{AlertId, UavId};
-use fortune_plan::decoder::{Decoder, Scratch};
-use fortune_plan::route::Route;
-use fortune_plan::{Method, Problem, decoder_config};
+use anyhow::{Context, Result};
+use fortune_adjust::{AdjusterConfig, OnlineMethod};
+use fortune_fleet::mission::{OfflineSummary, RecordLabels};
+use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision};
+use fortune_interfaces::{
+    AlertMsg, DecisionMsg, Header, MAX_GROUP, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
+    SlotDoneMsg, Transport, UpdateHeader, Wake, clock, opt_to_wire, phase, reason, role, state,
+};
+use fortune_model::AlertId;
+use fortune_plan::Problem;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::io::{BufRead, Write};
@@ -100,11 +105,50 @@ fn read_journal(path: &PathBuf) -> Result<Vec<Entry>> {
 }
 
 /// What the adjuster needs before it can serve: windows, and a plan revision
-/// with its priority vector.
+/// with its routes.
+#[derive(Default)]
 struct Inputs {
     windows: Option<crate::wire::Windows>,
-    priority: HashMap<u64, Vec<f64>>,
-    plan: Option<fortune_interfaces::PlanHeader>,
+    routes: HashMap<u64, Vec<RouteStepMsg>>,
+    plan: Option<(PlanHeader, Vec<SegmentMsg>)>,
+}
+
+/// The problem a revision was planned on and the revision itself, checked:
+/// a revision that names an unknown method or does not fit the problem is
+/// refused (and the adjuster waits for another), never trusted.
+fn adopt(
+    sc: &fortune_model::Scenario,
+    windows: &crate::wire::Windows,
+    h: &PlanHeader,
+    segments: &[SegmentMsg],
+    steps: &[RouteStepMsg],
+) -> Result<(Problem, PlanRevision), String> {
+    let method = code_method(h.method)
+        .ok_or_else(|| format!("plan names unknown method code {}", h.method))?;
+    let pb = Problem::new(sc, sc.tasks_with_windows(windows))
+        .map_err(|e| format!("cannot build the problem: {e}"))?;
+    let routes = msgs_to_routes(sc, Some(&pb), steps).map_err(|e| e.to_string())?;
+    let plan =
+        msgs_to_plan(sc, method.name(), Some(h.seed), segments).map_err(|e| e.to_string())?;
+    let revision = PlanRevision {
+        revision: h.revision,
+        routes,
+        plan,
+        summary: OfflineSummary {
+            method: method.to_string(),
+            fitness: h.fitness,
+            decoder_calls: h.decoder_calls,
+            generations: h.generations,
+        },
+    };
+    Ok((pb, revision))
+}
+
+/// Move the replica to boundary `b` (boundaries only move forward).
+fn advance_to(m: &mut Mission<'_>, b: u32) {
+    while m.slot() < b && !m.is_over() {
+        m.advance();
+    }
 }
 
 pub fn serve<S: Transport>(
@@ -117,7 +161,7 @@ pub fn serve<S: Transport>(
     let mut hb = Heartbeat::new(&ports)?;
     hb.tick()?;
     let windows_in = ports.windows_in()?;
-    let priority_in = ports.priority_in()?;
+    let routes_in = ports.routes_in()?;
     let plan_in = ports.plan_in()?;
     let fleet_in = ports.fleet_in()?;
     let alerts_in = ports.alerts_in()?;
@@ -125,11 +169,12 @@ pub fn serve<S: Transport>(
     let control = ports.control_in()?;
     let mut decisions_out = ports.decisions_out()?;
     let mut updates_out = ports.updates_out()?;
+    let mut update_routes_out = ports.update_routes_out()?;
     let mut done_out = ports.slot_done_out()?;
     let ws = fortune_interfaces::waitset::<S>()?;
     let _g = [
         S::attach(&ws, windows_in.listener())?,
-        S::attach(&ws, priority_in.listener())?,
+        S::attach(&ws, routes_in.listener())?,
         S::attach(&ws, plan_in.listener())?,
         S::attach(&ws, fleet_in.listener())?,
         S::attach(&ws, alerts_in.listener())?,
@@ -137,14 +182,11 @@ pub fn serve<S: Transport>(
         S::attach(&ws, control.listener())?,
     ];
 
-    // Phase 1: wait for the plan. Alerts wait in their (lossless) queue.
-    let mut inp = Inputs {
-        windows: None,
-        priority: HashMap::new(),
-        plan: None,
-    };
-    let mut plan_segments = 0usize;
-    loop {
+    // Phase 1: wait for a plan revision that fits. Alerts wait in their
+    // (lossless) queue.
+    let mut inp = Inputs::default();
+    let mut refused: Option<u64> = None;
+    let (pb, revision) = loop {
         windows_in.clear_events();
         while let Some(s) = windows_in.receive()? {
             let h = s.user_header();
@@ -152,11 +194,11 @@ pub fn serve<S: Transport>(
                 inp.windows = Some(msgs_to_windows(sc, s.payload()));
             }
         }
-        priority_in.clear_events();
-        while let Some(s) = priority_in.receive()? {
-            if s.user_header().header.schema_ok() {
-                inp.priority
-                    .insert(s.user_header().revision, s.payload().to_vec());
+        routes_in.clear_events();
+        while let Some(s) = routes_in.receive()? {
+            let h = s.user_header();
+            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+                inp.routes.insert(h.revision, s.payload().to_vec());
             }
         }
         plan_in.clear_events();
@@ -166,46 +208,45 @@ pub fn serve<S: Transport>(
                 tracing::error!("plan for another schema or scenario ignored");
                 continue;
             }
-            plan_segments = s.payload().len();
-            inp.plan = Some(h);
+            inp.plan = Some((h, s.payload().to_vec()));
         }
-        if let (Some(_), Some(p)) = (&inp.windows, &inp.plan)
-            && inp.priority.contains_key(&p.revision)
+        if let (Some(w), Some((h, segs))) = (&inp.windows, &inp.plan)
+            && refused != Some(h.revision)
+            && let Some(steps) = inp.routes.get(&h.revision)
         {
-            break;
+            match adopt(sc, w, h, segs, steps) {
+                Ok(r) => break r,
+                Err(e) => {
+                    tracing::error!(revision = h.revision, "plan revision refused: {e}");
+                    refused = Some(h.revision);
+                }
+            }
         }
         if fortune_interfaces::wait(&ws, Duration::from_millis(50))? == Wake::Terminate {
             return Ok(());
         }
         hb.tick()?;
-    }
-    let plan_h = inp.plan.expect("checked above");
-    let priority = inp
-        .priority
-        .remove(&plan_h.revision)
-        .expect("checked above");
-    let method = *Method::ALL
-        .get(plan_h.method as usize)
-        .ok_or_else(|| bad(format!("plan names unknown method code {}", plan_h.method)))?;
-    let tasks = sc.tasks_with_windows(inp.windows.as_ref().expect("checked above"));
-    let pb = Problem::new(sc, tasks).map_err(|e| bad(format!("cannot build the problem: {e}")))?;
-    let decoder = Decoder::new(&pb, decoder_config(method));
-    let decoded = decoder.decode(&priority, &mut Scratch::default());
-    if decoded.fitness.to_bits() != plan_h.fitness.to_bits() {
-        return Err(anyhow::anyhow!(
-            "plan revision {} does not decode to its fitness ({} here, {} published): planner and adjuster disagree on the problem",
-            plan_h.revision,
-            decoded.fitness,
-            plan_h.fitness
-        ));
-    }
-    let routes = Route::from_decoded(&pb, &decoded);
-    let mut adj = Adjuster::new(&pb, routes, cfg.online, cfg.adjuster.clone(), cfg.seed);
+    };
+    let plan_revision = revision.revision;
+    let labels = RecordLabels {
+        offline: revision.summary.method.clone(),
+        online: cfg.online.to_string(),
+        seed: revision.plan.seed.unwrap_or(cfg.seed),
+    };
     tracing::info!(
-        revision = plan_h.revision,
-        method = %method,
-        segments = plan_segments,
+        revision = plan_revision,
+        method = %revision.summary.method,
+        segments = revision.plan.uavs.iter().map(|u| u.segments.len()).sum::<usize>(),
         "plan adopted"
+    );
+    let mut mission = Mission::with_decider(
+        sc,
+        &pb,
+        revision,
+        labels,
+        cfg.online,
+        cfg.adjuster.clone(),
+        cfg.seed,
     );
 
     // Phase 2: replay the journal of a predecessor.
@@ -238,7 +279,10 @@ pub fn serve<S: Transport>(
                         reward,
                         ..Default::default()
                     };
-                    adj.decide(&msg_to_alert(&m), now);
+                    advance_to(&mut mission, now);
+                    mission
+                        .decide(&msg_to_alert(&m))
+                        .map_err(|e| anyhow::anyhow!("replaying the journal: {e}"))?;
                     seen.insert(id, m);
                 }
                 Entry::Close { slot } => open = open.max(slot + 1),
@@ -261,7 +305,7 @@ pub fn serve<S: Transport>(
         },
     };
 
-    hb.plan_revision = plan_h.revision;
+    hb.plan_revision = plan_revision;
     hb.slot = open;
     hb.set(state::READY)?;
     let mut pending: Vec<AlertMsg> = Vec::new();
@@ -269,14 +313,15 @@ pub fn serve<S: Transport>(
     let mut ctx = Ctx {
         decisions_out: &mut decisions_out,
         updates_out: &mut updates_out,
+        update_routes_out: &mut update_routes_out,
         journal: &mut journal,
-        plan_revision: plan_h.revision,
+        plan_revision,
     };
     let mut last_activity = Instant::now();
     let mut received: HashMap<u32, std::collections::HashSet<u32>> = HashMap::new();
     for (id, m) in &seen {
         received
-            .entry(m.start.max(sc.params.t0))
+            .entry(msg_to_alert(m).due_slot(sc.params.t0))
             .or_default()
             .insert(*id);
     }
@@ -301,14 +346,25 @@ pub fn serve<S: Transport>(
             match seen.get(&m.id) {
                 Some(prev) if !same_alert(prev, &m) => ctx.reject(&m, open, reason::ID_CONFLICT)?,
                 Some(_) => {
-                    if let Some(rec) = adj.decided(AlertId(m.id)).cloned() {
-                        ctx.publish(&adj, &rec, &m.header, 0, true, rec.slot >= open)?;
+                    if let Some(rec) = mission.decided(AlertId(m.id)).cloned() {
+                        // A re-send: the same decision again, and its paths
+                        // while its boundary is still open.
+                        let again = Decided {
+                            updates: if rec.slot >= open {
+                                mission.path_updates(&rec)
+                            } else {
+                                Vec::new()
+                            },
+                            record: rec,
+                            repeat: true,
+                        };
+                        ctx.publish(&again, &m.header, 0)?;
                     } // else: still pending (a duplicate send); one decision follows.
                 }
                 None => {
                     seen.insert(m.id, m);
                     received
-                        .entry(m.start.max(sc.params.t0))
+                        .entry(msg_to_alert(&m).due_slot(sc.params.t0))
                         .or_default()
                         .insert(m.id);
                     pending.push(m);
@@ -319,7 +375,7 @@ pub fn serve<S: Transport>(
             // A boundary close that arrives meanwhile is answered first: the
             // fleet waits for it, the queued alerts can wait for the next
             // boundary.
-            let n = ctx.decide_all(&mut adj, &mut pending, open, &|| clock_in.has_samples())?;
+            let n = ctx.decide_all(&mut mission, &mut pending, open, &|| clock_in.has_samples())?;
             let e = per_slot.entry(open).or_default();
             e.0 += n.0;
             e.1 += n.1;
@@ -353,7 +409,7 @@ pub fn serve<S: Transport>(
                 // alerts still queued missed boundary b and are decided at
                 // the next one, after the fleet has its answer.
                 if !cfg.realtime && !pending.is_empty() {
-                    let n = ctx.decide_all(&mut adj, &mut pending, b, &|| false)?;
+                    let n = ctx.decide_all(&mut mission, &mut pending, b, &|| false)?;
                     let e = per_slot.entry(b).or_default();
                     e.0 += n.0;
                     e.1 += n.1;
@@ -405,6 +461,7 @@ pub fn serve<S: Transport>(
 struct Ctx<'a, S: Transport> {
     decisions_out: &'a mut fortune_interfaces::Out<S, DecisionMsg, ()>,
     updates_out: &'a mut fortune_interfaces::Out<S, [SegmentMsg], UpdateHeader>,
+    update_routes_out: &'a mut fortune_interfaces::Out<S, [RouteStepMsg], UpdateHeader>,
     journal: &'a mut Journal,
     plan_revision: u64,
 }
@@ -433,15 +490,15 @@ impl<S: Transport> Ctx<'_, S> {
     /// updates).
     fn decide_all(
         &mut self,
-        adj: &mut Adjuster<'_>,
+        mission: &mut Mission<'_>,
         pending: &mut Vec<AlertMsg>,
         now: u32,
         interrupt: &dyn Fn() -> bool,
     ) -> Result<(u32, u32)> {
         let batch: HashMap<u32, AlertMsg> = pending.drain(..).map(|m| (m.id, m)).collect();
-        let alerts: Vec<fortune_model::Alert> = batch.values().map(msg_to_alert).collect();
-        let order: Vec<fortune_model::Alert> =
-            adj.slot_order(&alerts).into_iter().cloned().collect();
+        let mut order: Vec<fortune_model::Alert> = batch.values().map(msg_to_alert).collect();
+        mission.decision_order(&mut order);
+        advance_to(mission, now);
         let mut n = (0, 0);
         for (k, a) in order.iter().enumerate() {
             if k > 0 && interrupt() {
@@ -450,7 +507,9 @@ impl<S: Transport> Ctx<'_, S> {
             }
             let m = &batch[&a.id.0];
             let clock = Instant::now();
-            let rec = adj.decide(a, now);
+            let d = mission
+                .decide(a)
+                .map_err(|e| anyhow::anyhow!("deciding alert {}: {e}", m.id))?;
             let compute_ns = clock.elapsed().as_nanos() as u64;
             self.journal.append(&Entry::Decide {
                 id: m.id,
@@ -464,56 +523,47 @@ impl<S: Transport> Ctx<'_, S> {
                 now,
             })?;
             n.0 += 1;
-            if rec.accepted() {
+            if d.record.accepted() {
                 n.1 += 1;
             }
-            self.publish(adj, &rec, &m.header, compute_ns, false, true)?;
+            self.publish(&d, &m.header, compute_ns)?;
         }
         Ok(n)
     }
 
-    /// Publish a decision (and, when accepted and `with_update`, the group's
-    /// new paths first, so the fleet has them when it sees the decision).
-    fn publish(
-        &mut self,
-        adj: &Adjuster<'_>,
-        rec: &DecisionRecord,
-        alert: &Header,
-        compute_ns: u64,
-        repeat: bool,
-        with_update: bool,
-    ) -> Result<()> {
-        if let Decision::Accepted { group, .. } = &rec.decision
-            && with_update
-        {
+    /// Publish a decision (an accepted one's new routes and paths first, so
+    /// the fleet has them when it sees the decision).
+    fn publish(&mut self, d: &Decided, alert: &Header, compute_ns: u64) -> Result<()> {
+        let rec = &d.record;
+        if !d.updates.is_empty() {
             let mut uavs = [0u32; MAX_GROUP];
-            let mut segs = Vec::new();
-            for (i, &UavId(m)) in group.iter().enumerate().take(MAX_GROUP) {
-                uavs[i] = m;
-                segs.extend(
-                    adj.segments_of(m as usize)
-                        .iter()
-                        .map(|s| segment_to_msg(UavId(m), s)),
-                );
+            let n = d.updates.len().min(MAX_GROUP);
+            for (slot, u) in uavs.iter_mut().zip(&d.updates) {
+                *slot = u.uav.0;
             }
-            self.updates_out.send_slice(
-                UpdateHeader {
-                    slot: rec.slot,
-                    alert: rec.alert.0,
-                    n_uavs: group.len().min(MAX_GROUP) as u32,
-                    uavs,
-                    plan_revision: self.plan_revision,
-                    ..Default::default()
-                },
-                &segs,
-            )?;
+            let header = UpdateHeader {
+                slot: rec.slot,
+                alert: rec.alert.0,
+                n_uavs: n as u32,
+                uavs,
+                plan_revision: self.plan_revision,
+                ..Default::default()
+            };
+            let routes: Vec<_> = d.updates[..n].iter().map(|u| u.route.clone()).collect();
+            self.update_routes_out
+                .send_slice(header, &routes_to_msgs(&routes))?;
+            let segs: Vec<SegmentMsg> = d.updates[..n]
+                .iter()
+                .flat_map(|u: &PathUpdate| u.segments.iter().map(|s| segment_to_msg(u.uav, s)))
+                .collect();
+            self.updates_out.send_slice(header, &segs)?;
         }
-        let mut d = decision_to_msg(rec);
-        d.compute_ns = compute_ns;
-        d.alert_sent_ns = alert.sent_ns;
-        d.alert_seq = alert.seq;
-        d.repeat = repeat as u32;
-        self.decisions_out.send(d)?;
+        let mut m = decision_to_msg(rec);
+        m.compute_ns = compute_ns;
+        m.alert_sent_ns = alert.sent_ns;
+        m.alert_seq = alert.seq;
+        m.repeat = d.repeat as u32;
+        self.decisions_out.send(m)?;
         tracing::debug!(
             alert = rec.alert.0,
             slot = rec.slot,

@@ -8,20 +8,20 @@
 //! `(b − t0)·dt / speedup` of wall-clock; the fleet closes it, waits briefly
 //! for the adjuster, applies the updates and flies on.
 
-use crate::common::{Heartbeat, Loaded, bad};
+use crate::common::{Heartbeat, Loaded};
+use crate::routes::{code_method, msgs_to_routes};
 use crate::wire::{msg_to_alert, msg_to_decision, msgs_to_paths, msgs_to_plan, state_to_msg};
 use anyhow::{Context, Result};
-use fortune_fleet::Fleet;
 use fortune_fleet::mission::{
-    DecisionTiming, MissionRecord, OfflineSummary, RecordLabels, Timings, finish_record,
+    DecisionTiming, MissionRecord, OfflineSummary, RecordLabels, Timings,
 };
+use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision};
 use fortune_interfaces::{
-    AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, SegmentMsg, Transport,
-    UpdateHeader, Wake, clock, phase, reason, role, state,
+    AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
+    Transport, UpdateHeader, Wake, clock, phase, reason, role, state,
 };
-use fortune_model::UavId;
-use fortune_plan::Method;
-use std::collections::{BTreeMap, HashSet};
+use fortune_model::{Scenario, UavId};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -50,15 +50,48 @@ pub struct FleetConfig {
     pub linger: Duration,
 }
 
-/// Everything heard on the wire during the mission.
+/// Everything heard on the wire and not yet applied.
 #[derive(Default)]
 struct Heard {
     alerts: BTreeMap<u32, AlertMsg>,
+    /// Decisions in arrival order, first one per alert.
     decisions: Vec<DecisionMsg>,
-    decided: HashSet<u32>,
-    updates: Vec<(UpdateHeader, Vec<SegmentMsg>)>,
-    applied: HashSet<u32>,
+    first: HashSet<u32>,
+    updates: HashMap<u32, (UpdateHeader, Vec<SegmentMsg>)>,
+    update_routes: HashMap<u32, Vec<RouteStepMsg>>,
     done: HashSet<u32>,
+}
+
+/// What the fleet has done with the decisions.
+#[derive(Default)]
+struct Applied {
+    /// Path updates flown.
+    updates: u32,
+    /// Compute time of every decision logged, in the mission's order.
+    timings: Vec<DecisionTiming>,
+}
+
+/// A plan revision from its wire parts, checked; `Err` says why it is
+/// refused.
+fn revision_of(
+    sc: &Scenario,
+    h: &PlanHeader,
+    segments: &[SegmentMsg],
+    steps: &[RouteStepMsg],
+) -> Result<PlanRevision, String> {
+    let method = code_method(h.method)
+        .ok_or_else(|| format!("plan names unknown method code {}", h.method))?;
+    Ok(PlanRevision {
+        revision: h.revision,
+        routes: msgs_to_routes(sc, None, steps).map_err(|e| e.to_string())?,
+        plan: msgs_to_plan(sc, method.name(), Some(h.seed), segments).map_err(|e| e.to_string())?,
+        summary: OfflineSummary {
+            method: method.to_string(),
+            fitness: h.fitness,
+            decoder_calls: h.decoder_calls,
+            generations: h.generations,
+        },
+    })
 }
 
 pub fn serve<S: Transport>(
@@ -72,51 +105,77 @@ pub fn serve<S: Transport>(
     let mut hb = Heartbeat::new(&ports)?;
     hb.tick()?;
     let plan_in = ports.plan_in()?;
+    let routes_in = ports.routes_in()?;
     let alerts_in = ports.alerts_in()?;
     let decisions_in = ports.decisions_in()?;
     let updates_in = ports.updates_in()?;
+    let update_routes_in = ports.update_routes_in()?;
     let done_in = ports.slot_done_in()?;
     let mut state_out = ports.fleet_out()?;
     let mut clock_out = ports.clock_out()?;
     let ws = fortune_interfaces::waitset::<S>()?;
     let _g = [
         S::attach(&ws, plan_in.listener())?,
+        S::attach(&ws, routes_in.listener())?,
         S::attach(&ws, alerts_in.listener())?,
         S::attach(&ws, decisions_in.listener())?,
         S::attach(&ws, updates_in.listener())?,
+        S::attach(&ws, update_routes_in.listener())?,
         S::attach(&ws, done_in.listener())?,
     ];
 
-    // The plan.
-    let (plan_h, plan) = loop {
+    // The plan: a revision's segments and its routes.
+    let mut plan: Option<(PlanHeader, Vec<SegmentMsg>)> = None;
+    let mut routes: HashMap<u64, Vec<RouteStepMsg>> = HashMap::new();
+    let mut refused: Option<u64> = None;
+    let revision = loop {
         plan_in.clear_events();
-        let mut got: Option<(PlanHeader, Vec<SegmentMsg>)> = None;
         while let Some(s) = plan_in.receive()? {
             let h = *s.user_header();
             if h.header.schema_ok() && h.scenario_hash == loaded.hash {
-                got = Some((h, s.payload().to_vec()));
+                plan = Some((h, s.payload().to_vec()));
             } else {
                 tracing::error!("plan for another schema or scenario ignored");
             }
         }
-        if let Some((h, segs)) = got {
-            let method = Method::ALL
-                .get(h.method as usize)
-                .ok_or_else(|| bad(format!("plan names unknown method code {}", h.method)))?;
-            let plan = msgs_to_plan(sc, method.name(), Some(h.seed), &segs)
-                .map_err(|e| anyhow::anyhow!("plan revision {}: {e}", h.revision))?;
-            break (h, plan);
+        routes_in.clear_events();
+        while let Some(s) = routes_in.receive()? {
+            let h = s.user_header();
+            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+                routes.insert(h.revision, s.payload().to_vec());
+            }
+        }
+        if let Some((h, segs)) = &plan
+            && refused != Some(h.revision)
+            && let Some(steps) = routes.get(&h.revision)
+        {
+            match revision_of(sc, h, segs, steps) {
+                Ok(r) => break r,
+                Err(e) => {
+                    tracing::error!(revision = h.revision, "plan revision refused: {e}");
+                    refused = Some(h.revision);
+                }
+            }
         }
         if fortune_interfaces::wait(&ws, Duration::from_millis(50))? == Wake::Terminate {
             return Ok(None);
         }
         hb.tick()?;
     };
-    let method = Method::ALL[plan_h.method as usize];
-    tracing::info!(revision = plan_h.revision, method = %method, "plan adopted");
-    let mut fleet = Fleet::new(sc, &plan);
+    let plan_revision = revision.revision;
+    tracing::info!(revision = plan_revision, method = %revision.summary.method, "plan adopted");
+    let labels = RecordLabels {
+        offline: revision.summary.method.clone(),
+        online: cfg.online.clone(),
+        seed: revision.plan.seed.unwrap_or_default(),
+    };
+    let offline_plan_s = plan
+        .as_ref()
+        .map_or(0.0, |(h, _)| h.runtime_ns as f64 / 1e9);
+    let mut mission = Mission::executor(sc, revision, labels);
     let mut heard = Heard::default();
-    hb.plan_revision = plan_h.revision;
+    let mut applied = Applied::default();
+    hb.plan_revision = plan_revision;
     hb.set(state::READY)?;
 
     let drain = |heard: &mut Heard| -> Result<()> {
@@ -126,18 +185,30 @@ pub fn serve<S: Transport>(
                 heard.alerts.entry(s.id).or_insert(*s);
             }
         }
-        decisions_in.clear_events();
-        while let Some(s) = decisions_in.receive()? {
-            let d = *s;
-            let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
-            if d.header.schema_ok() && !foreign && heard.decided.insert(d.alert) {
-                heard.decisions.push(d);
+        update_routes_in.clear_events();
+        while let Some(s) = update_routes_in.receive()? {
+            if s.user_header().header.schema_ok() {
+                heard
+                    .update_routes
+                    .entry(s.user_header().alert)
+                    .or_insert_with(|| s.payload().to_vec());
             }
         }
         updates_in.clear_events();
         while let Some(s) = updates_in.receive()? {
             if s.user_header().header.schema_ok() {
-                heard.updates.push((*s.user_header(), s.payload().to_vec()));
+                heard
+                    .updates
+                    .entry(s.user_header().alert)
+                    .or_insert_with(|| (*s.user_header(), s.payload().to_vec()));
+            }
+        }
+        decisions_in.clear_events();
+        while let Some(s) = decisions_in.receive()? {
+            let d = *s;
+            let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
+            if d.header.schema_ok() && !foreign && heard.first.insert(d.alert) {
+                heard.decisions.push(d);
             }
         }
         done_in.clear_events();
@@ -151,12 +222,11 @@ pub fn serve<S: Transport>(
 
     let publish =
         |out: &mut fortune_interfaces::Out<S, [fortune_interfaces::UavStateMsg], FleetHeader>,
-         fleet: &Fleet<'_>,
+         st: fortune_model::state::FleetState,
          open: u32,
          ph: u32,
          applied: u32|
          -> Result<()> {
-            let st = fleet.state(fleet.slot());
             let msgs: Vec<_> = st.uavs.iter().map(state_to_msg).collect();
             out.send_slice(
                 FleetHeader {
@@ -164,7 +234,7 @@ pub fn serve<S: Transport>(
                     open,
                     phase: ph,
                     n_uavs: msgs.len() as u32,
-                    plan_revision: plan_h.revision,
+                    plan_revision,
                     updates_applied: applied,
                     ..Default::default()
                 },
@@ -177,7 +247,19 @@ pub fn serve<S: Transport>(
     let mut terminated = false;
     let slot_len = match cfg.clock {
         Clock::Lockstep => Duration::ZERO,
-        Clock::Realtime { speedup } => Duration::from_secs_f64(p.dt_s / speedup),
+        Clock::Realtime { speedup } => Duration::try_from_secs_f64(p.dt_s / speedup)
+            .ok()
+            .filter(|d| {
+                d.checked_mul(p.slots)
+                    .and_then(|m| Instant::now().checked_add(m))
+                    .is_some()
+            })
+            .ok_or_else(|| {
+                crate::common::bad(format!(
+                    "--realtime {speedup}: slots of {} s / {speedup} do not give a usable slot length",
+                    p.dt_s
+                ))
+            })?,
     };
     'slots: for b in p.t0..p.slots {
         hb.slot = b;
@@ -186,10 +268,10 @@ pub fn serve<S: Transport>(
                 let paced = Instant::now() + cfg.min_slot;
                 publish(
                     &mut state_out,
-                    &fleet,
+                    mission.state(),
                     b,
                     phase::BOUNDARY,
-                    heard.applied.len() as u32,
+                    applied.updates,
                 )?;
                 let mut since = Instant::now();
                 loop {
@@ -207,10 +289,10 @@ pub fn serve<S: Transport>(
                             if since.elapsed() > Duration::from_secs(1) {
                                 publish(
                                     &mut state_out,
-                                    &fleet,
+                                    mission.state(),
                                     b,
                                     phase::BOUNDARY,
-                                    heard.applied.len() as u32,
+                                    applied.updates,
                                 )?;
                                 since = Instant::now();
                             }
@@ -229,7 +311,7 @@ pub fn serve<S: Transport>(
                 }
             }
             Clock::Realtime { .. } => {
-                let at = t_mission + slot_len * (b - p.t0);
+                let at = t_mission + slot_len * (b - p.t0); // checked above
                 loop {
                     drain(&mut heard)?;
                     let now = Instant::now();
@@ -270,17 +352,17 @@ pub fn serve<S: Transport>(
                 }
             }
         }
-        apply(&mut fleet, &mut heard, sc, b)?;
+        apply(sc, &mut mission, &mut heard, &mut applied);
         if let Clock::Realtime { .. } = cfg.clock {
             publish(
                 &mut state_out,
-                &fleet,
+                mission.state(),
                 b + 1,
                 phase::RUNNING,
-                heard.applied.len() as u32,
+                applied.updates,
             )?;
         }
-        fleet.advance();
+        mission.advance();
         hb.tick()?;
     }
     let mission_s = t_mission.elapsed().as_secs_f64();
@@ -296,7 +378,7 @@ pub fn serve<S: Transport>(
         let undecided = heard
             .alerts
             .keys()
-            .filter(|id| !heard.decided.contains(id))
+            .filter(|id| !heard.first.contains(id))
             .count();
         if undecided == 0 || Instant::now() >= deadline {
             if undecided > 0 {
@@ -311,48 +393,16 @@ pub fn serve<S: Transport>(
             break;
         }
     }
-    let online = &cfg.online;
-    let realised = fleet.realised(&format!("{method}+{online}"), Some(plan_h.seed));
+    // Decided after the last boundary: part of what happened, flown by none.
+    apply(sc, &mut mission, &mut heard, &mut applied);
     let mut truth = sc.clone();
     truth.alerts = heard.alerts.values().map(msg_to_alert).collect();
-    let mut decided = Vec::new();
-    let mut timings = Vec::new();
-    for d in &heard.decisions {
-        let Some(a) = heard.alerts.get(&d.alert) else {
-            tracing::error!(
-                alert = d.alert,
-                "decision for an alert never heard; left out of the record"
-            );
-            continue;
-        };
-        let rec = msg_to_decision(d).map_err(|e| anyhow::anyhow!("{e}"))?;
-        timings.push(DecisionTiming {
-            alert: d.alert,
-            accepted: d.accepted(),
-            compute_us: d.compute_ns as f64 / 1e3,
-        });
-        decided.push((rec, msg_to_alert(a)));
-    }
-    let record = finish_record(
+    let record = mission.finish(
         &truth,
-        &RecordLabels {
-            offline: method.to_string(),
-            online: online.clone(),
-            seed: plan_h.seed,
-        },
-        &plan,
-        OfflineSummary {
-            method: method.to_string(),
-            fitness: plan_h.fitness,
-            decoder_calls: plan_h.decoder_calls,
-            generations: plan_h.generations,
-        },
-        decided,
-        realised,
         Timings {
-            offline_plan_s: plan_h.runtime_ns as f64 / 1e9,
+            offline_plan_s,
             mission_s,
-            decisions: timings,
+            decisions: applied.timings,
         },
     );
     if let Some(path) = &cfg.record {
@@ -364,10 +414,10 @@ pub fn serve<S: Transport>(
     }
     publish(
         &mut state_out,
-        &fleet,
+        mission.state(),
         p.slots,
         phase::DONE,
-        heard.applied.len() as u32,
+        applied.updates,
     )?;
     tracing::info!(
         alerts = record.metrics.alerts,
@@ -389,44 +439,97 @@ pub fn serve<S: Transport>(
     Ok(Some(record))
 }
 
-/// Apply the path updates that take effect at boundary `b`, in the order
-/// they were decided; each alert's update once.
-fn apply(
-    fleet: &mut Fleet<'_>,
-    heard: &mut Heard,
-    sc: &fortune_model::Scenario,
-    b: u32,
-) -> Result<()> {
-    let updates = std::mem::take(&mut heard.updates);
-    for (h, segs) in updates {
-        if h.slot > b {
-            heard.updates.push((h, segs));
+/// Apply the decisions that take effect at the mission's boundary, in the
+/// order they were taken, each with its paths; decisions for a later
+/// boundary wait. A decision that is late (its boundary was flown) or that
+/// the mission refuses is logged with its reason and recorded as not flown:
+/// a bad message from a peer never stops the fleet.
+fn apply(sc: &Scenario, mission: &mut Mission<'_>, heard: &mut Heard, applied: &mut Applied) {
+    let b = mission.slot();
+    let over = mission.is_over();
+    for d in std::mem::take(&mut heard.decisions) {
+        if d.slot > b && !over {
+            heard.decisions.push(d);
             continue;
         }
-        if !heard.applied.insert(h.alert) {
-            continue;
-        }
-        if h.slot < b {
+        let Some(alert) = heard.alerts.get(&d.alert).map(msg_to_alert) else {
             tracing::error!(
-                alert = h.alert,
-                slot = h.slot,
-                now = b,
-                "path update arrived after its boundary; refused"
+                alert = d.alert,
+                "decision for an alert never heard; left out of the record"
             );
             continue;
+        };
+        let record = match msg_to_decision(&d) {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::error!(alert = d.alert, "decision refused: {e}");
+                continue;
+            }
+        };
+        applied.timings.push(DecisionTiming {
+            alert: d.alert,
+            accepted: d.accepted(),
+            compute_us: d.compute_ns as f64 / 1e3,
+        });
+        let updates = if d.accepted() {
+            match path_updates(sc, heard, d.alert) {
+                Ok(u) => u,
+                Err(e) => {
+                    tracing::error!(alert = d.alert, "path update refused: {e}");
+                    mission.record_late(&alert, record);
+                    continue;
+                }
+            }
+        } else {
+            Vec::new()
+        };
+        let n = updates.len() as u32;
+        let decided = Decided {
+            record,
+            updates,
+            repeat: false,
+        };
+        match mission.apply(&alert, &decided) {
+            Ok(()) => applied.updates += n,
+            Err(e) => {
+                tracing::error!(alert = d.alert, now = b, "decision not flown: {e}");
+                mission.record_late(&alert, decided.record);
+            }
         }
-        let paths = msgs_to_paths(sc, &segs)
-            .map_err(|e| anyhow::anyhow!("update of alert {}: {e}", h.alert))?;
-        for &u in &h.uavs[..(h.n_uavs as usize).min(h.uavs.len())] {
-            let path = paths
+    }
+}
+
+/// The new routes and paths of an accepted alert's group, from the update
+/// messages heard for it.
+fn path_updates(sc: &Scenario, heard: &Heard, alert: u32) -> Result<Vec<PathUpdate>, String> {
+    let (h, segs) = heard
+        .updates
+        .get(&alert)
+        .ok_or("no path update heard for it")?;
+    let steps = heard
+        .update_routes
+        .get(&alert)
+        .ok_or("no route update heard for it")?;
+    let paths = msgs_to_paths(sc, segs).map_err(|e| e.to_string())?;
+    let routes = msgs_to_routes(sc, None, steps).map_err(|e| e.to_string())?;
+    let n = (h.n_uavs as usize).min(h.uavs.len());
+    h.uavs[..n]
+        .iter()
+        .map(|&u| {
+            let route = routes
+                .get(u as usize)
+                .cloned()
+                .ok_or_else(|| format!("UAV {u} is not in the scenario"))?;
+            let segments = paths
                 .iter()
                 .find(|(id, _)| id.0 == u)
                 .map(|(_, s)| s.clone())
                 .unwrap_or_default();
-            fleet
-                .apply_update(UavId(u), b, path)
-                .map_err(|e| anyhow::anyhow!("update of alert {}: {e}", h.alert))?;
-        }
-    }
-    Ok(())
+            Ok(PathUpdate {
+                uav: UavId(u),
+                route,
+                segments,
+            })
+        })
+        .collect()
 }

@@ -113,7 +113,7 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
             let due: Vec<_> = sc
                 .alerts
                 .iter()
-                .filter(|a| a.start.max(sc.params.t0) == next)
+                .filter(|a| a.due_slot(sc.params.t0) == next)
                 .collect();
             for a in &due {
                 alerts_out.send(alert_to_msg(a)).unwrap();

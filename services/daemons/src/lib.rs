@@ -12,11 +12,14 @@
 //! ```
 
 pub mod adjust;
-pub mod common;
 pub mod fleet;
 pub mod forecast;
 pub mod plan;
-pub mod wire;
+pub mod routes;
+
+// Shared with the clients, which link only the wire crate.
+pub use fortune_wire::convert as wire;
+pub use fortune_wire::service as common;
 
 #[cfg(test)]
 mod inprocess_tests;

@@ -1,17 +1,17 @@
 //! fortune-plan: scenario + Type-II windows → offline plan (Module B).
 //!
-//! Plans when the first windows arrive, publishes the priority vector and
-//! then the segments of revision 1, and plans again (revision + 1) on new
-//! windows or a `REPLAN` request. Both topics keep the latest revision in
-//! their history for late joiners.
+//! Plans when the first windows arrive, publishes the routes and then the
+//! segments of revision 1, and plans again (revision + 1) on new windows or
+//! a `REPLAN` request. Both topics keep the latest revision in their
+//! history for late joiners.
 
 use crate::common::{Heartbeat, Loaded, bad};
+use crate::routes::{method_code, routes_to_msgs};
 use crate::wire::{msgs_to_windows, plan_to_msgs};
 use anyhow::{Context, Result};
-use fortune_interfaces::{
-    PlanHeader, Ports, PriorityHeader, Transport, Wake, command, role, state,
-};
+use fortune_interfaces::{PlanHeader, Ports, RoutesHeader, Transport, Wake, command, role, state};
 use fortune_plan::opt::Stopping;
+use fortune_plan::route::Route;
 use fortune_plan::{Method, Problem};
 use std::time::Duration;
 
@@ -39,7 +39,7 @@ pub fn serve<S: Transport>(
     hb.tick()?;
     let windows_in = ports.windows_in()?;
     let control = ports.control_in()?;
-    let mut prio_out = ports.priority_out()?;
+    let mut routes_out = ports.routes_out()?;
     let mut plan_out = ports.plan_out()?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = cfg.threads {
@@ -97,17 +97,16 @@ pub fn serve<S: Transport>(
             let out = pool
                 .install(|| fortune_plan::run(&pb, cfg.method, cfg.seed, &cfg.stop, &mut |_| {}));
             revision += 1;
-            let method_code = Method::ALL
-                .iter()
-                .position(|m| *m == cfg.method)
-                .unwrap_or(0) as u32;
-            prio_out.send_slice(
-                PriorityHeader {
+            let steps = routes_to_msgs(&Route::from_decoded(&pb, &out.decoded));
+            routes_out.send_slice(
+                RoutesHeader {
                     revision,
-                    n_keys: out.priority.len() as u32,
+                    n_steps: steps.len() as u32,
+                    n_uavs: sc.uavs.len() as u32,
+                    scenario_hash: loaded.hash,
                     ..Default::default()
                 },
-                &out.priority,
+                &steps,
             )?;
             let segs = plan_to_msgs(&out.plan);
             plan_out.send_slice(
@@ -115,7 +114,7 @@ pub fn serve<S: Transport>(
                     revision,
                     windows_revision,
                     seed: cfg.seed,
-                    method: method_code,
+                    method: method_code(cfg.method),
                     n_uavs: sc.uavs.len() as u32,
                     n_tasks: pb.tasks.len() as u32,
                     n_segments: segs.len() as u32,
@@ -143,7 +142,7 @@ pub fn serve<S: Transport>(
             Wake::Terminate => break,
             Wake::Activity | Wake::Timeout => {}
         }
-        prio_out.update_connections();
+        routes_out.update_connections();
         plan_out.update_connections();
         hb.tick()?;
     }

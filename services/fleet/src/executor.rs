@@ -1,8 +1,8 @@
 //! Slot-by-slot execution of a plan.
 
 use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
-use fortune_model::{Scenario, Target, UavId, timeline};
-use serde::{Deserialize, Serialize};
+use fortune_model::state::{Activity, FleetState, UavState};
+use fortune_model::{Scenario, UavId, timeline};
 use thiserror::Error;
 
 #[derive(Debug, Error, PartialEq)]
@@ -17,40 +17,6 @@ pub enum UpdateError {
         slot: u32,
         segment: usize,
     },
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Activity {
-    Ground,
-    Climb,
-    Descend,
-    Cruise,
-    Hover,
-    Collect,
-    Landed,
-}
-
-/// One UAV at a slot boundary.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct UavState {
-    pub uav: UavId,
-    pub slot: u32,
-    /// Position at the start of the slot.
-    pub pos: [f64; 3],
-    /// Slot-average horizontal speed over the previous slot, m/s.
-    pub speed: f64,
-    pub energy_used_j: f64,
-    pub energy_left_j: f64,
-    pub activity: Activity,
-    /// What it collects for, or flies to collect for next.
-    pub target: Option<Target>,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FleetState {
-    pub slot: u32,
-    pub uavs: Vec<UavState>,
 }
 
 /// Executes per-UAV segment lists.
@@ -75,6 +41,17 @@ impl<'a> Fleet<'a> {
         }
     }
 
+    /// A fleet resumed at boundary `slot` with every UAV's segments.
+    pub fn from_segments(sc: &'a Scenario, mut segments: Vec<Vec<Segment>>, slot: u32) -> Self {
+        segments.resize(sc.uavs.len(), Vec::new());
+        Self { sc, segments, slot }
+    }
+
+    /// Every UAV's segments (flown and to fly), indexed by UAV.
+    pub fn segments(&self) -> &[Vec<Segment>] {
+        &self.segments
+    }
+
     /// The slot about to run.
     pub fn slot(&self) -> u32 {
         self.slot
@@ -90,6 +67,14 @@ impl<'a> Fleet<'a> {
         at: u32,
         new: Vec<Segment>,
     ) -> Result<(), UpdateError> {
+        self.check_update(uav, at, &new)?;
+        self.segments[uav.idx()] = new;
+        Ok(())
+    }
+
+    /// Whether [`Fleet::apply_update`] would accept `new` (it changes
+    /// nothing).
+    pub fn check_update(&self, uav: UavId, at: u32, new: &[Segment]) -> Result<(), UpdateError> {
         let cur = self
             .segments
             .get(uav.idx())
@@ -117,7 +102,6 @@ impl<'a> Fleet<'a> {
                 });
             }
         }
-        self.segments[uav.idx()] = new;
         Ok(())
     }
 
@@ -155,7 +139,7 @@ impl<'a> Fleet<'a> {
                         for (i, x) in pos.iter_mut().enumerate() {
                             *x = s.from[i] + (s.to[i] - s.from[i]) * f;
                         }
-                        current = Some((kind_activity(s.kind), s.target));
+                        current = Some((Activity::of(s.kind), s.target));
                     } else if next_target.is_none() && s.kind == SegmentKind::Collect {
                         next_target = s.target;
                     }
@@ -200,15 +184,5 @@ impl<'a> Fleet<'a> {
             }
         }
         plan
-    }
-}
-
-fn kind_activity(k: SegmentKind) -> Activity {
-    match k {
-        SegmentKind::Climb => Activity::Climb,
-        SegmentKind::Descend => Activity::Descend,
-        SegmentKind::Cruise => Activity::Cruise,
-        SegmentKind::Hover => Activity::Hover,
-        SegmentKind::Collect => Activity::Collect,
     }
 }

@@ -10,6 +10,9 @@
 //! truth (true Type-II windows and Type-III arrivals).
 
 mod executor;
+pub mod machine;
 pub mod mission;
 
-pub use executor::{Activity, Fleet, FleetState, UavState, UpdateError};
+pub use executor::{Fleet, UpdateError};
+pub use fortune_model::state::{Activity, FleetState, UavState};
+pub use machine::{Decided, LoggedDecision, Mission, MissionSnapshot, PathUpdate, PlanRevision};

@@ -1,16 +1,17 @@
-//! Lock-step mission driver (SPEC §5): the offline plan, then slot by slot
-//! the alerts that appear are decided before the slot runs, accepted ones
-//! update the fleet's paths at that slot boundary, and at the end the
-//! realised trajectories are scored against ground truth.
+//! Mission records and the lock-step in-process driver (SPEC §5): the
+//! offline plan, then slot by slot the alerts that appear are decided before
+//! the slot runs, accepted ones update the fleet's paths at that slot
+//! boundary, and at the end the realised trajectories are scored against
+//! ground truth. The slot loop itself is [`Mission`]'s.
 
-use crate::executor::{Fleet, UpdateError};
-use fortune_adjust::{Adjuster, AdjusterConfig, DecisionRecord, OnlineMethod};
+use crate::executor::UpdateError;
+use crate::machine::{Mission, PlanRevision};
+use fortune_adjust::{AdjusterConfig, DecisionRecord, OnlineMethod};
 use fortune_model::evaluate::{TaskOutcome, evaluate};
 use fortune_model::plan::Plan;
 use fortune_model::validate::validate;
-use fortune_model::{Alert, Scenario, Target, Task, UavId};
+use fortune_model::{Alert, AlertId, Scenario, Target, Task, UavId};
 use fortune_plan::opt::{GenStats, Stopping};
-use fortune_plan::route::Route;
 use fortune_plan::{Method, PlanOutcome, Problem, ProblemError};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -32,8 +33,22 @@ pub struct MissionConfig {
 pub enum MissionError {
     #[error(transparent)]
     Problem(#[from] ProblemError),
-    #[error("internal error applying a path update: {0}")]
-    Update(#[from] UpdateError),
+    #[error("alert {alert}: path update refused: {source}")]
+    Update {
+        alert: AlertId,
+        #[source]
+        source: UpdateError,
+    },
+    #[error("alert {alert}: decision for boundary {slot}, but the mission is at boundary {now}")]
+    WrongBoundary { alert: AlertId, slot: u32, now: u32 },
+    #[error("alert {alert}: decided before")]
+    Duplicate { alert: AlertId },
+    #[error("alert {alert}: the update names UAV {uav}, which is not in its accepted group")]
+    NotInGroup { alert: AlertId, uav: UavId },
+    #[error("alert {alert}: accepted for UAV {uav} but no new path for it")]
+    MissingPath { alert: AlertId, uav: UavId },
+    #[error("this mission instance only executes decisions; it cannot decide alerts")]
+    NoDecider,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -140,84 +155,56 @@ pub fn run_mission(
 }
 
 /// Run a mission from an offline plan already made on `pb` (e.g. shared by
-/// several online methods); `cfg.offline` and `cfg.stop` only label it.
+/// several online methods); `cfg.offline` and `cfg.stop` only label it. The
+/// in-process driver of [`Mission`]: every alert is decided at its due
+/// boundary, in the online method's order.
 pub fn run_mission_from(
     sc: &Scenario,
     pb: &Problem,
     off: &PlanOutcome,
     cfg: &MissionConfig,
 ) -> Result<MissionRecord, MissionError> {
-    let offline_plan_s = off.runtime.as_secs_f64();
-    let routes = Route::from_decoded(pb, &off.decoded);
-    let mut fleet = Fleet::new(sc, &off.plan);
-    let mut adj = Adjuster::new(pb, routes, cfg.online, cfg.adjuster.clone(), cfg.seed);
-    let p = &sc.params;
-    let mut decisions: Vec<(DecisionRecord, usize)> = Vec::new();
+    let revision = PlanRevision::from_outcome(pb, off, 1);
+    let labels = RecordLabels {
+        offline: cfg.offline.to_string(),
+        online: cfg.online.to_string(),
+        seed: cfg.seed,
+    };
+    let mut mission = Mission::with_decider(
+        sc,
+        pb,
+        revision,
+        labels,
+        cfg.online,
+        cfg.adjuster.clone(),
+        cfg.seed,
+    );
     let mut timings = Vec::new();
     let t_mission = Instant::now();
-    for t in p.t0..p.slots {
-        // Alerts of slot t (those announced before take-off are decided at t0).
-        let due: Vec<_> = sc
-            .alerts
-            .iter()
-            .filter(|a| a.start.max(p.t0) == t)
-            .cloned()
-            .collect();
-        for a in adj
-            .slot_order(&due)
-            .into_iter()
-            .cloned()
-            .collect::<Vec<_>>()
-        {
+    while !mission.is_over() {
+        for a in mission.due_in_order(&sc.alerts) {
             let clock = Instant::now();
-            let rec = adj.decide(&a, t);
-            let us = clock.elapsed().as_secs_f64() * 1e6;
-            if let fortune_adjust::Decision::Accepted { group, .. } = &rec.decision {
-                for &UavId(m) in group {
-                    fleet.apply_update(UavId(m), t, adj.segments_of(m as usize))?;
-                }
-            }
+            let d = mission.decide(&a)?;
             timings.push(DecisionTiming {
                 alert: a.id.0,
-                accepted: rec.accepted(),
-                compute_us: us,
+                accepted: d.record.accepted(),
+                compute_us: clock.elapsed().as_secs_f64() * 1e6,
             });
-            decisions.push((rec, a.id.idx()));
         }
-        fleet.advance();
+        mission.advance();
     }
-    let mission_s = t_mission.elapsed().as_secs_f64();
-    let realised = fleet.realised(&format!("{}+{}", cfg.offline, cfg.online), Some(cfg.seed));
-    let decided = decisions
-        .into_iter()
-        .map(|(d, i)| (d, sc.alerts[i].clone()))
-        .collect();
-    Ok(finish_record(
+    Ok(mission.finish(
         sc,
-        &RecordLabels {
-            offline: cfg.offline.to_string(),
-            online: cfg.online.to_string(),
-            seed: cfg.seed,
-        },
-        &off.plan,
-        OfflineSummary {
-            method: cfg.offline.to_string(),
-            fitness: off.fitness,
-            decoder_calls: off.decoder_calls,
-            generations: off.generations,
-        },
-        decided,
-        realised,
         Timings {
-            offline_plan_s,
-            mission_s,
+            offline_plan_s: off.runtime.as_secs_f64(),
+            mission_s: t_mission.elapsed().as_secs_f64(),
             decisions: timings,
         },
     ))
 }
 
 /// Method names and seed of a mission.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RecordLabels {
     pub offline: String,
     pub online: String,

@@ -6,6 +6,8 @@
 //! function takes values and returns values, so planners, services and tests
 //! share one definition of the problem.
 
+pub mod alerts;
+pub mod decision;
 pub mod evaluate;
 pub mod flows;
 pub mod geometry;
@@ -16,6 +18,7 @@ pub mod physics;
 pub mod plan;
 pub mod presets;
 pub mod scenario;
+pub mod state;
 pub mod timeline;
 pub mod validate;
 

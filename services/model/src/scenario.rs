@@ -137,6 +137,15 @@ pub struct Alert {
     pub reward: f64,
 }
 
+impl Alert {
+    /// The slot boundary at which the ground station decides this alert: the
+    /// slot it appears in, or take-off for alerts announced before it. Every
+    /// driver, service and client uses this one rule.
+    pub fn due_slot(&self, t0: u32) -> u32 {
+        self.start.max(t0)
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Uav {

@@ -10,9 +10,11 @@ use crate::leg::LegEnd;
 use crate::problem::{Leg, Problem, Stop};
 use fortune_model::plan::{Segment, SegmentKind};
 use fortune_model::{AlertId, Target};
+use serde::{Deserialize, Serialize};
 
 /// Where a UAV can be between legs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Place {
     /// A precomputed stop (depot, or PoI at a UAV's collection altitude).
     Stop(usize),
@@ -21,7 +23,8 @@ pub enum Place {
 }
 
 /// What a visit collects for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum TaskRef {
     /// Index into `Problem::tasks`.
     Offline(usize),
@@ -53,7 +56,7 @@ impl LegSource for Problem {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RouteVisit {
     pub place: Place,
     pub target: Target,
@@ -76,7 +79,7 @@ impl RouteVisit {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Route {
     pub uav: usize,
     pub visits: Vec<RouteVisit>,

@@ -2,13 +2,14 @@
 //! every f64 travels as itself, so a plan or decision read back equals the
 //! one sent (the end-to-end test compares whole mission records).
 
-use fortune_adjust::{AlertCheck, Decision, DecisionRecord, RejectReason};
-use fortune_fleet::{Activity, UavState};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, MAX_GROUP, PoiWindowMsg, SegmentMsg, UavStateMsg, activity,
     opt_from_wire, opt_to_wire, reason, segment, target,
 };
+use fortune_model::alerts::AlertCheck;
+use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
 use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
+use fortune_model::state::{Activity, UavState};
 use fortune_model::{Alert, AlertId, PoiId, Scenario, Target, UavId};
 use thiserror::Error;
 
@@ -356,6 +357,44 @@ mod tests {
             msg_to_decision(&bad),
             Err(WireError::Reason { .. })
         ));
+    }
+
+    /// The reason codes of the contract and the model's reasons map onto
+    /// each other one to one: a code with a name but no reason, or a reason
+    /// sent under the wrong code, fails here.
+    #[test]
+    fn every_reason_code_maps_both_ways() {
+        for code in 0..256 {
+            match code_reason(code) {
+                Some(r) => {
+                    assert_eq!(reason_code(&r), code, "{r:?}");
+                    assert_ne!(reason::name(code), "unknown");
+                }
+                None => assert!(
+                    code == reason::ACCEPTED || reason::name(code) == "unknown",
+                    "code {code} ({}) has a name but no reason",
+                    reason::name(code)
+                ),
+            }
+        }
+        for kind in [
+            SegmentKind::Climb,
+            SegmentKind::Descend,
+            SegmentKind::Cruise,
+            SegmentKind::Hover,
+            SegmentKind::Collect,
+        ] {
+            let s = Segment {
+                kind,
+                t0: 0.0,
+                t1: 60.0,
+                from: [1.0, 2.0, 3.0],
+                to: [4.0, 5.0, 6.0],
+                speed: Some(8.0),
+                target: Some(Target::Poi(PoiId(3))),
+            };
+            assert_eq!(msg_to_segment(0, &segment_to_msg(UavId(1), &s)), Ok(s));
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! wire or a file may be malformed, and must be rejected with a reason, never
 //! misread.
 
-use fortune_model::{Alert, Scenario};
+use crate::{Alert, Scenario};
 use serde::{Deserialize, Serialize};
 
 /// Why an alert cannot be considered at all.
@@ -104,7 +104,7 @@ pub fn alerts_from_lines(lines: &[AlertLine]) -> Vec<Alert> {
         .iter()
         .enumerate()
         .map(|(i, a)| Alert {
-            id: fortune_model::AlertId(i as u32),
+            id: crate::AlertId(i as u32),
             x: a.x,
             y: a.y,
             h: a.h,

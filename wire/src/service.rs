@@ -84,7 +84,7 @@ pub fn load_scenario(path: &Path) -> Result<Loaded> {
     }
     Ok(Loaded {
         scenario,
-        hash: crate::wire::fnv1a(text.as_bytes()),
+        hash: crate::convert::fnv1a(text.as_bytes()),
     })
 }
 

@@ -1,0 +1,593 @@
+//! The mission as one sans-IO state machine: every driver (the in-process
+//! [`run_mission`](crate::mission::run_mission), the fleet service and the
+//! adjuster service) advances the same [`Mission`] through the same
+//! transitions, so the slot loop and its rules exist once.
+//!
+//! A mission is at a slot boundary `b` ([`Mission::slot`]). At `b` alerts are
+//! decided ([`Mission::decide`], where this instance holds the online
+//! adjuster) or decisions taken elsewhere are applied
+//! ([`Mission::apply`]); [`Mission::advance`] then flies slot `b` and moves
+//! to `b + 1`. Path updates only change what is flown from `b` on: the past
+//! is never rewritten. Every transition is deterministic, takes validated
+//! inputs and does no I/O; the state is serializable
+//! ([`Mission::snapshot`]) so that a process can be rebuilt from it or from
+//! the journal of its inputs.
+
+use crate::executor::Fleet;
+use crate::mission::{
+    MissionError, MissionRecord, OfflineSummary, RecordLabels, Timings, finish_record,
+};
+use fortune_adjust::{Adjuster, AdjusterConfig, Decision, DecisionRecord, OnlineMethod};
+use fortune_model::plan::{Plan, Segment};
+use fortune_model::state::FleetState;
+use fortune_model::{Alert, AlertId, Scenario, UavId};
+use fortune_plan::route::Route;
+use fortune_plan::{PlanOutcome, Problem};
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+
+/// A plan as a mission adopts it: every UAV's route (its visits — the
+/// state Module C edits) and the segments those routes fly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanRevision {
+    pub revision: u64,
+    /// One route per UAV, indexed by UAV.
+    pub routes: Vec<Route>,
+    pub plan: Plan,
+    pub summary: OfflineSummary,
+}
+
+impl PlanRevision {
+    /// The revision of a planning run on `pb`.
+    pub fn from_outcome(pb: &Problem, off: &PlanOutcome, revision: u64) -> Self {
+        Self {
+            revision,
+            routes: Route::from_decoded(pb, &off.decoded),
+            plan: off.plan.clone(),
+            summary: OfflineSummary {
+                method: off.method.to_string(),
+                fitness: off.fitness,
+                decoder_calls: off.decoder_calls,
+                generations: off.generations,
+            },
+        }
+    }
+}
+
+/// A UAV's new route and the segments it flies, effective from the
+/// decision's boundary on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PathUpdate {
+    pub uav: UavId,
+    pub route: Route,
+    pub segments: Vec<Segment>,
+}
+
+/// A decision and what it changes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Decided {
+    pub record: DecisionRecord,
+    /// One per UAV of an accepted group; empty otherwise.
+    pub updates: Vec<PathUpdate>,
+    /// The alert was decided before: this is that decision again and
+    /// nothing changed now (decisions are idempotent by alert id).
+    pub repeat: bool,
+}
+
+/// Everything a mission is, as data: enough to resume an executing
+/// instance ([`Mission::restore`]) or to inspect one.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MissionSnapshot {
+    pub slot: u32,
+    pub revision: u64,
+    pub labels: RecordLabels,
+    pub offline_plan: Plan,
+    pub offline: OfflineSummary,
+    pub routes: Vec<Route>,
+    /// Every UAV's segments, flown and still to fly.
+    pub segments: Vec<Vec<Segment>>,
+    /// Decisions in the order they were taken, with their alerts; `flown`
+    /// is false for a decision that came too late to change the paths.
+    pub decisions: Vec<LoggedDecision>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LoggedDecision {
+    pub record: DecisionRecord,
+    pub alert: Alert,
+    pub flown: bool,
+}
+
+/// The state of one mission (see the module docs).
+pub struct Mission<'a> {
+    sc: &'a Scenario,
+    labels: RecordLabels,
+    revision: u64,
+    offline_plan: Plan,
+    offline: OfflineSummary,
+    fleet: Fleet<'a>,
+    routes: Vec<Route>,
+    /// Module C, where this instance decides (in-process, adjuster service).
+    decider: Option<(OnlineMethod, Adjuster<'a>)>,
+    decisions: Vec<LoggedDecision>,
+    decided: HashSet<AlertId>,
+}
+
+impl<'a> Mission<'a> {
+    /// An instance that executes decisions taken elsewhere (the fleet
+    /// service's).
+    pub fn executor(sc: &'a Scenario, revision: PlanRevision, labels: RecordLabels) -> Self {
+        Self {
+            sc,
+            labels,
+            revision: revision.revision,
+            fleet: Fleet::new(sc, &revision.plan),
+            offline_plan: revision.plan,
+            offline: revision.summary,
+            routes: revision.routes,
+            decider: None,
+            decisions: Vec::new(),
+            decided: HashSet::new(),
+        }
+    }
+
+    /// An instance that decides alerts itself with `online` on `pb` (the
+    /// problem the revision was planned on).
+    pub fn with_decider(
+        sc: &'a Scenario,
+        pb: &'a Problem,
+        revision: PlanRevision,
+        labels: RecordLabels,
+        online: OnlineMethod,
+        config: AdjusterConfig,
+        seed: u64,
+    ) -> Self {
+        let adj = Adjuster::new(pb, revision.routes.clone(), online, config, seed);
+        let mut m = Self::executor(sc, revision, labels);
+        m.decider = Some((online, adj));
+        m
+    }
+
+    /// Resume an executing instance from its snapshot.
+    pub fn restore(sc: &'a Scenario, s: MissionSnapshot) -> Self {
+        Self {
+            sc,
+            decided: s.decisions.iter().map(|d| d.alert.id).collect(),
+            labels: s.labels,
+            revision: s.revision,
+            fleet: Fleet::from_segments(sc, s.segments, s.slot),
+            offline_plan: s.offline_plan,
+            offline: s.offline,
+            routes: s.routes,
+            decider: None,
+            decisions: s.decisions,
+        }
+    }
+
+    pub fn snapshot(&self) -> MissionSnapshot {
+        MissionSnapshot {
+            slot: self.slot(),
+            revision: self.revision,
+            labels: self.labels.clone(),
+            offline_plan: self.offline_plan.clone(),
+            offline: self.offline.clone(),
+            routes: self.routes.clone(),
+            segments: self.fleet.segments().to_vec(),
+            decisions: self.decisions.clone(),
+        }
+    }
+
+    /// The boundary the mission is at: decisions taken now change what is
+    /// flown from this slot on.
+    pub fn slot(&self) -> u32 {
+        self.fleet.slot()
+    }
+
+    pub fn is_over(&self) -> bool {
+        self.slot() >= self.sc.params.slots
+    }
+
+    pub fn revision(&self) -> u64 {
+        self.revision
+    }
+
+    pub fn routes(&self) -> &[Route] {
+        &self.routes
+    }
+
+    /// Decisions so far, in the order taken.
+    pub fn decisions(&self) -> &[LoggedDecision] {
+        &self.decisions
+    }
+
+    /// The decision taken on `alert`, if any.
+    pub fn decided(&self, alert: AlertId) -> Option<&DecisionRecord> {
+        if !self.decided.contains(&alert) {
+            return None;
+        }
+        self.decisions
+            .iter()
+            .rev()
+            .find(|d| d.alert.id == alert)
+            .map(|d| &d.record)
+    }
+
+    /// The fleet at the current boundary.
+    pub fn state(&self) -> FleetState {
+        self.fleet.state(self.slot())
+    }
+
+    /// The alerts of `alerts` due at the current boundary, in the order the
+    /// online method decides them.
+    pub fn due_in_order(&self, alerts: &[Alert]) -> Vec<Alert> {
+        let t0 = self.sc.params.t0;
+        let mut due: Vec<Alert> = alerts
+            .iter()
+            .filter(|a| a.due_slot(t0) == self.slot())
+            .cloned()
+            .collect();
+        self.decision_order(&mut due);
+        due
+    }
+
+    /// Put alerts decided at one boundary in the online method's order (id
+    /// order on an executing instance, which never chooses the order).
+    pub fn decision_order(&self, alerts: &mut [Alert]) {
+        match &self.decider {
+            Some((online, _)) => online.decision_order(alerts),
+            None => alerts.sort_by_key(|a| a.id),
+        }
+    }
+
+    /// Decide `alert` at the current boundary and apply the outcome.
+    pub fn decide(&mut self, alert: &Alert) -> Result<Decided, MissionError> {
+        let slot = self.slot();
+        let (_, adj) = self.decider.as_mut().ok_or(MissionError::NoDecider)?;
+        if let Some(rec) = adj.decided(alert.id) {
+            return Ok(Decided {
+                record: rec.clone(),
+                updates: Vec::new(),
+                repeat: true,
+            });
+        }
+        let record = adj.decide(alert, slot);
+        let mut updates = Vec::new();
+        if let Decision::Accepted { group, .. } = &record.decision {
+            for &uav in group {
+                let route = adj.route(uav).cloned().ok_or(MissionError::MissingPath {
+                    alert: alert.id,
+                    uav,
+                })?;
+                updates.push(PathUpdate {
+                    uav,
+                    route,
+                    segments: adj.segments_of(uav),
+                });
+            }
+        }
+        let d = Decided {
+            record,
+            updates,
+            repeat: false,
+        };
+        self.commit(alert, &d)?;
+        Ok(d)
+    }
+
+    /// The current routes and paths of the UAVs of an accepted decision
+    /// (what a re-sent decision carries); empty on an executing instance.
+    pub fn path_updates(&self, record: &DecisionRecord) -> Vec<PathUpdate> {
+        let (Some((_, adj)), Decision::Accepted { group, .. }) = (&self.decider, &record.decision)
+        else {
+            return Vec::new();
+        };
+        group
+            .iter()
+            .filter_map(|&uav| {
+                Some(PathUpdate {
+                    uav,
+                    route: adj.route(uav)?.clone(),
+                    segments: adj.segments_of(uav),
+                })
+            })
+            .collect()
+    }
+
+    /// Apply a decision taken elsewhere for `alert` at the current boundary.
+    /// Refused, with nothing changed, if it is for another boundary, repeats
+    /// a decided alert, or its paths do not match its group or would
+    /// rewrite the past.
+    pub fn apply(&mut self, alert: &Alert, d: &Decided) -> Result<(), MissionError> {
+        let now = self.slot();
+        if d.record.slot != now {
+            return Err(MissionError::WrongBoundary {
+                alert: alert.id,
+                slot: d.record.slot,
+                now,
+            });
+        }
+        if self.decided.contains(&alert.id) || d.record.alert != alert.id {
+            return Err(MissionError::Duplicate { alert: alert.id });
+        }
+        let group: &[UavId] = match &d.record.decision {
+            Decision::Accepted { group, .. } => group,
+            Decision::Rejected { .. } => &[],
+        };
+        if let Some(u) = d.updates.iter().find(|u| !group.contains(&u.uav)) {
+            return Err(MissionError::NotInGroup {
+                alert: alert.id,
+                uav: u.uav,
+            });
+        }
+        if let Some(&uav) = group
+            .iter()
+            .find(|g| !d.updates.iter().any(|u| u.uav == **g))
+        {
+            return Err(MissionError::MissingPath {
+                alert: alert.id,
+                uav,
+            });
+        }
+        for u in &d.updates {
+            self.fleet
+                .check_update(u.uav, now, &u.segments)
+                .map_err(|source| MissionError::Update {
+                    alert: alert.id,
+                    source,
+                })?;
+        }
+        self.commit(alert, d)
+    }
+
+    /// Log a decision that arrived after its boundary was flown: it is
+    /// part of what happened (its sender acted on it) but changes no path.
+    pub fn record_late(&mut self, alert: &Alert, record: DecisionRecord) {
+        if self.decided.insert(alert.id) {
+            self.decisions.push(LoggedDecision {
+                record,
+                alert: alert.clone(),
+                flown: false,
+            });
+        }
+    }
+
+    fn commit(&mut self, alert: &Alert, d: &Decided) -> Result<(), MissionError> {
+        let now = self.slot();
+        for u in &d.updates {
+            self.fleet
+                .apply_update(u.uav, now, u.segments.clone())
+                .map_err(|source| MissionError::Update {
+                    alert: alert.id,
+                    source,
+                })?;
+            if let Some(r) = self.routes.get_mut(u.uav.idx()) {
+                *r = u.route.clone();
+            }
+        }
+        self.decided.insert(alert.id);
+        self.decisions.push(LoggedDecision {
+            record: d.record.clone(),
+            alert: alert.clone(),
+            flown: true,
+        });
+        Ok(())
+    }
+
+    /// Fly the current slot; returns the fleet at the next boundary.
+    pub fn advance(&mut self) -> FleetState {
+        self.fleet.advance()
+    }
+
+    /// Score the mission against `truth` (the scenario whose alerts are the
+    /// Type-III ground truth).
+    pub fn finish(&self, truth: &Scenario, timings: Timings) -> MissionRecord {
+        let realised = self.fleet.realised(
+            &format!("{}+{}", self.labels.offline, self.labels.online),
+            Some(self.labels.seed),
+        );
+        let decided = self
+            .decisions
+            .iter()
+            .map(|d| (d.record.clone(), d.alert.clone()))
+            .collect();
+        finish_record(
+            truth,
+            &self.labels,
+            &self.offline_plan,
+            self.offline.clone(),
+            decided,
+            realised,
+            timings,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::{MissionConfig, run_mission};
+    use fortune_model::presets::{Preset, generate};
+    use fortune_plan::Method;
+
+    struct Setup {
+        sc: Scenario,
+        pb: Problem,
+        off: PlanOutcome,
+    }
+
+    fn setup(seed: u64) -> Setup {
+        let sc = generate(Preset::S1, seed, None).unwrap();
+        let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+        let off = fortune_plan::run(&pb, Method::Disg, seed, &Default::default(), &mut |_| {});
+        Setup { sc, pb, off }
+    }
+
+    fn labels(seed: u64) -> RecordLabels {
+        RecordLabels {
+            offline: "disg".into(),
+            online: "greedy".into(),
+            seed,
+        }
+    }
+
+    fn decider<'a>(s: &'a Setup, seed: u64) -> Mission<'a> {
+        Mission::with_decider(
+            &s.sc,
+            &s.pb,
+            PlanRevision::from_outcome(&s.pb, &s.off, 1),
+            labels(seed),
+            OnlineMethod::Greedy,
+            AdjusterConfig::default(),
+            seed,
+        )
+    }
+
+    /// The fleet's instance, fed the decider's outputs, ends in the same
+    /// state and writes the same record as the decider and as
+    /// `run_mission`: one state machine, two roles.
+    #[test]
+    fn an_executor_fed_the_deciders_outputs_is_its_replica() {
+        let s = setup(2);
+        let mut dec = decider(&s, 2);
+        let mut exe = Mission::executor(
+            &s.sc,
+            PlanRevision::from_outcome(&s.pb, &s.off, 1),
+            labels(2),
+        );
+        let mut accepted = 0;
+        while !dec.is_over() {
+            for a in dec.due_in_order(&s.sc.alerts) {
+                let d = dec.decide(&a).unwrap();
+                accepted += d.record.accepted() as usize;
+                exe.apply(&a, &d).unwrap();
+            }
+            assert_eq!(exe.state(), dec.state());
+            dec.advance();
+            exe.advance();
+        }
+        assert!(accepted > 0, "the test needs accepted alerts");
+        assert_eq!(exe.snapshot(), dec.snapshot());
+        let cfg = MissionConfig {
+            offline: Method::Disg,
+            online: OnlineMethod::Greedy,
+            seed: 2,
+            stop: Default::default(),
+            adjuster: AdjusterConfig::default(),
+        };
+        let reference = run_mission(&s.sc, s.sc.offline_tasks(), &cfg, &mut |_| {}).unwrap();
+        let rec = exe.finish(&s.sc, Timings::default());
+        assert_eq!(rec.without_timings(), reference.without_timings());
+    }
+
+    /// A snapshot taken mid-mission, serialized and restored, carries on to
+    /// the same end as the uninterrupted instance.
+    #[test]
+    fn a_restored_snapshot_resumes_the_mission() {
+        let s = setup(2);
+        let mut dec = decider(&s, 2);
+        let mut outputs: Vec<(Alert, Decided)> = Vec::new();
+        let mut snap = None;
+        while !dec.is_over() {
+            if dec.slot() == 30 {
+                snap = Some(serde_json::to_string(&dec.snapshot()).unwrap());
+            }
+            for a in dec.due_in_order(&s.sc.alerts) {
+                let d = dec.decide(&a).unwrap();
+                if dec.slot() >= 30 {
+                    outputs.push((a, d));
+                }
+            }
+            dec.advance();
+        }
+        let snap: MissionSnapshot = serde_json::from_str(&snap.unwrap()).unwrap();
+        let mut resumed = Mission::restore(&s.sc, snap);
+        assert_eq!(resumed.slot(), 30);
+        while !resumed.is_over() {
+            let now = resumed.slot();
+            for (a, d) in outputs.iter().filter(|(_, d)| d.record.slot == now) {
+                resumed.apply(a, d).unwrap();
+            }
+            resumed.advance();
+        }
+        assert_eq!(resumed.snapshot(), dec.snapshot());
+    }
+
+    /// Decisions that do not fit the mission are refused and change
+    /// nothing.
+    #[test]
+    fn bad_decisions_are_refused_without_effect() {
+        let s = setup(2);
+        let mut dec = decider(&s, 2);
+        let mut exe = Mission::executor(
+            &s.sc,
+            PlanRevision::from_outcome(&s.pb, &s.off, 1),
+            labels(2),
+        );
+        // Find the first accepted decision.
+        let (alert, d) = 'found: loop {
+            assert!(!dec.is_over(), "no accepted alert");
+            for a in dec.due_in_order(&s.sc.alerts) {
+                let d = dec.decide(&a).unwrap();
+                if d.record.accepted() {
+                    break 'found (a, d);
+                }
+                exe.apply(&a, &d).unwrap();
+            }
+            dec.advance();
+            exe.advance();
+        };
+        let before = exe.snapshot();
+
+        let mut late = d.clone();
+        late.record.slot = exe.slot() + 1;
+        assert!(matches!(
+            exe.apply(&alert, &late),
+            Err(MissionError::WrongBoundary { .. })
+        ));
+        let mut missing = d.clone();
+        missing.updates.pop();
+        assert!(matches!(
+            exe.apply(&alert, &missing),
+            Err(MissionError::MissingPath { .. })
+        ));
+        let mut stranger = d.clone();
+        stranger.updates[0].uav = UavId(s.sc.uavs.len() as u32 - 1);
+        if !d.updates.iter().any(|u| u.uav == stranger.updates[0].uav) {
+            assert!(matches!(
+                exe.apply(&alert, &stranger),
+                Err(MissionError::NotInGroup { .. })
+            ));
+        }
+        // Rewriting a flown segment: move the first segment's start.
+        let mut rewrite = d.clone();
+        if let Some(seg) = rewrite.updates[0].segments.first_mut() {
+            seg.from[0] += 10.0;
+        }
+        if exe.slot() > s.sc.params.t0 {
+            assert!(matches!(
+                exe.apply(&alert, &rewrite),
+                Err(MissionError::Update { .. })
+            ));
+        }
+        assert_eq!(
+            exe.snapshot(),
+            before,
+            "a refused decision changed the state"
+        );
+
+        exe.apply(&alert, &d).unwrap();
+        assert!(matches!(
+            exe.apply(&alert, &d),
+            Err(MissionError::Duplicate { .. })
+        ));
+        let mut no_decider = Mission::executor(
+            &s.sc,
+            PlanRevision::from_outcome(&s.pb, &s.off, 1),
+            labels(2),
+        );
+        assert!(matches!(
+            no_decider.decide(&alert),
+            Err(MissionError::NoDecider)
+        ));
+    }
+}
