@@ -10,6 +10,7 @@ use fortune_model::presets::{self, Preset};
 use fortune_model::validate::validate;
 use fortune_plan::decoder::{Decoder, DecoderConfig, Scratch};
 use fortune_plan::opt::Stopping;
+use fortune_plan::route::build_plan;
 use fortune_plan::{Method, Problem, decoder_config};
 use proptest::prelude::*;
 
@@ -21,7 +22,7 @@ fn check_decoded(sc: &Scenario, problem: &Problem, config: DecoderConfig, priori
     let dec = Decoder::new(problem, config);
     let mut scratch = Scratch::default();
     let d = dec.decode(priority, &mut scratch);
-    let plan = dec.build_plan(&d, "test", None);
+    let plan = build_plan(problem, &d, "test", None);
     plan.check(sc)
         .expect("decoder plans are structurally valid");
     let v = validate(sc, &plan);

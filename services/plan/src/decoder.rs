@@ -13,9 +13,7 @@
 //! fleet cannot complete is left out: partial collection earns nothing.
 
 use crate::problem::Problem;
-use crate::route::Route;
-use fortune_model::plan::{Plan, UavPlan};
-use fortune_model::{Target, UavId};
+use fortune_model::Target;
 
 /// In which order tasks are considered.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -413,22 +411,6 @@ impl<'a> Decoder<'a> {
             o.fitness = fitness;
         }
         fitness
-    }
-
-    /// The executable plan of a decoded schedule.
-    pub fn build_plan(&self, d: &Decoded, method: &str, seed: Option<u64>) -> Plan {
-        let pb = self.problem;
-        let mut plan = Plan::new(&pb.scenario, method, seed);
-        for r in Route::from_decoded(pb, d) {
-            let segments = r.segments(pb);
-            if !segments.is_empty() {
-                plan.uavs.push(UavPlan {
-                    uav: UavId(r.uav as u32),
-                    segments,
-                });
-            }
-        }
-        plan
     }
 }
 

@@ -6,10 +6,14 @@
 //!
 //! ```text
 //! Scenario + tasks ──Problem::new──▶ Problem (precomputed legs)
-//!        priority ──Decoder::decode──▶ Decoded (fitness = R_net) ──build_plan──▶ Plan
+//!        priority ──Decoder::decode──▶ Decoded (fitness = R_net) ──route::build_plan──▶ Plan
 //! Optimizer (es2a | ssa | ga | pso) searches priorities; disg and pureon
 //! decode once with a fixed task order.
 //! ```
+//!
+//! Modules depend in one direction: `leg` ← `problem` ← `decoder` ← `route`
+//! (a route is built from a decoded schedule; the decoder knows nothing of
+//! routes), and `opt` knows nothing of planning at all.
 
 pub mod decoder;
 pub mod leg;
@@ -169,7 +173,7 @@ pub fn run(
         (Vec::new(), 1, 0, Vec::new())
     };
     let decoded = decoder.decode(&priority, &mut scratch);
-    let plan = decoder.build_plan(&decoded, method.name(), Some(seed));
+    let plan = route::build_plan(problem, &decoded, method.name(), Some(seed));
     PlanOutcome {
         method,
         fitness: decoded.fitness,

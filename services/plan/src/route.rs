@@ -8,8 +8,8 @@
 use crate::decoder::Decoded;
 use crate::leg::LegEnd;
 use crate::problem::{Leg, Problem, Stop};
-use fortune_model::plan::{Segment, SegmentKind};
-use fortune_model::{AlertId, Target};
+use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
+use fortune_model::{AlertId, Target, UavId};
 
 /// Where a UAV can be between legs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -371,6 +371,22 @@ impl Route {
         push_leg(&mut segs, prev, self.end_place(pb), home_speed, home_depart);
         segs
     }
+}
+
+/// The executable plan of a decoded offline schedule, labelled with the
+/// method and seed that produced it. UAVs that never fly are left out.
+pub fn build_plan(pb: &Problem, d: &Decoded, method: &str, seed: Option<u64>) -> Plan {
+    let mut plan = Plan::new(&pb.scenario, method, seed);
+    for r in Route::from_decoded(pb, d) {
+        let segments = r.segments(pb);
+        if !segments.is_empty() {
+            plan.uavs.push(UavPlan {
+                uav: UavId(r.uav as u32),
+                segments,
+            });
+        }
+    }
+    plan
 }
 
 /// Where a leg ends at a place: hovering, or on the ground at a depot.
