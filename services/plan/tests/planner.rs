@@ -1,4 +1,4 @@
-//! Integration tests: the Module B planner. Every decoded plan must pass the
+//! Integration tests of fortune-plan (Module B). Every decoded plan must pass the
 //! independent validator with no violation, and the decoder's fitness must
 //! equal the evaluator's `R_net` of the plan it builds — over random
 //! scenarios (preset seeds, batteries, take-off slots) and random priority
