@@ -5,6 +5,7 @@ use crate::{bad, read_text};
 use anyhow::Result;
 use clap::{Args, Subcommand, ValueEnum};
 use fortune_forecast::Forecaster;
+use fortune_forecast::scenario::PoiWindows;
 use fortune_model::{Scenario, Task};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -56,6 +57,21 @@ pub fn planning_tasks(
     choice: Option<ForecastChoice>,
     models: Option<&Path>,
 ) -> Result<(Vec<Task>, String)> {
+    let (windows, from) = planning_windows(sc, choice, models)?;
+    let tasks = match windows {
+        Some(w) => sc.tasks_with_windows(&w),
+        None => sc.offline_tasks(),
+    };
+    Ok((tasks, from))
+}
+
+/// The forecast Type-II windows to plan on (`None`: the true windows) as
+/// [`planning_tasks`] chooses them, and the name of what produced them.
+pub fn planning_windows(
+    sc: &Scenario,
+    choice: Option<ForecastChoice>,
+    models: Option<&Path>,
+) -> Result<(Option<Vec<PoiWindows>>, String)> {
     let has_history = has_histories(sc);
     let choice = match choice {
         Some(c) => c,
@@ -70,11 +86,11 @@ pub fn planning_tasks(
         )));
     }
     let Some(f) = forecaster(choice, models)? else {
-        return Ok((sc.offline_tasks(), "oracle".into()));
+        return Ok((None, "oracle".into()));
     };
     let windows = fortune_forecast::forecast_windows(sc, f.as_ref())
         .map_err(|e| bad(format!("forecast failed: {e}")))?;
-    Ok((sc.tasks_with_windows(&windows), choice.name().into()))
+    Ok((Some(windows), choice.name().into()))
 }
 
 #[derive(Args)]

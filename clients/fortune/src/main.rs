@@ -12,11 +12,11 @@ mod up;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
-use fortune_model::Scenario;
 use fortune_model::evaluate::{self, Evaluation};
 use fortune_model::plan::Plan;
 use fortune_model::presets::{self, BaselData, Preset};
 use fortune_model::validate::{self, Violation};
+use fortune_model::{Scenario, Task};
 use fortune_plan::opt::Stopping;
 use fortune_plan::{Method, Problem};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -543,19 +543,31 @@ pub fn progress_bar(total: u64, label: &str) -> ProgressBar {
     pb
 }
 
+/// The tasks `method` plans on ([`fortune_plan::planning_tasks`]) and what
+/// produced their windows.
+fn method_tasks(
+    sc: &Scenario,
+    method: Method,
+    choice: Option<forecast::ForecastChoice>,
+    models: Option<&Path>,
+) -> Result<(Vec<Task>, String)> {
+    if !method.sees_forecast() {
+        // A forecast it would not look at is not computed (nor required).
+        let tasks = fortune_plan::planning_tasks(sc, method, None);
+        return Ok((tasks, "true windows, revealed at activation".into()));
+    }
+    let (windows, from) = forecast::planning_windows(sc, choice, models)?;
+    Ok((
+        fortune_plan::planning_tasks(sc, method, windows.as_deref()),
+        from,
+    ))
+}
+
 fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let stop = stopping(a.budget, a.generations)?;
     let pool = thread_pool(a.threads)?;
-    // PureOn knows nothing in advance: it reacts to the real activations.
-    let (tasks, windows_from) = if a.method == Method::Pureon {
-        (
-            sc.offline_tasks(),
-            "true windows, revealed at activation".to_string(),
-        )
-    } else {
-        forecast::planning_tasks(&sc, a.forecast, a.models.as_deref())?
-    };
+    let (tasks, windows_from) = method_tasks(&sc, a.method, a.forecast, a.models.as_deref())?;
     let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let pb = progress_bar(stop.max_calls, a.method.name());
     let out = pool.install(|| {

@@ -11,6 +11,9 @@
 //! decode once with a fixed task order.
 //! ```
 //!
+//! [`Method`] is the registry of the offline methods: its optimizer, its
+//! decoder configuration and which windows it plans on.
+//!
 //! Modules depend in one direction: `leg` ← `problem` ← `decoder` ← `route`
 //! (a route is built from a decoded schedule; the decoder knows nothing of
 //! routes), and `opt` knows nothing of planning at all.
@@ -23,7 +26,8 @@ pub mod route;
 
 use decoder::{Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch};
 use fortune_model::plan::Plan;
-use opt::{Fitness, GenStats, Stopping};
+use fortune_model::{PoiId, Scenario, Task};
+use opt::{Es2a, Fitness, Ga, GenStats, Optimizer, Pso, Ssa, Stopping};
 pub use problem::{Problem, ProblemError};
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
@@ -68,6 +72,34 @@ impl Method {
     pub fn is_population(self) -> bool {
         matches!(self, Method::Es2a | Method::Ssa | Method::Ga | Method::Pso)
     }
+
+    /// The optimizer of a population method with its default parameters
+    /// and its generation horizon `G_max` fitted to `stop`; `None` for the
+    /// fixed-order methods, which decode once.
+    pub fn optimizer(self, stop: &Stopping) -> Option<Box<dyn Optimizer + Send + Sync>> {
+        match self {
+            Method::Es2a => {
+                let mut es2a = Es2a::default();
+                es2a.g_max = horizon(stop, es2a.population);
+                Some(Box::new(es2a))
+            }
+            Method::Ssa => {
+                let mut ssa = Ssa::default();
+                ssa.iter_max = horizon(stop, ssa.population);
+                Some(Box::new(ssa))
+            }
+            Method::Ga => Some(Box::new(Ga::default())),
+            Method::Pso => Some(Box::new(Pso::default())),
+            Method::Disg | Method::Pureon => None,
+        }
+    }
+
+    /// Does the method plan on forecast windows when a forecast is given?
+    /// PureOn-DistG does not: it knows nothing in advance and only reacts to
+    /// the real activations, so it plans on the true windows.
+    pub fn sees_forecast(self) -> bool {
+        !matches!(self, Method::Pureon)
+    }
 }
 
 impl fmt::Display for Method {
@@ -83,9 +115,33 @@ impl FromStr for Method {
             .into_iter()
             .find(|m| m.name() == s)
             .ok_or_else(|| {
-                format!("unknown method '{s}' (expected one of es2a, ssa, ga, pso, disg, pureon)")
+                let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                format!(
+                    "unknown method '{s}' (expected one of {})",
+                    names.join(", ")
+                )
             })
     }
+}
+
+/// The Type-II windows of a forecast, per PoI (as
+/// [`Scenario::tasks_with_windows`] takes them).
+pub type Windows = [(PoiId, Vec<[u32; 2]>)];
+
+/// The tasks `method` plans on: the forecast windows when a forecast is
+/// given and the method sees forecasts ([`Method::sees_forecast`]), else the
+/// scenario's true windows.
+pub fn planning_tasks(sc: &Scenario, method: Method, forecast: Option<&Windows>) -> Vec<Task> {
+    match forecast {
+        Some(windows) if method.sees_forecast() => sc.tasks_with_windows(windows),
+        _ => sc.offline_tasks(),
+    }
+}
+
+/// `G_max` for a run under `stop`: the generation limit (ES²A's discoverer
+/// shrink and SSA's producer step are scheduled over it).
+fn horizon(stop: &Stopping, _population: usize) -> u32 {
+    stop.max_generations
 }
 
 /// The decoder as an optimizer's fitness: `R_net` of the decoded plan.
@@ -152,25 +208,27 @@ pub fn run(
     let start = Instant::now();
     let decoder = Decoder::new(problem, decoder_config(method));
     let mut scratch = Scratch::default();
-    let (priority, calls, generations, trace) = if method.is_population()
-        && !problem.tasks.is_empty()
-    {
-        let opt = opt::by_name(method.name()).expect("every population method has an optimizer");
-        let fit = DecoderFitness {
-            decoder: Decoder::new(problem, decoder_config(method)),
-        };
-        // The GA re-evaluates only its offspring (elites keep their fitness),
-        // so a generation costs fewer calls; let the call budget bind so it
-        // gets the same number of decoder calls as the others.
-        let mut stop = stop.clone();
-        if method == Method::Ga {
-            stop.max_generations = u32::MAX;
-        }
-        let r = opt.run(&fit, &stop, seed, on_generation);
-        (r.best, r.calls, r.generations, r.trace)
-    } else {
+    let searched = method
+        .optimizer(stop)
+        .filter(|_| !problem.tasks.is_empty())
+        .map(|opt| {
+            let fit = DecoderFitness {
+                decoder: Decoder::new(problem, decoder_config(method)),
+            };
+            // The GA re-evaluates only its offspring (elites keep their
+            // fitness), so a generation costs fewer calls; let the call
+            // budget bind so it gets the same number of decoder calls as the
+            // others.
+            let mut stop = stop.clone();
+            if method == Method::Ga {
+                stop.max_generations = u32::MAX;
+            }
+            opt.run(&fit, &stop, seed, on_generation)
+        });
+    let (priority, calls, generations, trace) = match searched {
+        Some(r) => (r.best, r.calls, r.generations, r.trace),
         // Fixed order: one decode (the task order does not depend on it).
-        (Vec::new(), 1, 0, Vec::new())
+        None => (Vec::new(), 1, 0, Vec::new()),
     };
     let decoded = decoder.decode(&priority, &mut scratch);
     let plan = route::build_plan(problem, &decoded, method.name(), Some(seed));
@@ -184,5 +242,40 @@ pub fn run(
         trace,
         runtime: start.elapsed(),
         priority,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::opt::testkit;
+
+    /// The registry builds each population method's own algorithm with its
+    /// documented defaults: under the default stopping rule its optimizer
+    /// runs exactly like the algorithm's `Default` configuration, and only
+    /// the population methods have one.
+    #[test]
+    fn each_method_constructs_its_own_optimizer() {
+        let f = testkit::Rastrigin::new(6);
+        let stop = Stopping::default();
+        for method in Method::ALL {
+            let Some(opt) = method.optimizer(&stop) else {
+                assert!(!method.is_population(), "{method} has no optimizer");
+                continue;
+            };
+            assert!(method.is_population(), "{method} should decode once");
+            let own: Box<dyn Optimizer> = match method {
+                Method::Es2a => Box::new(Es2a::default()),
+                Method::Ssa => Box::new(Ssa::default()),
+                Method::Ga => Box::new(Ga::default()),
+                Method::Pso => Box::new(Pso::default()),
+                Method::Disg | Method::Pureon => unreachable!("no optimizer"),
+            };
+            let got = testkit::run(opt.as_ref(), &f, &stop, 3);
+            let want = testkit::run(own.as_ref(), &f, &stop, 3);
+            assert_eq!(got.method, method.name());
+            assert_eq!(got.best, want.best, "{method}");
+            assert_eq!(got.trace, want.trace, "{method}");
+        }
     }
 }

@@ -1,8 +1,9 @@
-//! Integration tests of fortune-plan (Module B). Every decoded plan must pass the
-//! independent validator with no violation, and the decoder's fitness must
-//! equal the evaluator's `R_net` of the plan it builds — over random
-//! scenarios (preset seeds, batteries, take-off slots) and random priority
-//! vectors. Same seed ⇒ same plan on 1 and 2 threads.
+//! Integration tests of fortune-plan (Module B). Every decoded plan must
+//! pass the independent validator with no violation, and the decoder's
+//! fitness must equal the evaluator's `R_net` of the plan it builds — over
+//! random scenarios (preset seeds, batteries, take-off slots) and random
+//! priority vectors. Same seed ⇒ same plan on 1 and 2 threads. ES²A must
+//! beat random search; only PureOn ignores forecast windows.
 
 use fortune_model::Scenario;
 use fortune_model::evaluate::evaluate;
@@ -11,8 +12,10 @@ use fortune_model::validate::validate;
 use fortune_plan::decoder::{Decoder, DecoderConfig, Scratch};
 use fortune_plan::opt::Stopping;
 use fortune_plan::route::build_plan;
-use fortune_plan::{Method, Problem, decoder_config};
+use fortune_plan::{Method, Problem, decoder_config, planning_tasks};
 use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 fn scenario(preset: Preset, seed: u64) -> Scenario {
     presets::generate(preset, seed, None).expect("preset generates")
@@ -152,22 +155,51 @@ fn same_seed_same_plan_on_one_and_two_threads() {
     }
 }
 
+/// Best decoder fitness (ES²A's decoder) of `calls` uniform random priority
+/// vectors: what a search without any update rule finds.
+fn random_search(problem: &Problem, calls: u64, seed: u64) -> f64 {
+    let dec = Decoder::new(problem, DecoderConfig::ES2A);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut scratch = Scratch::default();
+    let mut x = vec![0.0; problem.tasks.len()];
+    (0..calls)
+        .map(|_| {
+            x.iter_mut().for_each(|v| *v = rng.random());
+            dec.fitness(&x, &mut scratch)
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 #[test]
-fn es2a_improves_on_its_initial_population() {
+fn es2a_beats_its_initial_population_and_random_search() {
+    // On the stress preset random priorities leave a wide gap to good plans:
+    // ES²A's moves must close part of it, where its initial population and
+    // random search at the same number of decoder calls do not.
     let sc = scenario(Preset::Stress, 4);
     let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
     let stop = Stopping {
         max_calls: 3000,
         ..Stopping::default()
     };
-    let out = fortune_plan::run(&problem, Method::Es2a, 1, &stop, &mut |_| {});
-    let first = out.trace.first().unwrap().best;
-    let last = out.trace.last().unwrap().best;
-    assert!(last >= first);
-    assert_eq!(last, out.fitness);
-    // Monotone historical best.
-    for w in out.trace.windows(2) {
-        assert!(w[1].best >= w[0].best);
+    for seed in 1..=3 {
+        let out = fortune_plan::run(&problem, Method::Es2a, seed, &stop, &mut |_| {});
+        let initial = out.trace[0].best;
+        let random = random_search(&problem, out.decoder_calls, seed);
+        eprintln!(
+            "seed {seed}: initial {initial:.4}, random search {random:.4}, ES²A {:.4}",
+            out.fitness
+        );
+        assert!(
+            out.fitness > initial,
+            "seed {seed}: ES²A {} never improved on its initial population",
+            out.fitness
+        );
+        assert!(
+            out.fitness > random,
+            "seed {seed}: ES²A {} no better than random search {random} at {} calls",
+            out.fitness,
+            out.decoder_calls
+        );
     }
 }
 
@@ -219,4 +251,42 @@ fn forecast_windows_replace_only_type_ii_tasks() {
         ev.off_f2 <= out.fitness + 1e-9,
         "true-window score cannot beat the planner's own estimate here"
     );
+}
+
+#[test]
+fn only_pureon_plans_on_the_true_windows_under_a_forecast() {
+    use fortune_model::PoiKind;
+    let sc = scenario(Preset::City, 1);
+    // A forecast that is wrong everywhere: every Type-II window shifted.
+    let forecast: Vec<_> = sc
+        .pois
+        .iter()
+        .filter(|p| p.kind == PoiKind::TypeII)
+        .map(|p| {
+            (
+                p.id,
+                p.windows.iter().map(|[s, e]| [s + 7, e + 7]).collect(),
+            )
+        })
+        .collect();
+    let truth = sc.offline_tasks();
+    let forecast_tasks = sc.tasks_with_windows(&forecast);
+    assert_ne!(forecast_tasks, truth);
+    for method in Method::ALL {
+        let want = if method == Method::Pureon {
+            &truth
+        } else {
+            &forecast_tasks
+        };
+        assert_eq!(
+            &planning_tasks(&sc, method, Some(&forecast)),
+            want,
+            "{method} with a forecast"
+        );
+        assert_eq!(
+            planning_tasks(&sc, method, None),
+            truth,
+            "{method} without one"
+        );
+    }
 }

@@ -30,6 +30,10 @@ use rand_chacha::ChaCha8Rng;
 pub struct Es2a {
     /// Population size `N` (50).
     pub population: usize,
+    /// Generation horizon `G_max` of the discoverers' shrink
+    /// `exp(−(g+1)/G_max)` (300, the paper's generations). An algorithm
+    /// parameter, not a stopping rule: the run stops on its [`Stopping`].
+    pub g_max: u32,
     /// Discoverer ratio `ρ` (0.2).
     pub discoverer_ratio: f64,
     /// Alarm (warning) threshold `S_st` (0.7).
@@ -53,6 +57,7 @@ impl Default for Es2a {
     fn default() -> Self {
         Self {
             population: 50,
+            g_max: 300,
             discoverer_ratio: 0.2,
             alarm: 0.7,
             discoverer_eps: 0.1,
@@ -134,7 +139,7 @@ impl Optimizer for Es2a {
 
         let n_disc = ((self.discoverer_ratio * n as f64).floor() as usize).min(n);
         let tau = (1.0 + self.discoverer_ratio) * n as f64 / 2.0;
-        let g_max = f64::from(stop.max_generations);
+        let g_max = f64::from(self.g_max);
 
         while run.may_continue(stop, n as u64) {
             let g = run.generations; // the paper's g: generations completed

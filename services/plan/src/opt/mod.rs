@@ -4,6 +4,11 @@
 //! [`Stopping`] rule, and return a [`RunResult`] with the best vector, the
 //! per-generation trace, the number of fitness calls and the runtime.
 //!
+//! Algorithm parameters (population size, step sizes, the generation
+//! horizon ES²A and SSA schedule their steps over) live in each optimizer's
+//! struct; [`Stopping`] only says when to stop. Changing when a run stops
+//! does not change the algorithm it runs.
+//!
 //! Determinism: every random draw comes from RNGs derived from the run's
 //! seed; fitness is evaluated in parallel with rayon but is a pure function,
 //! so results are identical for any thread count.
@@ -18,28 +23,13 @@ pub mod levy;
 pub mod pso;
 pub mod ssa;
 #[cfg(test)]
-mod testkit;
+pub(crate) mod testkit;
 mod util;
 
 pub use es2a::Es2a;
 pub use ga::Ga;
 pub use pso::Pso;
 pub use ssa::Ssa;
-
-/// The population methods sharing one call budget (SPEC §3), by CLI name.
-pub const POPULATION_METHODS: [&str; 4] = ["es2a", "ssa", "ga", "pso"];
-
-/// The default-configured optimizer called `name` (one of
-/// [`POPULATION_METHODS`]), or `None`.
-pub fn by_name(name: &str) -> Option<Box<dyn Optimizer + Send + Sync>> {
-    match name {
-        "es2a" => Some(Box::new(Es2a::default())),
-        "ssa" => Some(Box::new(Ssa::default())),
-        "ga" => Some(Box::new(Ga::default())),
-        "pso" => Some(Box::new(Pso::default())),
-        _ => None,
-    }
-}
 
 /// What is being maximised. Must be pure (same input ⇒ same output) and
 /// thread-safe.
@@ -227,20 +217,5 @@ impl Tracker {
 impl Default for Tracker {
     fn default() -> Self {
         Self::new()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn by_name_knows_every_population_method() {
-        for name in POPULATION_METHODS {
-            let opt = by_name(name).unwrap_or_else(|| panic!("{name} missing"));
-            assert_eq!(opt.name(), name);
-        }
-        assert!(by_name("disg").is_none());
-        assert!(by_name("").is_none());
     }
 }

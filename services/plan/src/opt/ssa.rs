@@ -53,6 +53,10 @@ use rand_chacha::ChaCha8Rng;
 pub struct Ssa {
     /// Population size `N` (50).
     pub population: usize,
+    /// `iter_max` of the producers' step `exp(−i/(α·iter_max))` (300). An
+    /// algorithm parameter, not a stopping rule: the run stops on its
+    /// [`Stopping`].
+    pub iter_max: u32,
     /// Producer fraction `PD` (0.2).
     pub producers: f64,
     /// Safety threshold `ST` (0.8).
@@ -65,6 +69,7 @@ impl Default for Ssa {
     fn default() -> Self {
         Self {
             population: 50,
+            iter_max: 300,
             producers: 0.2,
             st: 0.8,
             sd: 0.2,
@@ -100,7 +105,7 @@ impl Optimizer for Ssa {
 
         let n_prod = ((self.producers * n as f64).floor() as usize).clamp(1, n);
         let n_vig = ((self.sd * n as f64).floor() as usize).min(n);
-        let iter_max = f64::from(stop.max_generations);
+        let iter_max = f64::from(self.iter_max);
         let half = n as f64 / 2.0;
 
         while run.may_continue(stop, n as u64) {
