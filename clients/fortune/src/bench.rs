@@ -5,7 +5,8 @@
 use crate::bad;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use serde_json::{Value, json};
+use fortune_lab::report::{AlertsRun, BenchAlertsReport, LatencyTarget, Machine};
+use serde_json::Value;
 use std::path::PathBuf;
 use std::process::{Command, ExitCode, Stdio};
 
@@ -93,7 +94,7 @@ fn forward(bin: &str, sub: &str, f: Forward) -> Result<ExitCode> {
     Ok(ExitCode::from(st.code().unwrap_or(1).clamp(0, 255) as u8))
 }
 
-fn machine() -> Value {
+fn machine() -> Machine {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|t| {
@@ -103,11 +104,16 @@ fn machine() -> Value {
                 .map(|s| s.trim().to_string())
         })
         .unwrap_or_default();
-    json!({
-        "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
-        "cpu": cpu,
-        "kernel": std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default().trim(),
-    })
+    Machine {
+        cpus: std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+        cpu,
+        kernel: std::fs::read_to_string("/proc/sys/kernel/osrelease")
+            .unwrap_or_default()
+            .trim()
+            .to_string(),
+    }
 }
 
 fn alerts(a: AlertsArgs) -> Result<ExitCode> {
@@ -179,47 +185,51 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
             // Decision capacity of one adjuster: 1 / mean compute time.
             let mean_compute_us = mean_compute(inj);
             let utilisation = rate * mean_compute_us * 1e-6;
-            rows.push(json!({
-                "preset": preset.name(),
-                "uavs": sc.uavs.len(),
-                "rate_per_s": rate,
-                "achieved_rate_per_s": achieved,
-                "duration_s": a.duration_s,
-                "speedup": speedup,
-                "spin_us": a.spin_us,
-                "sent": inj["sent"],
-                "decided": inj["decided"],
-                "missing": inj["missing"],
-                "duplicates": inj["duplicates"],
-                "accepted": inj["accepted"],
-                "rejected": inj["rejected"],
-                "latency_us": inj["latency_us"],
-                "transport_us": inj["transport_us"],
-                "compute_us": inj["compute_us"],
-                "mean_compute_us": mean_compute_us,
-                "adjuster_utilisation": utilisation,
-                "saturated": utilisation >= 0.8,
-            }));
+            rows.push(AlertsRun {
+                preset: preset.name(),
+                uavs: sc.uavs.len(),
+                rate_per_s: rate,
+                achieved_rate_per_s: achieved,
+                duration_s: a.duration_s,
+                speedup,
+                spin_us: a.spin_us,
+                sent: inj["sent"].clone(),
+                decided: inj["decided"].clone(),
+                missing: inj["missing"].clone(),
+                duplicates: inj["duplicates"].clone(),
+                accepted: inj["accepted"].clone(),
+                rejected: inj["rejected"].clone(),
+                latency_us: inj["latency_us"].clone(),
+                transport_us: inj["transport_us"].clone(),
+                compute_us: inj["compute_us"].clone(),
+                mean_compute_us,
+                adjuster_utilisation: utilisation,
+                saturated: utilisation >= 0.8,
+            });
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
     print_table(&rows);
     let target = rows
         .iter()
-        .find(|r| r["preset"] == "s3" && r["rate_per_s"] == 100.0)
+        .find(|r| r.preset == "s3" && r.rate_per_s == 100.0)
         .map(|r| {
-            let p99 = r["latency_us"]["all"]["p99"].as_f64().unwrap_or(f64::NAN);
-            json!({"what": "p99 <= 1000 us at 100 alerts/s on s3", "p99_us": p99, "met": p99 <= 1000.0})
+            let p99 = r.latency_us["all"]["p99"].as_f64().unwrap_or(f64::NAN);
+            LatencyTarget {
+                what: "p99 <= 1000 us at 100 alerts/s on s3",
+                p99_us: p99,
+                met: p99 <= 1000.0,
+            }
         });
-    let lost: u64 = rows
-        .iter()
-        .map(|r| r["missing"].as_u64().unwrap_or(0))
-        .sum();
+    let lost: u64 = rows.iter().map(|r| r.missing.as_u64().unwrap_or(0)).sum();
     if a.json {
-        println!(
-            "{}",
-            json!({"machine": machine(), "alerts": rows, "target": target, "lost_alerts": lost})
-        );
+        let report = BenchAlertsReport {
+            machine: machine(),
+            alerts: rows,
+            target,
+            lost_alerts: lost,
+        };
+        println!("{}", serde_json::to_string(&report)?);
     }
     Ok(if lost == 0 {
         ExitCode::SUCCESS
@@ -243,7 +253,7 @@ fn mean_compute(inj: &Value) -> f64 {
     if den > 0.0 { num / den } else { 0.0 }
 }
 
-fn print_table(rows: &[Value]) {
+fn print_table(rows: &[AlertsRun]) {
     eprintln!(
         "\n{:<6} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
         "preset",
@@ -260,7 +270,7 @@ fn print_table(rows: &[Value]) {
         "util"
     );
     for r in rows {
-        let l = &r["latency_us"]["all"];
+        let l = &r.latency_us["all"];
         let f = |v: &Value| {
             v.as_f64()
                 .map(|x| format!("{x:.0}"))
@@ -268,18 +278,19 @@ fn print_table(rows: &[Value]) {
         };
         eprintln!(
             "{:<6} {:>8} {:>9.1} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8.2}",
-            r["preset"].as_str().unwrap_or(""),
-            r["rate_per_s"],
-            r["achieved_rate_per_s"].as_f64().unwrap_or(0.0),
-            r["missing"],
+            r.preset,
+            // As JSON printed it: an integral rate without a fraction.
+            Value::from(r.rate_per_s),
+            r.achieved_rate_per_s,
+            r.missing,
             f(&l["p50"]),
             f(&l["p99"]),
             f(&l["p999"]),
             f(&l["max"]),
-            f(&r["latency_us"]["accepted"]["p99"]),
-            f(&r["latency_us"]["rejected"]["p99"]),
-            format!("{:.0}", r["mean_compute_us"].as_f64().unwrap_or(0.0)),
-            r["adjuster_utilisation"].as_f64().unwrap_or(0.0),
+            f(&r.latency_us["accepted"]["p99"]),
+            f(&r.latency_us["rejected"]["p99"]),
+            format!("{:.0}", r.mean_compute_us),
+            r.adjuster_utilisation,
         );
     }
 }

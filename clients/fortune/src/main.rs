@@ -3,24 +3,32 @@
 //!
 //! Exit codes: 0 success; 1 `validate` found violations; 2 bad input (the
 //! message says what is wrong and where); 3 an internal failure.
+//!
+//! The binary parses arguments, calls the libraries (the evaluation lives in
+//! `fortune-lab`) and maps their errors to exit codes.
 
 mod bench;
 mod experiment;
-mod figures;
 mod forecast;
+mod plot;
 mod up;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
+use fortune_lab::UserError;
+use fortune_lab::inputs;
+use fortune_lab::report::{
+    EvaluateReport, EvaluationSummary, MissionReport, MissionSummary, PlanReport, ScenarioCheck,
+    ValidateReport,
+};
 use fortune_model::Scenario;
-use fortune_model::evaluate::{self, Evaluation};
+use fortune_model::evaluate;
 use fortune_model::plan::Plan;
-use fortune_model::presets::{self, BaselData, Preset};
+use fortune_model::presets::Preset;
 use fortune_model::validate::{self, Violation};
 use fortune_plan::opt::Stopping;
 use fortune_plan::{Method, Problem};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde_json::json;
 use std::fmt;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -95,7 +103,7 @@ enum Cmd {
     /// Draw figures (PNG and SVG): `plot mission RECORD --scenario FILE -o DIR` draws the 3D
     /// paths and the altitude over time of the four UAVs with the most collecting time.
     #[command(after_help = UNITS)]
-    Plot(figures::PlotArgs),
+    Plot(plot::PlotArgs),
     /// Module A: evaluate the forecasters on the Basel test split (`forecast eval`).
     #[command(after_help = UNITS)]
     Forecast(forecast::ForecastArgs),
@@ -125,7 +133,7 @@ struct MissionArgs {
     /// Type-II windows the offline planner sees (default: transformer when the scenario carries
     /// observation histories, else oracle); the mission is always scored on the true windows.
     #[arg(long, value_enum)]
-    forecast: Option<forecast::ForecastChoice>,
+    forecast: Option<fortune_forecast::ForecasterKind>,
     /// Folder with transformer.onnx / lstm.onnx (default: the embedded models).
     #[arg(long)]
     models: Option<PathBuf>,
@@ -225,7 +233,7 @@ struct PlanArgs {
     /// (default: transformer when the scenario carries observation histories, else oracle).
     /// Plans are always scored on the true windows.
     #[arg(long, value_enum)]
-    forecast: Option<forecast::ForecastChoice>,
+    forecast: Option<fortune_forecast::ForecasterKind>,
     /// Folder with transformer.onnx / lstm.onnx (default: the models embedded in the binary).
     #[arg(long)]
     models: Option<PathBuf>,
@@ -248,6 +256,15 @@ impl std::error::Error for BadInput {}
 
 pub fn bad(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(BadInput(msg.into()))
+}
+
+/// A library error as the binary reports it: the user's mistakes exit 2.
+pub fn lab_err<E: UserError + Send + Sync + 'static>(e: E) -> anyhow::Error {
+    if e.is_bad_input() {
+        bad(e.to_string())
+    } else {
+        anyhow::Error::new(e)
+    }
 }
 
 fn main() -> ExitCode {
@@ -282,7 +299,7 @@ fn main() -> ExitCode {
         Cmd::Bench(a) => bench::run(a),
         Cmd::Mission(a) => cmd_mission(a),
         Cmd::Forecast(a) => forecast::run(a),
-        Cmd::Plot(a) => figures::run_plot(a),
+        Cmd::Plot(a) => plot::run(a),
     };
     match r {
         Ok(code) => code,
@@ -298,57 +315,30 @@ fn main() -> ExitCode {
     }
 }
 
-pub fn read_text(path: &Path, what: &str) -> Result<String> {
-    std::fs::read_to_string(path)
-        .map_err(|e| bad(format!("cannot read {what} {}: {e}", path.display())))
+pub fn read_text(path: &Path, what: &'static str) -> Result<String> {
+    inputs::read_text(path, what).map_err(lab_err)
 }
 
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    let text = read_text(path, "scenario")?;
-    Scenario::from_json(&text)
-        .map_err(|e| bad(format!("{}: invalid scenario: {e}", path.display())))
+    inputs::load_scenario(path).map_err(lab_err)
 }
 
 fn load_plan(path: &Path, sc: &Scenario) -> Result<Plan> {
-    let text = read_text(path, "plan")?;
-    let plan = Plan::from_json(&text)
-        .map_err(|e| bad(format!("{}: invalid plan: {e}", path.display())))?;
-    plan.check(sc).map_err(|e| {
-        bad(format!(
-            "{}: plan does not fit the scenario: {e}",
-            path.display()
-        ))
-    })?;
-    Ok(plan)
+    inputs::load_plan(path, sc).map_err(lab_err)
 }
 
-pub fn write_text(path: &Path, text: &str, what: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    std::fs::write(path, text)
-        .map_err(|e| bad(format!("cannot write {what} {}: {e}", path.display())))
-}
-
-pub fn load_basel(dir: &Path) -> Result<BaselData> {
-    let series = read_text(&dir.join("series.csv"), "Basel series list")?;
-    let flows = read_text(&dir.join("flows_5min.csv"), "Basel flows")?;
-    BaselData::from_csv(&series, &flows).map_err(|e| bad(format!("{}: {e}", dir.display())))
+pub fn write_text(path: &Path, text: &str, what: &'static str) -> Result<()> {
+    inputs::write_text(path, text, what).map_err(lab_err)
 }
 
 pub fn generate(preset: Preset, seed: u64, observations: Option<&Path>) -> Result<Scenario> {
-    let data = match (preset, observations) {
-        (Preset::Basel, Some(dir)) => Some(load_basel(dir)?),
-        (Preset::Basel, None) => {
-            return Err(bad(
-                "--preset basel needs --observations DIR (a folder with series.csv and flows_5min.csv, \
-                 e.g. ../shared/data/basel-radar)",
-            ));
-        }
-        _ => None,
-    };
-    presets::generate(preset, seed, data.as_ref())
-        .map_err(|e| bad(format!("cannot generate {preset}: {e}")))
+    inputs::generate(preset, seed, observations).map_err(lab_err)
+}
+
+/// One JSON object on stdout.
+fn print_json<T: serde::Serialize>(report: &T) -> Result<()> {
+    println!("{}", serde_json::to_string(report)?);
+    Ok(())
 }
 
 fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
@@ -356,18 +346,8 @@ fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
         let text = read_text(&file, "scenario")?;
         return match Scenario::from_json(&text) {
             Ok(sc) => {
-                let summary = json!({
-                    "valid": true,
-                    "file": file.display().to_string(),
-                    "name": sc.name,
-                    "uavs": sc.uavs.len(),
-                    "pois": sc.pois.len(),
-                    "buildings": sc.buildings.len(),
-                    "offline_tasks": sc.n_offline_tasks(),
-                    "alerts": sc.alerts.len(),
-                });
                 if json {
-                    println!("{summary}");
+                    print_json(&ScenarioCheck::valid(file.display().to_string(), &sc))?;
                 } else {
                     println!(
                         "{}: valid scenario '{}' ({} UAVs, {} PoIs, {} offline tasks, {} alerts, {} buildings)",
@@ -384,10 +364,10 @@ fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
             }
             Err(e) => {
                 if json {
-                    println!(
-                        "{}",
-                        json!({"valid": false, "file": file.display().to_string(), "error": e.to_string()})
-                    );
+                    print_json(&ScenarioCheck::invalid(
+                        file.display().to_string(),
+                        e.to_string(),
+                    ))?;
                 }
                 eprintln!("{}: invalid scenario: {e}", file.display());
                 Ok(ExitCode::from(2))
@@ -418,33 +398,17 @@ fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn evaluation_json(ev: &Evaluation, violations: usize) -> serde_json::Value {
-    json!({
-        "off_f2": ev.off_f2,
-        "off_tcr": ev.off_tcr,
-        "f3tsr": ev.f3tsr,
-        "r_net": ev.r_net,
-        "r_plus": ev.r_plus,
-        "r_minus": ev.r_minus,
-        "violations": violations,
-        "tasks_type_i_ii": ev.tasks_type_i_ii,
-        "completed_type_i_ii": ev.completed_type_i_ii,
-        "tasks_type_iii": ev.tasks_type_iii,
-        "completed_type_iii": ev.completed_type_iii,
-        "energy_j": ev.energy_j,
-    })
-}
-
 fn cmd_evaluate(a: EvalArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let plan = load_plan(&a.plan, &sc)?;
     let ev = evaluate::evaluate(&sc, &plan);
     let violations = validate::validate(&sc, &plan).len();
     if a.json {
-        let mut v = evaluation_json(&ev, violations);
-        v["tasks"] = serde_json::to_value(&ev.tasks)?;
-        v["uavs"] = serde_json::to_value(&ev.uavs)?;
-        println!("{v}");
+        print_json(&EvaluateReport {
+            summary: EvaluationSummary::new(&ev, violations),
+            tasks: &ev.tasks,
+            uavs: &ev.uavs,
+        })?;
     } else {
         println!(
             "OffF2 {:.4}  OffTCR {}  R_net {:.4}  (R+ {:.4}, R− {:.4})",
@@ -496,7 +460,10 @@ fn cmd_validate(a: EvalArgs) -> Result<ExitCode> {
     let plan = load_plan(&a.plan, &sc)?;
     let v: Vec<Violation> = validate::validate(&sc, &plan);
     if a.json {
-        println!("{}", json!({"violations": v.len(), "list": v}));
+        print_json(&ValidateReport {
+            violations: v.len(),
+            list: &v,
+        })?;
     } else if v.is_empty() {
         println!("{}: no violations", a.plan.display());
     } else {
@@ -580,20 +547,21 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
         }
         write_text(path, &csv, "trace")?;
     }
-    let mut v = evaluation_json(&ev, violations.len());
-    v["method"] = json!(a.method.name());
-    v["seed"] = json!(a.seed);
-    v["scenario"] = json!(sc.name);
-    v["fitness"] = json!(out.fitness);
-    v["decoder_calls"] = json!(out.decoder_calls);
-    v["generations"] = json!(out.generations);
-    v["runtime_s"] = json!(out.runtime.as_secs_f64());
-    v["threads"] = json!(pool.current_num_threads());
-    v["forecast"] = json!(windows_from);
-    v["plan"] = json!(a.out.as_ref().map(|p| p.display().to_string()));
-    v["trace"] = json!(a.trace.as_ref().map(|p| p.display().to_string()));
     if a.json {
-        println!("{v}");
+        print_json(&PlanReport {
+            evaluation: EvaluationSummary::new(&ev, violations.len()),
+            method: a.method.name(),
+            seed: a.seed,
+            scenario: sc.name.clone(),
+            fitness: out.fitness,
+            decoder_calls: out.decoder_calls,
+            generations: out.generations,
+            runtime_s: out.runtime.as_secs_f64(),
+            threads: pool.current_num_threads(),
+            forecast: windows_from,
+            plan: a.out.as_ref().map(|p| p.display().to_string()),
+            trace: a.trace.as_ref().map(|p| p.display().to_string()),
+        })?;
     } else {
         println!(
             "{} on {}: OffF2 {:.4}, OffTCR {}, {} violations, {} decoder calls in {:.3} s",
@@ -676,23 +644,6 @@ pub fn load_alert_file(sc: &mut Scenario, path: &Path) -> Result<()> {
     Ok(())
 }
 
-pub fn mission_json(r: &fortune_fleet::mission::MissionRecord) -> serde_json::Value {
-    let m = &r.metrics;
-    let dec: Vec<f64> = r.timings.decisions.iter().map(|d| d.compute_us).collect();
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
-    json!({
-        "scenario": r.scenario, "offline": r.offline_method, "online": r.online_method, "seed": r.seed,
-        "off_f2": m.off_f2, "off_tcr": m.off_tcr, "f3tsr": m.f3tsr, "prc_nr": m.prc_nr,
-        "violations": m.violations, "alerts": m.alerts, "accepted": m.accepted,
-        "completed_type_iii": m.completed_type_iii, "decoder_calls": r.offline.decoder_calls,
-        "runtime_s": r.timings.offline_plan_s + r.timings.mission_s,
-        "decision_us_median": median(dec),
-    })
-}
-
 fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     let mut sc = load_scenario(&a.scenario)?;
     if let Some(path) = &a.alerts {
@@ -719,10 +670,11 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     if let Some(path) = &a.out {
         write_text(path, &rec.to_json(), "mission record")?;
     }
-    let mut v = mission_json(&rec);
-    v["forecast"] = json!(windows_from);
     if a.json {
-        println!("{v}");
+        print_json(&MissionReport {
+            mission: MissionSummary::new(&rec),
+            forecast: windows_from,
+        })?;
     } else {
         let m = &rec.metrics;
         println!(

@@ -4,14 +4,18 @@
 //! dies, and at the end prints the metrics of the mission record the fleet
 //! wrote (the same JSON as `fortune mission`).
 
-use crate::{bad, mission_json};
+use crate::bad;
 use anyhow::{Context, Result};
 use clap::Args;
 use fortune_fleet::mission::MissionRecord;
+use fortune_forecast::ForecasterKind;
 use fortune_interfaces::iceoryx2::prelude::*;
 use fortune_interfaces::{Deployment, Ports, phase, role, state};
-use serde_json::json;
-use std::collections::HashMap;
+use fortune_lab::report::{MissionSummary, UpReport};
+use fortune_services::args::{AdjustArgs, FleetArgs, ForecastArgs, PlanArgs};
+use fortune_services::common::CommonArgs;
+use std::collections::{BTreeMap, HashMap};
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
@@ -30,8 +34,8 @@ pub struct UpArgs {
     /// Type-II windows from: transformer, lstm, seasonal_naive, persistence,
     /// oracle. Default: transformer when every Type-II PoI has
     /// observations, else oracle.
-    #[arg(long)]
-    pub forecast: Option<String>,
+    #[arg(long, value_enum)]
+    pub forecast: Option<ForecasterKind>,
     /// Folder with transformer.onnx / lstm.onnx (default: embedded models).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
@@ -99,7 +103,7 @@ pub struct UpArgs {
 struct Proc {
     name: &'static str,
     role: u32,
-    args: Vec<String>,
+    args: Vec<OsString>,
     child: Option<Child>,
     restarts: u32,
 }
@@ -179,17 +183,10 @@ fn describe(st: std::process::ExitStatus) -> String {
 pub fn run(a: UpArgs) -> Result<ExitCode> {
     let sc = crate::load_scenario(&a.scenario)?;
     let scenario = a.scenario.display().to_string();
-    let forecast = match &a.forecast {
-        Some(f) => f.clone(),
-        None => fortune_forecast::choice::default_for(&sc).into(),
-    };
-    if !fortune_forecast::choice::NAMES.contains(&forecast.as_str()) {
-        return Err(bad(format!(
-            "unknown --forecast '{forecast}' (expected one of {})",
-            fortune_forecast::choice::NAMES.join(", ")
-        )));
-    }
-    if forecast != "oracle" && !fortune_forecast::choice::has_histories(&sc) {
+    let forecast = a
+        .forecast
+        .unwrap_or_else(|| ForecasterKind::default_for(&sc));
+    if forecast != ForecasterKind::Oracle && !fortune_forecast::choice::has_histories(&sc) {
         return Err(bad(format!(
             "--forecast {forecast} needs observation histories on every Type-II PoI; this scenario has none (use --forecast oracle)"
         )));
@@ -220,52 +217,51 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let journal = state_dir.join("adjust.journal");
     let dir = bin_dir()?;
 
-    let common = |extra: &[String]| -> Vec<String> {
-        let mut v = vec!["--scenario".to_string(), scenario.clone()];
-        v.extend_from_slice(extra);
-        v
+    // The services' command lines, from the structs they parse them into.
+    let common = CommonArgs {
+        scenario: a.scenario.clone(),
+        deployment: dep_name.clone(),
     };
-    let s = |x: &str| x.to_string();
-    let mut fc = vec![s("--forecast"), forecast.clone()];
-    if let Some(m) = &a.models {
-        fc.extend([s("--models"), m.display().to_string()]);
-    }
-    let mut pl = vec![
-        s("--method"),
-        a.offline.to_string(),
-        s("--seed"),
-        a.seed.to_string(),
-    ];
-    if let Some(b) = a.budget {
-        pl.extend([s("--budget"), b.to_string()]);
-    }
-    if let Some(t) = a.threads {
-        pl.extend([s("--threads"), t.to_string()]);
-    }
-    let spin = a.spin_us.unwrap_or(if a.realtime { 500 } else { 0 });
-    let mut ad = vec![
-        s("--online"),
-        a.online.to_string(),
-        s("--seed"),
-        a.seed.to_string(),
-        s("--journal"),
-        journal.display().to_string(),
-        s("--spin-us"),
-        spin.to_string(),
-    ];
-    let mut fl = vec![
-        s("--online"),
-        a.online.to_string(),
-        s("-o"),
-        record_path.display().to_string(),
+    let forecast_args = ForecastArgs {
+        common: common.clone(),
+        forecast: Some(forecast),
+        models: a.models.clone(),
+    };
+    let plan_args = PlanArgs {
+        common: common.clone(),
+        method: a.offline,
+        seed: a.seed,
+        budget: a.budget,
+        threads: a.threads,
+    };
+    let adjust_args = AdjustArgs {
+        common: common.clone(),
+        online: a.online,
+        seed: a.seed,
+        realtime: a.realtime,
+        spin_us: a.spin_us.unwrap_or(if a.realtime { 500 } else { 0 }),
+        journal: Some(journal),
+    };
+    let fleet_args = FleetArgs {
+        common,
+        online: a.online,
+        realtime: a.realtime.then_some(a.speedup),
+        record: Some(record_path.clone()),
+        boundary_timeout_ms: FleetArgs::BOUNDARY_TIMEOUT_MS,
+        min_slot_ms: if a.realtime { 0 } else { a.pace_ms },
         // The supervisor stops it once the injector is done.
-        s("--linger-s"),
-        s("600"),
+        linger_s: 600.0,
+    };
+    // fortune-inject is a client with a command line of its own.
+    let s = |x: &str| x.to_string();
+    let mut inj = vec![
+        s("--scenario"),
+        scenario.clone(),
+        s("--json"),
+        s("--connect-s"),
+        a.ready_timeout_s.to_string(),
     ];
-    let mut inj = vec![s("--json"), s("--connect-s"), a.ready_timeout_s.to_string()];
     if a.realtime {
-        ad.push(s("--realtime"));
-        fl.extend([s("--realtime"), a.speedup.to_string()]);
         if let Some(r) = a.rate {
             inj.extend([s("--rate"), r.to_string()]);
             if let Some(d) = a.rate_duration_s {
@@ -277,7 +273,6 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         }
     } else {
         inj.push(s("--lockstep"));
-        fl.extend([s("--min-slot-ms"), a.pace_ms.to_string()]);
     }
     if let Some(p) = &a.alerts {
         inj.extend([s("--alerts"), p.display().to_string()]);
@@ -285,43 +280,24 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     if let Some(p) = &a.latencies {
         inj.extend([s("--latencies"), p.display().to_string()]);
     }
-    let mut procs = vec![
-        Proc {
-            name: "fortune-forecast",
-            role: role::FORECAST,
-            args: common(&fc),
-            child: None,
-            restarts: 0,
-        },
-        Proc {
-            name: "fortune-plan",
-            role: role::PLAN,
-            args: common(&pl),
-            child: None,
-            restarts: 0,
-        },
-        Proc {
-            name: "fortune-adjust",
-            role: role::ADJUST,
-            args: common(&ad),
-            child: None,
-            restarts: 0,
-        },
-        Proc {
-            name: "fortune-fleet",
-            role: role::FLEET,
-            args: common(&fl),
-            child: None,
-            restarts: 0,
-        },
-    ];
-    let mut injector = Proc {
-        name: "fortune-inject",
-        role: role::INJECT,
-        args: common(&inj),
+    let proc = |name, role, args| Proc {
+        name,
+        role,
+        args,
         child: None,
         restarts: 0,
     };
+    let mut procs = vec![
+        proc("fortune-forecast", role::FORECAST, forecast_args.to_args()),
+        proc("fortune-plan", role::PLAN, plan_args.to_args()),
+        proc("fortune-adjust", role::ADJUST, adjust_args.to_args()),
+        proc("fortune-fleet", role::FLEET, fleet_args.to_args()),
+    ];
+    let mut injector = proc(
+        "fortune-inject",
+        role::INJECT,
+        inj.into_iter().map(OsString::from).collect(),
+    );
 
     let node = dep.node::<ipc::Service>("supervisor")?;
     let ports = Ports::new(&node, role::SUPERVISOR);
@@ -371,7 +347,8 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     drop(node);
     let _ = dep.remove_files();
     let outcome = result?;
-    let restarts: HashMap<&str, u32> = procs.iter().map(|p| (p.name, p.restarts)).collect();
+    let restarts: BTreeMap<&'static str, u32> =
+        procs.iter().map(|p| (p.name, p.restarts)).collect();
     let Outcome {
         inject_report,
         interrupted,
@@ -394,13 +371,15 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let _ = std::fs::remove_dir_all(&state_dir);
     let missing = inject_report["missing"].as_u64().unwrap_or(0);
     if a.json {
-        let mut v = mission_json(&rec);
-        v["forecast"] = json!(forecast);
-        v["clock"] = json!(if a.realtime { "realtime" } else { "lockstep" });
-        v["deployment"] = json!(dep_name);
-        v["restarts"] = json!(restarts);
-        v["inject"] = inject_report;
-        println!("{v}");
+        let report = UpReport {
+            mission: MissionSummary::new(&rec),
+            forecast: forecast.name().to_string(),
+            clock: if a.realtime { "realtime" } else { "lockstep" },
+            deployment: dep_name,
+            restarts,
+            inject: inject_report,
+        };
+        println!("{}", serde_json::to_string(&report)?);
     } else {
         let m = &rec.metrics;
         println!(
@@ -457,7 +436,7 @@ fn supervise(
     loop {
         if node.wait(tick).is_err() {
             return Ok(Outcome {
-                inject_report: json!(null),
+                inject_report: serde_json::Value::Null,
                 interrupted: true,
             });
         }
@@ -559,7 +538,7 @@ fn supervise(
         }
         if fleet_done && inject_out.is_some() {
             let report = serde_json::from_str(inject_out.as_deref().unwrap_or("").trim())
-                .unwrap_or(json!(null));
+                .unwrap_or(serde_json::Value::Null);
             return Ok(Outcome {
                 inject_report: report,
                 interrupted: false,

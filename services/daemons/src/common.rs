@@ -33,7 +33,7 @@ pub fn exit(r: Result<()>) -> ExitCode {
     }
 }
 
-#[derive(Args, Clone, Debug)]
+#[derive(Args, Clone, Debug, PartialEq)]
 pub struct CommonArgs {
     /// Scenario file (JSON, `fortune scenario`): the static inputs every
     /// service starts from.

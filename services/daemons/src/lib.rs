@@ -2,8 +2,8 @@
 //!
 //! The FORTUNE processes (SPEC §5). Each module is one service's logic,
 //! generic over the iceoryx2 service type (`ipc` across processes, `local`
-//! in unit tests); the binaries in `src/bin` only parse arguments, create
-//! the node and call `serve`.
+//! in unit tests); the binaries in `src/bin` only parse arguments ([`args`], shared
+//! with the supervisor `fortune up`), create the node and call `serve`.
 //!
 //! ```text
 //! forecast ──windows──▶ plan ──plan, priority──▶ adjust ──updates, decisions──▶ fleet
@@ -12,6 +12,7 @@
 //! ```
 
 pub mod adjust;
+pub mod args;
 pub mod common;
 pub mod fleet;
 pub mod forecast;

@@ -1,43 +1,131 @@
-//! Forecasters by name, as the command line and the services select them.
+//! The forecasters by kind, as the command line and the services select them.
 
-use crate::{Forecaster, OnnxForecaster, Persistence, SeasonalNaive, embedded};
+use crate::{ForecastError, Forecaster, OnnxForecaster, Persistence, SeasonalNaive, embedded};
 use fortune_model::{PoiKind, Scenario};
+use std::fmt;
 use std::path::Path;
+use std::str::FromStr;
 
-/// The names accepted by `--forecast`; `oracle` means the scenario's true
-/// windows.
-pub const NAMES: [&str; 5] = [
-    "transformer",
-    "lstm",
-    "seasonal_naive",
-    "persistence",
-    "oracle",
-];
+/// Where the Type-II windows a planner sees come from: one of the
+/// forecasters, or the scenario's true windows (`oracle`). The single
+/// registry of forecaster names: `--forecast` of every binary parses into
+/// it, and the name is what plans, records and reports carry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum ForecasterKind {
+    /// The Transformer (Module A).
+    Transformer,
+    /// The LSTM baseline.
+    Lstm,
+    /// Same step on the previous comparable day.
+    #[value(name = "seasonal_naive")]
+    SeasonalNaive,
+    /// Last observed value repeated.
+    Persistence,
+    /// The scenario's true windows (no forecast error).
+    Oracle,
+}
 
-/// The forecaster called `name` (`None` for `oracle`), ONNX models from
-/// `models` (a folder with transformer.onnx / lstm.onnx) or the embedded
-/// copies.
-pub fn by_name(name: &str, models: Option<&Path>) -> Result<Option<Box<dyn Forecaster>>, String> {
-    let onnx =
-        |file: &str, embedded: &'static [u8]| -> Result<Option<Box<dyn Forecaster>>, String> {
+/// A forecaster that cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ChoiceError {
+    #[error(
+        "unknown forecaster '{0}' (expected one of transformer, lstm, seasonal_naive, persistence, oracle)"
+    )]
+    Unknown(String),
+    #[error("cannot load the {file} model: {source}")]
+    Model {
+        file: &'static str,
+        #[source]
+        source: ForecastError,
+    },
+}
+
+impl ForecasterKind {
+    pub const ALL: [ForecasterKind; 5] = [
+        Self::Transformer,
+        Self::Lstm,
+        Self::SeasonalNaive,
+        Self::Persistence,
+        Self::Oracle,
+    ];
+
+    /// The forecasters proper (every kind but the oracle), in the order
+    /// of the model card.
+    pub const FORECASTERS: [ForecasterKind; 4] = [
+        Self::Transformer,
+        Self::Lstm,
+        Self::SeasonalNaive,
+        Self::Persistence,
+    ];
+
+    /// The stable name (`--forecast` value, `Forecaster::name`, the
+    /// `forecast` field of reports).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Transformer => "transformer",
+            Self::Lstm => "lstm",
+            Self::SeasonalNaive => "seasonal_naive",
+            Self::Persistence => "persistence",
+            Self::Oracle => "oracle",
+        }
+    }
+
+    /// The default of a scenario: the Transformer when it can run (every
+    /// Type-II PoI carries an observation history), else the true windows.
+    pub fn default_for(sc: &Scenario) -> Self {
+        if has_histories(sc) {
+            Self::Transformer
+        } else {
+            Self::Oracle
+        }
+    }
+
+    /// The forecaster (`None` for the oracle); ONNX models from `models` (a
+    /// folder with transformer.onnx / lstm.onnx) or the embedded copies.
+    pub fn forecaster(
+        self,
+        models: Option<&Path>,
+    ) -> Result<Option<Box<dyn Forecaster>>, ChoiceError> {
+        let onnx = |file: &'static str, embedded: &'static [u8]| {
             let f = match models {
                 Some(dir) => OnnxForecaster::from_path(dir.join(file)),
                 None => OnnxForecaster::from_bytes(file.trim_end_matches(".onnx"), embedded),
             };
             f.map(|f| Some(Box::new(f) as Box<dyn Forecaster>))
-                .map_err(|e| format!("cannot load the {file} model: {e}"))
+                .map_err(|source| ChoiceError::Model { file, source })
         };
-    match name {
-        "transformer" => onnx("transformer.onnx", embedded::TRANSFORMER_ONNX),
-        "lstm" => onnx("lstm.onnx", embedded::LSTM_ONNX),
-        "seasonal_naive" => Ok(Some(Box::new(SeasonalNaive))),
-        "persistence" => Ok(Some(Box::new(Persistence))),
-        "oracle" => Ok(None),
-        other => Err(format!(
-            "unknown forecaster '{other}' (expected one of {})",
-            NAMES.join(", ")
-        )),
+        match self {
+            Self::Transformer => onnx("transformer.onnx", embedded::TRANSFORMER_ONNX),
+            Self::Lstm => onnx("lstm.onnx", embedded::LSTM_ONNX),
+            Self::SeasonalNaive => Ok(Some(Box::new(SeasonalNaive))),
+            Self::Persistence => Ok(Some(Box::new(Persistence))),
+            Self::Oracle => Ok(None),
+        }
     }
+}
+
+impl fmt::Display for ForecasterKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ForecasterKind {
+    type Err = ChoiceError;
+    fn from_str(s: &str) -> Result<Self, ChoiceError> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| ChoiceError::Unknown(s.to_string()))
+    }
+}
+
+/// The forecaster called `name` (`None` for `oracle`); see
+/// [`ForecasterKind::forecaster`].
+pub fn by_name(name: &str, models: Option<&Path>) -> Result<Option<Box<dyn Forecaster>>, String> {
+    name.parse::<ForecasterKind>()
+        .and_then(|k| k.forecaster(models))
+        .map_err(|e| e.to_string())
 }
 
 /// Whether there are Type-II PoIs and every one carries an observation
@@ -51,12 +139,40 @@ pub fn has_histories(sc: &Scenario) -> bool {
     type2.peek().is_some() && type2.all(|p| p.observations.is_some())
 }
 
-/// The default forecaster of a scenario: the Transformer when it can run,
-/// else the true windows.
-pub fn default_for(sc: &Scenario) -> &'static str {
-    if has_histories(sc) {
-        "transformer"
-    } else {
-        "oracle"
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    #[test]
+    fn the_command_line_spelling_is_the_name() {
+        for k in ForecasterKind::ALL {
+            let v = k.to_possible_value().map(|v| v.get_name().to_string());
+            assert_eq!(v.as_deref(), Some(k.name()), "{k:?}");
+            assert_eq!(k.name().parse::<ForecasterKind>().ok(), Some(k));
+            assert_eq!(
+                <ForecasterKind as ValueEnum>::from_str(k.name(), false).ok(),
+                Some(k)
+            );
+        }
+        assert_eq!(ForecasterKind::value_variants(), &ForecasterKind::ALL);
+        assert!("seasonal-naive".parse::<ForecasterKind>().is_err());
+    }
+
+    #[test]
+    fn every_forecaster_reports_its_kind_name() {
+        for k in ForecasterKind::FORECASTERS {
+            let f = k.forecaster(None).ok().flatten();
+            assert_eq!(
+                f.as_ref().map(|f| f.name().to_string()).as_deref(),
+                Some(k.name())
+            );
+        }
+        assert!(
+            ForecasterKind::Oracle
+                .forecaster(None)
+                .ok()
+                .is_some_and(|f| f.is_none())
+        );
     }
 }

@@ -28,6 +28,7 @@ pub mod onnx;
 pub mod scenario;
 
 pub use baselines::{Persistence, SeasonalNaive};
+pub use choice::ForecasterKind;
 pub use eval::{EvalStats, MseStat, StepAgreement, evaluate_test_split};
 pub use features::{DayRef, ForecastInput, SeriesStats};
 pub use onnx::OnnxForecaster;

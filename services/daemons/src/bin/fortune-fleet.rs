@@ -2,45 +2,14 @@
 
 use clap::Parser;
 use fortune_interfaces::iceoryx2::prelude::ipc;
-use fortune_services::common::{self, CommonArgs};
+use fortune_services::args::FleetArgs;
+use fortune_services::common;
 use fortune_services::fleet::{Clock, FleetConfig};
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-/// FORTUNE fleet executor: flies the plan slot by slot, applies path updates
-/// at slot boundaries, publishes the fleet state at every boundary, and
-/// writes the mission record (same format as `fortune mission -o`) when the
-/// horizon ends. Exit 0 when the mission completed.
-#[derive(Parser)]
-#[command(name = "fortune-fleet", version)]
-struct Args {
-    #[command(flatten)]
-    common: CommonArgs,
-    /// Online method name, for the record's labels.
-    #[arg(long, default_value = "greedy")]
-    online: fortune_adjust::OnlineMethod,
-    /// Real-time clock: a slot lasts dt / SPEEDUP seconds of wall-clock
-    /// (default: lock-step, each boundary waits for the adjuster).
-    #[arg(long, value_name = "X")]
-    realtime: Option<f64>,
-    /// Mission record (JSON) written at the end.
-    #[arg(long, short = 'o', value_name = "FILE")]
-    record: Option<PathBuf>,
-    /// Real time: how long a boundary waits for the adjuster, ms.
-    #[arg(long, default_value_t = 2000, value_name = "MS")]
-    boundary_timeout_ms: u64,
-    /// Lock-step pacing: each boundary lasts at least this many ms.
-    #[arg(long, default_value_t = 0, value_name = "MS")]
-    min_slot_ms: u64,
-    /// Stay up this long after the mission, seconds (SIGTERM ends it
-    /// earlier).
-    #[arg(long, default_value_t = 2.0, value_name = "S")]
-    linger_s: f64,
-}
-
 fn main() -> ExitCode {
-    let a = Args::parse();
+    let a = FleetArgs::parse();
     let _log = common::init_logging("fleet");
     common::exit((|| {
         let loaded = common::load_scenario(&a.common.scenario)?;

@@ -1,13 +1,15 @@
 //! Figures of the paper's evaluation (§IV), drawn with plotters, each written
 //! as PNG and SVG: grouped bar charts of mean ± std over seeds (Figs. 3–4),
-//! 3D paths of four UAVs over the map (Fig. 5) and their altitude over time.
+//! 3D paths of four UAVs over the map (Fig. 5) and their altitude over time,
+//! and one series-day of forecasts (Fig. 2).
 //!
-//! `fortune plot mission RECORD --scenario FILE -o DIR` draws the last two for
-//! a mission record written by `fortune mission -o`.
+//! [`plot_mission`] is `fortune plot mission RECORD --scenario FILE -o DIR`:
+//! the 3D paths and altitude figures of a mission record written by
+//! `fortune mission -o`.
 
-use crate::{bad, load_scenario, read_text};
-use anyhow::{Context, Result};
-use clap::{Args, Subcommand};
+use crate::UserError;
+use crate::inputs::{self, InputError};
+use crate::report::PlotReport;
 use fortune_fleet::mission::MissionRecord;
 use fortune_model::Scenario;
 use fortune_model::plan::{Plan, SegmentKind};
@@ -15,12 +17,38 @@ use fortune_model::scenario::PoiKind;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use serde_json::json;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::OnceLock;
 
 const FONT: &str = "sans-serif";
+
+/// A figure that could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// No usable font: the environment or `FORTUNE_FONT` is wrong.
+    #[error("{0}")]
+    Font(String),
+    #[error("creating {}: {error}", path.display())]
+    CreateDir {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("drawing {}: {error}", path.display())]
+    Draw { path: PathBuf, error: DrawError },
+    #[error("writing {}: {error}", path.display())]
+    Write { path: PathBuf, error: DrawError },
+}
+
+impl UserError for FigureError {
+    fn is_bad_input(&self) -> bool {
+        matches!(self, Self::Font(_))
+    }
+}
+
+/// What a plotters backend reports, type-erased (each backend has its own
+/// error type).
+pub type DrawError = Box<dyn std::error::Error + Send + Sync>;
+type DrawResult = Result<(), DrawError>;
 
 /// Fonts tried in order (the first existing file is used).
 fn font_candidates() -> Vec<PathBuf> {
@@ -34,7 +62,7 @@ fn font_candidates() -> Vec<PathBuf> {
 }
 
 /// Register a TTF font as plotters' "sans-serif" (once per process).
-pub fn ensure_font() -> Result<()> {
+pub fn ensure_font() -> Result<(), FigureError> {
     static REGISTERED: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     let r = REGISTERED.get_or_init(|| {
         let candidates = font_candidates();
@@ -53,39 +81,56 @@ pub fn ensure_font() -> Result<()> {
             .map_err(|_| format!("{} is not a usable TrueType/OpenType font", path.display()))?;
         Ok(path.clone())
     });
-    // Reported as bad input (exit 2): the environment or FORTUNE_FONT is wrong.
-    r.as_ref().map(|_| ()).map_err(|e| bad(e.clone()))
+    r.as_ref()
+        .map(|_| ())
+        .map_err(|e| FigureError::Font(e.clone()))
 }
 
 /// A figure that can be drawn on any plotters backend.
 trait Figure {
     fn size(&self) -> (u32, u32);
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static;
 }
 
 /// Draw `fig` into DIR/STEM.png and DIR/STEM.svg.
-fn render<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
+fn render<F: Figure>(fig: &F, dir: &Path, stem: &str) -> Result<Vec<PathBuf>, FigureError> {
     ensure_font()?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|error| FigureError::CreateDir {
+        path: dir.to_path_buf(),
+        error,
+    })?;
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
     {
         let root = BitMapBackend::new(&png, fig.size()).into_drawing_area();
-        fig.draw(&root)
-            .with_context(|| format!("drawing {}", png.display()))?;
-        root.present()
-            .with_context(|| format!("writing {}", png.display()))?;
+        fig.draw(&root).map_err(|e| drawing(&png, e))?;
+        root.present().map_err(|e| writing(&png, e))?;
     }
     {
         let root = SVGBackend::new(&svg, fig.size()).into_drawing_area();
-        fig.draw(&root)
-            .with_context(|| format!("drawing {}", svg.display()))?;
-        root.present()
-            .with_context(|| format!("writing {}", svg.display()))?;
+        fig.draw(&root).map_err(|e| drawing(&svg, e))?;
+        root.present().map_err(|e| writing(&svg, e))?;
     }
     Ok(vec![png, svg])
+}
+
+fn drawing(path: &Path, error: DrawError) -> FigureError {
+    FigureError::Draw {
+        path: path.to_path_buf(),
+        error,
+    }
+}
+
+fn writing<E>(path: &Path, e: DrawingAreaErrorKind<E>) -> FigureError
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    FigureError::Write {
+        path: path.to_path_buf(),
+        error: Box::new(e),
+    }
 }
 
 fn rgb(hex: u32) -> RGBColor {
@@ -117,7 +162,7 @@ fn draw_legend<DB: DrawingBackend>(
     heading: &str,
     entries: &[(String, Mark)],
     top: i32,
-) -> Result<()>
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -216,7 +261,7 @@ impl Figure for BarChart {
         (1100, 620)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
@@ -343,7 +388,7 @@ impl Figure for BarChart {
 }
 
 /// Write a bar chart as DIR/STEM.png and DIR/STEM.svg.
-pub fn bar_chart(dir: &Path, stem: &str, chart: &BarChart) -> Result<Vec<PathBuf>> {
+pub fn bar_chart(dir: &Path, stem: &str, chart: &BarChart) -> Result<Vec<PathBuf>, FigureError> {
     render(chart, dir, stem)
 }
 
@@ -494,7 +539,7 @@ impl Figure for Paths3d<'_> {
         (1250, 900)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
@@ -598,7 +643,7 @@ impl Figure for Altitude<'_> {
         (1200, 600)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
@@ -648,44 +693,16 @@ impl Figure for Altitude<'_> {
 }
 
 /// Write the 3D paths figure as DIR/STEM.png and DIR/STEM.svg.
-pub fn paths_3d(dir: &Path, stem: &str, fig: &PathsFigure) -> Result<Vec<PathBuf>> {
+pub fn paths_3d(dir: &Path, stem: &str, fig: &PathsFigure) -> Result<Vec<PathBuf>, FigureError> {
     render(&Paths3d(fig), dir, stem)
 }
 
 /// Write the altitude-over-time figure as DIR/STEM.png and DIR/STEM.svg.
-pub fn altitude(dir: &Path, stem: &str, fig: &PathsFigure) -> Result<Vec<PathBuf>> {
+pub fn altitude(dir: &Path, stem: &str, fig: &PathsFigure) -> Result<Vec<PathBuf>, FigureError> {
     render(&Altitude(fig), dir, stem)
 }
 
 // ------------------------------------------------------------ `fortune plot`
-
-#[derive(Args)]
-pub struct PlotArgs {
-    #[command(subcommand)]
-    what: PlotWhat,
-}
-
-#[derive(Subcommand)]
-enum PlotWhat {
-    /// 3D paths (buildings, PoIs by type, collection points) and altitude over time of the four
-    /// UAVs with the most collecting time in a mission record (`fortune mission -o RECORD`).
-    Mission {
-        /// Mission record (JSON) written by `fortune mission -o`.
-        record: PathBuf,
-        /// The scenario file the mission ran on (the record names it only).
-        #[arg(long)]
-        scenario: PathBuf,
-        /// Output folder for paths_3d.{png,svg} and altitude.{png,svg}.
-        #[arg(short, long)]
-        out: PathBuf,
-        /// How many UAVs to draw.
-        #[arg(long, default_value_t = 4)]
-        uavs: usize,
-        /// Print the written files as JSON on stdout.
-        #[arg(long)]
-        json: bool,
-    },
-}
 
 /// The parts of a mission record the figures need. Read on its own rather
 /// than as a whole `MissionRecord`: the other sections are not needed, and
@@ -713,10 +730,48 @@ impl From<&MissionRecord> for MissionView {
     }
 }
 
-pub fn load_record(path: &Path) -> Result<MissionView> {
-    let text = read_text(path, "mission record")?;
-    serde_json::from_str(&text)
-        .map_err(|e| bad(format!("{}: invalid mission record: {e}", path.display())))
+/// A mission that cannot be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("--uavs must be at least 1")]
+    NoUavs,
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error("{}: invalid mission record: {msg}", path.display())]
+    Record { path: PathBuf, msg: String },
+    #[error("{} is a record of scenario '{record_of}', but {} is scenario '{scenario_name}'", record.display(), scenario.display())]
+    OtherScenario {
+        record: PathBuf,
+        record_of: String,
+        scenario: PathBuf,
+        scenario_name: String,
+    },
+    #[error("{}: realised trajectories do not fit {}: {msg}", record.display(), scenario.display())]
+    Misfit {
+        record: PathBuf,
+        scenario: PathBuf,
+        msg: String,
+    },
+    #[error(transparent)]
+    Figure(#[from] FigureError),
+}
+
+impl UserError for PlotError {
+    fn is_bad_input(&self) -> bool {
+        match self {
+            Self::Input(e) => e.is_bad_input(),
+            Self::Figure(e) => e.is_bad_input(),
+            _ => true,
+        }
+    }
+}
+
+pub fn load_record(path: &Path) -> Result<MissionView, PlotError> {
+    let text = inputs::read_text(path, "mission record")?;
+    serde_json::from_str(&text).map_err(|e| PlotError::Record {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })
 }
 
 /// The 3D paths and altitude figures of one mission, written into `dir`.
@@ -726,7 +781,7 @@ pub fn mission_figures(
     n: usize,
     dir: &Path,
     stem_prefix: &str,
-) -> Result<Vec<PathBuf>> {
+) -> Result<Vec<PathBuf>, FigureError> {
     let title = format!(
         "{} + {} mission on {} (seed {}): {} UAVs with most collecting time",
         rec.offline_method,
@@ -741,47 +796,38 @@ pub fn mission_figures(
     Ok(files)
 }
 
-pub fn run_plot(a: PlotArgs) -> Result<ExitCode> {
-    let PlotWhat::Mission {
-        record,
-        scenario,
-        out,
-        uavs,
-        json,
-    } = a.what;
+/// `fortune plot mission`: the 3D paths and altitude figures of the `uavs`
+/// UAVs with the most collecting time in `record`, drawn on `scenario`,
+/// written into `out`.
+pub fn plot_mission(
+    record: &Path,
+    scenario: &Path,
+    out: &Path,
+    uavs: usize,
+) -> Result<PlotReport, PlotError> {
     if uavs == 0 {
-        return Err(bad("--uavs must be at least 1"));
+        return Err(PlotError::NoUavs);
     }
-    let rec = load_record(&record)?;
-    let sc = load_scenario(&scenario)?;
+    let rec = load_record(record)?;
+    let sc = inputs::load_scenario(scenario)?;
     if rec.scenario != sc.name {
-        return Err(bad(format!(
-            "{} is a record of scenario '{}', but {} is scenario '{}'",
-            record.display(),
-            rec.scenario,
-            scenario.display(),
-            sc.name
-        )));
+        return Err(PlotError::OtherScenario {
+            record: record.to_path_buf(),
+            record_of: rec.scenario,
+            scenario: scenario.to_path_buf(),
+            scenario_name: sc.name,
+        });
     }
-    rec.realised.check(&sc).map_err(|e| {
-        bad(format!(
-            "{}: realised trajectories do not fit {}: {e}",
-            record.display(),
-            scenario.display()
-        ))
+    rec.realised.check(&sc).map_err(|e| PlotError::Misfit {
+        record: record.to_path_buf(),
+        scenario: scenario.to_path_buf(),
+        msg: e.to_string(),
     })?;
-    let files = mission_figures(&sc, &rec, uavs, &out, "")?;
-    for f in &files {
-        eprintln!("wrote {}", f.display());
-    }
-    if json {
-        let names: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
-        println!(
-            "{}",
-            json!({"record": record.display().to_string(), "figures": names})
-        );
-    }
-    Ok(ExitCode::SUCCESS)
+    let files = mission_figures(&sc, &rec, uavs, out, "")?;
+    Ok(PlotReport {
+        record: record.display().to_string(),
+        figures: files.iter().map(|p| p.display().to_string()).collect(),
+    })
 }
 
 #[cfg(test)]
@@ -895,7 +941,7 @@ impl Figure for ForecastFigure {
         (1200, 600)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
@@ -971,6 +1017,6 @@ impl Figure for ForecastFigure {
 }
 
 /// Write a forecast figure as DIR/STEM.png and DIR/STEM.svg.
-pub fn forecast(dir: &Path, stem: &str, fig: &ForecastFigure) -> Result<Vec<PathBuf>> {
+pub fn forecast(dir: &Path, stem: &str, fig: &ForecastFigure) -> Result<Vec<PathBuf>, FigureError> {
     render(fig, dir, stem)
 }

@@ -1,0 +1,128 @@
+//! Files in and out: scenarios, plans, the Basel data, result files. Every
+//! failure names the file; all but a failed `mkdir` are the user's input.
+
+use crate::UserError;
+use fortune_model::Scenario;
+use fortune_model::plan::Plan;
+use fortune_model::presets::{self, BaselData, Preset};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    #[error("cannot read {what} {}: {error}", path.display())]
+    Read {
+        what: &'static str,
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("cannot write {what} {}: {error}", path.display())]
+    Write {
+        what: &'static str,
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    /// The folder of an output file cannot be made: reported as an
+    /// internal failure, as before the lab crate existed.
+    #[error("creating {}: {error}", path.display())]
+    CreateDir {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("{}: invalid {what}: {msg}", path.display())]
+    Invalid {
+        what: &'static str,
+        path: PathBuf,
+        msg: String,
+    },
+    #[error("{}: plan does not fit the scenario: {msg}", path.display())]
+    PlanMisfit { path: PathBuf, msg: String },
+    #[error("{}: {msg}", dir.display())]
+    Basel { dir: PathBuf, msg: String },
+    #[error(
+        "--preset basel needs --observations DIR (a folder with series.csv and flows_5min.csv, \
+         e.g. ../shared/data/basel-radar)"
+    )]
+    BaselWithoutObservations,
+    #[error("cannot generate {what}: {msg}")]
+    Generate { what: String, msg: String },
+}
+
+impl UserError for InputError {
+    fn is_bad_input(&self) -> bool {
+        !matches!(self, Self::CreateDir { .. })
+    }
+}
+
+pub fn read_text(path: &Path, what: &'static str) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|error| InputError::Read {
+        what,
+        path: path.to_path_buf(),
+        error,
+    })
+}
+
+/// Write `text` to `path`, making its folder first.
+pub fn write_text(path: &Path, text: &str, what: &'static str) -> Result<(), InputError> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|error| InputError::CreateDir {
+            path: dir.to_path_buf(),
+            error,
+        })?;
+    }
+    std::fs::write(path, text).map_err(|error| InputError::Write {
+        what,
+        path: path.to_path_buf(),
+        error,
+    })
+}
+
+pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
+    let text = read_text(path, "scenario")?;
+    Scenario::from_json(&text).map_err(|e| InputError::Invalid {
+        what: "scenario",
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })
+}
+
+/// A plan file, checked against the scenario it is meant for.
+pub fn load_plan(path: &Path, sc: &Scenario) -> Result<Plan, InputError> {
+    let text = read_text(path, "plan")?;
+    let plan = Plan::from_json(&text).map_err(|e| InputError::Invalid {
+        what: "plan",
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })?;
+    plan.check(sc).map_err(|e| InputError::PlanMisfit {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })?;
+    Ok(plan)
+}
+
+/// The Basel data of a folder holding series.csv and flows_5min.csv.
+pub fn load_basel(dir: &Path) -> Result<BaselData, InputError> {
+    let series = read_text(&dir.join("series.csv"), "Basel series list")?;
+    let flows = read_text(&dir.join("flows_5min.csv"), "Basel flows")?;
+    BaselData::from_csv(&series, &flows).map_err(|e| InputError::Basel {
+        dir: dir.to_path_buf(),
+        msg: e.to_string(),
+    })
+}
+
+/// A preset scenario; `basel` reads its series from `observations`.
+pub fn generate(
+    preset: Preset,
+    seed: u64,
+    observations: Option<&Path>,
+) -> Result<Scenario, InputError> {
+    let data = match (preset, observations) {
+        (Preset::Basel, Some(dir)) => Some(load_basel(dir)?),
+        (Preset::Basel, None) => return Err(InputError::BaselWithoutObservations),
+        _ => None,
+    };
+    presets::generate(preset, seed, data.as_ref()).map_err(|e| InputError::Generate {
+        what: preset.to_string(),
+        msg: e.to_string(),
+    })
+}

@@ -1,0 +1,352 @@
+//! The JSON reports of the command line (`--json`, one object on stdout),
+//! typed. The field names are the keys of the published outputs; renaming
+//! one is a breaking change for whoever reads them.
+
+use fortune_fleet::mission::MissionRecord;
+use fortune_model::Scenario;
+use fortune_model::evaluate::{Evaluation, TaskOutcome, UavSummary};
+use fortune_model::validate::Violation;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// `fortune scenario check --json`.
+#[derive(Clone, Debug, Serialize)]
+#[serde(untagged)]
+pub enum ScenarioCheck {
+    Valid {
+        valid: bool,
+        file: String,
+        name: String,
+        uavs: usize,
+        pois: usize,
+        buildings: usize,
+        offline_tasks: usize,
+        alerts: usize,
+    },
+    Invalid {
+        valid: bool,
+        file: String,
+        error: String,
+    },
+}
+
+impl ScenarioCheck {
+    pub fn valid(file: String, sc: &Scenario) -> Self {
+        Self::Valid {
+            valid: true,
+            file,
+            name: sc.name.clone(),
+            uavs: sc.uavs.len(),
+            pois: sc.pois.len(),
+            buildings: sc.buildings.len(),
+            offline_tasks: sc.n_offline_tasks(),
+            alerts: sc.alerts.len(),
+        }
+    }
+
+    pub fn invalid(file: String, error: String) -> Self {
+        Self::Invalid {
+            valid: false,
+            file,
+            error,
+        }
+    }
+}
+
+/// A plan's scores on the true windows (`fortune evaluate`, and the head
+/// of `fortune plan`'s report).
+#[derive(Clone, Debug, Serialize)]
+pub struct EvaluationSummary {
+    pub off_f2: f64,
+    pub off_tcr: Option<f64>,
+    pub f3tsr: Option<f64>,
+    pub r_net: f64,
+    pub r_plus: f64,
+    pub r_minus: f64,
+    pub violations: usize,
+    pub tasks_type_i_ii: usize,
+    pub completed_type_i_ii: usize,
+    pub tasks_type_iii: usize,
+    pub completed_type_iii: usize,
+    pub energy_j: f64,
+}
+
+impl EvaluationSummary {
+    pub fn new(ev: &Evaluation, violations: usize) -> Self {
+        Self {
+            off_f2: ev.off_f2,
+            off_tcr: ev.off_tcr,
+            f3tsr: ev.f3tsr,
+            r_net: ev.r_net,
+            r_plus: ev.r_plus,
+            r_minus: ev.r_minus,
+            violations,
+            tasks_type_i_ii: ev.tasks_type_i_ii,
+            completed_type_i_ii: ev.completed_type_i_ii,
+            tasks_type_iii: ev.tasks_type_iii,
+            completed_type_iii: ev.completed_type_iii,
+            energy_j: ev.energy_j,
+        }
+    }
+}
+
+/// `fortune evaluate --json`: the summary and every task and UAV.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvaluateReport<'a> {
+    #[serde(flatten)]
+    pub summary: EvaluationSummary,
+    pub tasks: &'a [TaskOutcome],
+    pub uavs: &'a [UavSummary],
+}
+
+/// `fortune validate --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ValidateReport<'a> {
+    pub violations: usize,
+    pub list: &'a [Violation],
+}
+
+/// `fortune plan --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanReport {
+    #[serde(flatten)]
+    pub evaluation: EvaluationSummary,
+    pub method: &'static str,
+    pub seed: u64,
+    pub scenario: String,
+    pub fitness: f64,
+    pub decoder_calls: u64,
+    pub generations: u32,
+    pub runtime_s: f64,
+    pub threads: usize,
+    /// What produced the windows the planner saw.
+    pub forecast: String,
+    /// Where the plan and the trace were written.
+    pub plan: Option<String>,
+    pub trace: Option<String>,
+}
+
+/// The metrics of a mission (`fortune mission --json`, `fortune up
+/// --json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct MissionSummary {
+    pub scenario: String,
+    pub offline: String,
+    pub online: String,
+    pub seed: u64,
+    pub off_f2: f64,
+    pub off_tcr: Option<f64>,
+    pub f3tsr: Option<f64>,
+    pub prc_nr: f64,
+    pub violations: usize,
+    pub alerts: usize,
+    pub accepted: usize,
+    pub completed_type_iii: usize,
+    pub decoder_calls: u64,
+    pub runtime_s: f64,
+    pub decision_us_median: Option<f64>,
+}
+
+impl MissionSummary {
+    pub fn new(r: &MissionRecord) -> Self {
+        let m = &r.metrics;
+        let mut dec: Vec<f64> = r.timings.decisions.iter().map(|d| d.compute_us).collect();
+        dec.sort_by(f64::total_cmp);
+        Self {
+            scenario: r.scenario.clone(),
+            offline: r.offline_method.clone(),
+            online: r.online_method.clone(),
+            seed: r.seed,
+            off_f2: m.off_f2,
+            off_tcr: m.off_tcr,
+            f3tsr: m.f3tsr,
+            prc_nr: m.prc_nr,
+            violations: m.violations,
+            alerts: m.alerts,
+            accepted: m.accepted,
+            completed_type_iii: m.completed_type_iii,
+            decoder_calls: r.offline.decoder_calls,
+            runtime_s: r.timings.offline_plan_s + r.timings.mission_s,
+            // The upper median, as the report always gave.
+            decision_us_median: dec.get(dec.len() / 2).copied(),
+        }
+    }
+}
+
+/// `fortune mission --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct MissionReport {
+    #[serde(flatten)]
+    pub mission: MissionSummary,
+    /// What produced the windows the offline planner saw.
+    pub forecast: String,
+}
+
+/// `fortune up --json`: the mission and how the processes ran it.
+#[derive(Clone, Debug, Serialize)]
+pub struct UpReport {
+    #[serde(flatten)]
+    pub mission: MissionSummary,
+    pub forecast: String,
+    /// `lockstep` or `realtime`.
+    pub clock: &'static str,
+    pub deployment: String,
+    /// Restarts per service.
+    pub restarts: BTreeMap<&'static str, u32>,
+    /// fortune-inject's own report, passed through as it printed it
+    /// (`null` when it printed none).
+    pub inject: serde_json::Value,
+}
+
+/// `fortune plot mission --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlotReport {
+    pub record: String,
+    pub figures: Vec<String>,
+}
+
+/// `fortune forecast eval --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ForecastEvalReport {
+    pub split: &'static str,
+    pub models: Vec<ForecasterScore>,
+}
+
+/// One forecaster on the Basel test split.
+#[derive(Clone, Debug, Serialize)]
+pub struct ForecasterScore {
+    pub forecaster: &'static str,
+    pub mse: f64,
+    pub test_windows: usize,
+    pub mse_last_day_0600: f64,
+    pub mse_busy: f64,
+    pub mse_last_day_0600_busy: f64,
+    pub val_mse: f64,
+    pub windows: WindowAgreement,
+}
+
+/// Step agreement of the predicted activation windows with the true ones.
+#[derive(Clone, Debug, Serialize)]
+pub struct WindowAgreement {
+    pub precision: f64,
+    pub recall: f64,
+    pub f1: f64,
+    pub iou: f64,
+}
+
+/// `fortune experiment --suite offline`: stdout.
+#[derive(Clone, Debug, Serialize)]
+pub struct OfflineSuiteReport {
+    pub suite: &'static str,
+    pub out: String,
+    pub runs: usize,
+    pub summary: Vec<OfflineSummary>,
+}
+
+/// One (preset, method) of the offline suite, over seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct OfflineSummary {
+    pub preset: String,
+    pub method: &'static str,
+    pub off_f2_mean: f64,
+    pub off_f2_std: f64,
+    pub off_tcr_mean: f64,
+    pub off_tcr_std: f64,
+    pub violations: usize,
+    pub decoder_calls: u64,
+    pub runtime_s_mean: f64,
+}
+
+/// `fortune experiment --suite paper`: stdout.
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperSuiteReport {
+    pub suite: &'static str,
+    pub out: String,
+    pub runs: usize,
+    pub presets: Vec<String>,
+    pub seeds: u64,
+    pub budget: u64,
+    pub threads: usize,
+    pub wall_s: f64,
+    pub violations: usize,
+    pub offline: Vec<PaperOfflineSummary>,
+    pub online: Vec<PaperOnlineSummary>,
+    pub figures: Vec<String>,
+    pub figures_error: Option<String>,
+}
+
+/// One (preset, offline method) of the paper suite, over seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperOfflineSummary {
+    pub preset: String,
+    pub method: &'static str,
+    pub off_f2_mean: f64,
+    pub off_f2_std: f64,
+    pub off_tcr_mean: f64,
+    pub off_tcr_std: f64,
+    pub n: usize,
+}
+
+/// One (preset, online method) of the paper suite, over seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperOnlineSummary {
+    pub preset: String,
+    pub method: &'static str,
+    pub prc_nr_mean: f64,
+    pub prc_nr_std: f64,
+    pub f3tsr_mean: f64,
+    pub f3tsr_std: f64,
+    pub f3tsr_n: usize,
+    pub n: usize,
+}
+
+/// `fortune bench alerts --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchAlertsReport {
+    pub machine: Machine,
+    pub alerts: Vec<AlertsRun>,
+    /// The latency target and whether this run met it (absent when the
+    /// run did not include its preset and rate).
+    pub target: Option<LatencyTarget>,
+    pub lost_alerts: u64,
+}
+
+/// The machine a benchmark ran on.
+#[derive(Clone, Debug, Serialize)]
+pub struct Machine {
+    pub cpus: usize,
+    pub cpu: String,
+    pub kernel: String,
+}
+
+/// One preset at one offered rate. The counts and percentiles are
+/// fortune-inject's, passed through as it reported them.
+#[derive(Clone, Debug, Serialize)]
+pub struct AlertsRun {
+    pub preset: &'static str,
+    pub uavs: usize,
+    pub rate_per_s: f64,
+    pub achieved_rate_per_s: f64,
+    pub duration_s: f64,
+    pub speedup: f64,
+    pub spin_us: u64,
+    pub sent: serde_json::Value,
+    pub decided: serde_json::Value,
+    pub missing: serde_json::Value,
+    pub duplicates: serde_json::Value,
+    pub accepted: serde_json::Value,
+    pub rejected: serde_json::Value,
+    pub latency_us: serde_json::Value,
+    pub transport_us: serde_json::Value,
+    pub compute_us: serde_json::Value,
+    pub mean_compute_us: f64,
+    pub adjuster_utilisation: f64,
+    pub saturated: bool,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct LatencyTarget {
+    pub what: &'static str,
+    pub p99_us: f64,
+    pub met: bool,
+}

@@ -1,0 +1,329 @@
+//! The command lines of the service binaries, shared with their supervisor
+//! (`fortune up`): the binaries parse them, and the supervisor builds the
+//! children's argv from the same structs with `to_args`, so a flag renamed
+//! here cannot silently drift from what the supervisor passes.
+
+use crate::common::CommonArgs;
+use clap::Parser;
+use fortune_adjust::OnlineMethod;
+use fortune_forecast::ForecasterKind;
+use fortune_plan::Method;
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+/// An argv under construction: flags with their values, in order.
+#[derive(Default)]
+struct Argv(Vec<OsString>);
+
+impl Argv {
+    fn value(&mut self, flag: &str, v: impl Into<OsString>) -> &mut Self {
+        self.0.push(flag.into());
+        self.0.push(v.into());
+        self
+    }
+    fn display(&mut self, flag: &str, v: impl std::fmt::Display) -> &mut Self {
+        self.value(flag, v.to_string())
+    }
+    fn opt(&mut self, flag: &str, v: Option<impl std::fmt::Display>) -> &mut Self {
+        if let Some(v) = v {
+            self.display(flag, v);
+        }
+        self
+    }
+    fn path(&mut self, flag: &str, v: Option<&PathBuf>) -> &mut Self {
+        if let Some(p) = v {
+            self.value(flag, p.as_os_str());
+        }
+        self
+    }
+    fn switch(&mut self, flag: &str, on: bool) -> &mut Self {
+        if on {
+            self.0.push(flag.into());
+        }
+        self
+    }
+    fn common(&mut self, c: &CommonArgs) -> &mut Self {
+        // The deployment is rendered even though children also inherit it
+        // from the environment: the argv alone then says where a child runs.
+        self.value("--scenario", c.scenario.as_os_str())
+            .value("--deployment", c.deployment.as_str())
+    }
+}
+
+/// FORTUNE forecast service (Module A): forecasts when each Type-II PoI is
+/// active and publishes the windows (kept in the topic's history for late
+/// joiners). Stops on SIGINT/SIGTERM.
+#[derive(Parser, Clone, Debug, PartialEq)]
+#[command(name = "fortune-forecast", version)]
+pub struct ForecastArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Where the windows come from; oracle: the scenario's true windows.
+    /// Default: transformer when every Type-II PoI carries observations,
+    /// else oracle.
+    #[arg(long, value_enum)]
+    pub forecast: Option<ForecasterKind>,
+    /// Folder with transformer.onnx / lstm.onnx (default: the embedded
+    /// models).
+    #[arg(long, value_name = "DIR")]
+    pub models: Option<PathBuf>,
+}
+
+impl ForecastArgs {
+    /// The argv (without the program name) that parses back into `self`.
+    pub fn to_args(&self) -> Vec<OsString> {
+        let mut a = Argv::default();
+        a.common(&self.common)
+            .opt("--forecast", self.forecast)
+            .path("--models", self.models.as_ref());
+        a.0
+    }
+}
+
+/// FORTUNE planning service (Module B): plans all UAVs offline when the
+/// Type-II windows arrive, publishes the plan (segments and priority
+/// vector), and plans again on new windows or a re-plan request. Stops on
+/// SIGINT/SIGTERM.
+#[derive(Parser, Clone, Debug, PartialEq)]
+#[command(name = "fortune-plan", version)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Offline method: es2a, ssa, ga, pso, disg, pureon.
+    #[arg(long, default_value = "es2a")]
+    pub method: Method,
+    /// Seed of the optimizer (same seed ⇒ same plan, on any thread count).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Budget in decoder calls (default: the SPEC's).
+    #[arg(long, value_name = "CALLS")]
+    pub budget: Option<u64>,
+    /// Worker threads for fitness evaluation (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl PlanArgs {
+    /// The argv (without the program name) that parses back into `self`.
+    pub fn to_args(&self) -> Vec<OsString> {
+        let mut a = Argv::default();
+        a.common(&self.common)
+            .display("--method", self.method)
+            .display("--seed", self.seed)
+            .opt("--budget", self.budget)
+            .opt("--threads", self.threads);
+        a.0
+    }
+}
+
+/// FORTUNE online adjuster (Module C): decides every Type-III alert
+/// (accepted with a cooperative UAV group, or rejected with a reason) and
+/// publishes the group's new paths. Journals its decisions so a restart
+/// resumes without duplicates. Stops on SIGINT/SIGTERM.
+#[derive(Parser, Clone, Debug, PartialEq)]
+#[command(name = "fortune-adjust", version)]
+pub struct AdjustArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Online method: greedy, dist, reward, random, none.
+    #[arg(long, default_value = "greedy")]
+    pub online: OnlineMethod,
+    /// Seed (the `random` method draws from it).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Decide alerts on arrival (real-time clock) instead of when the
+    /// injector closes a boundary (lock-step).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Latency mode: keep polling this many microseconds after activity
+    /// before blocking (0: always block). Only one service should spin on a
+    /// 2-core machine.
+    #[arg(long, default_value_t = 0, value_name = "US")]
+    pub spin_us: u64,
+    /// Decision journal (append-only JSONL) replayed on restart.
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
+}
+
+impl AdjustArgs {
+    /// The argv (without the program name) that parses back into `self`.
+    pub fn to_args(&self) -> Vec<OsString> {
+        let mut a = Argv::default();
+        a.common(&self.common)
+            .display("--online", self.online)
+            .display("--seed", self.seed)
+            .switch("--realtime", self.realtime)
+            .display("--spin-us", self.spin_us)
+            .path("--journal", self.journal.as_ref());
+        a.0
+    }
+}
+
+/// FORTUNE fleet executor: flies the plan slot by slot, applies path updates
+/// at slot boundaries, publishes the fleet state at every boundary, and
+/// writes the mission record (same format as `fortune mission -o`) when the
+/// horizon ends. Exit 0 when the mission completed.
+#[derive(Parser, Clone, Debug, PartialEq)]
+#[command(name = "fortune-fleet", version)]
+pub struct FleetArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Online method name, for the record's labels.
+    #[arg(long, default_value = "greedy")]
+    pub online: OnlineMethod,
+    /// Real-time clock: a slot lasts dt / SPEEDUP seconds of wall-clock
+    /// (default: lock-step, each boundary waits for the adjuster).
+    #[arg(long, value_name = "X")]
+    pub realtime: Option<f64>,
+    /// Mission record (JSON) written at the end.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Real time: how long a boundary waits for the adjuster, ms.
+    #[arg(long, default_value_t = FleetArgs::BOUNDARY_TIMEOUT_MS, value_name = "MS")]
+    pub boundary_timeout_ms: u64,
+    /// Lock-step pacing: each boundary lasts at least this many ms.
+    #[arg(long, default_value_t = 0, value_name = "MS")]
+    pub min_slot_ms: u64,
+    /// Stay up this long after the mission, seconds (SIGTERM ends it
+    /// earlier).
+    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    pub linger_s: f64,
+}
+
+impl FleetArgs {
+    /// Default of `--boundary-timeout-ms`.
+    pub const BOUNDARY_TIMEOUT_MS: u64 = 2000;
+
+    /// The argv (without the program name) that parses back into `self`.
+    /// Floats are rendered by `Display`, which round-trips exactly.
+    pub fn to_args(&self) -> Vec<OsString> {
+        let mut a = Argv::default();
+        a.common(&self.common)
+            .display("--online", self.online)
+            .opt("--realtime", self.realtime)
+            .path("--record", self.record.as_ref())
+            .display("--boundary-timeout-ms", self.boundary_timeout_ms)
+            .display("--min-slot-ms", self.min_slot_ms)
+            .display("--linger-s", self.linger_s);
+        a.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn common(dep: &str) -> CommonArgs {
+        CommonArgs {
+            scenario: PathBuf::from("/tmp/dir with space/sc.json"),
+            deployment: dep.into(),
+        }
+    }
+
+    /// Parse `args` as the binary would (program name first).
+    fn parse<P: Parser>(args: Vec<OsString>) -> P {
+        let argv = std::iter::once(OsString::from("bin")).chain(args);
+        match P::try_parse_from(argv) {
+            Ok(p) => p,
+            Err(e) => panic!("does not parse: {e}"),
+        }
+    }
+
+    #[test]
+    fn forecast_args_round_trip() {
+        for x in [
+            ForecastArgs {
+                common: common("default"),
+                forecast: None,
+                models: None,
+            },
+            ForecastArgs {
+                common: common("up-7"),
+                forecast: Some(ForecasterKind::SeasonalNaive),
+                models: Some("/m".into()),
+            },
+        ] {
+            assert_eq!(parse::<ForecastArgs>(x.to_args()), x);
+        }
+        for k in ForecasterKind::ALL {
+            let x = ForecastArgs {
+                common: common("d"),
+                forecast: Some(k),
+                models: None,
+            };
+            assert_eq!(parse::<ForecastArgs>(x.to_args()), x);
+        }
+    }
+
+    #[test]
+    fn plan_args_round_trip() {
+        for x in [
+            PlanArgs {
+                common: common("default"),
+                method: Method::Es2a,
+                seed: 1,
+                budget: None,
+                threads: None,
+            },
+            PlanArgs {
+                common: common("up-7"),
+                method: Method::Pureon,
+                seed: u64::MAX,
+                budget: Some(3000),
+                threads: Some(2),
+            },
+        ] {
+            assert_eq!(parse::<PlanArgs>(x.to_args()), x);
+        }
+    }
+
+    #[test]
+    fn adjust_args_round_trip() {
+        for x in [
+            AdjustArgs {
+                common: common("default"),
+                online: OnlineMethod::Greedy,
+                seed: 1,
+                realtime: false,
+                spin_us: 0,
+                journal: None,
+            },
+            AdjustArgs {
+                common: common("up-7"),
+                online: OnlineMethod::None,
+                seed: 9,
+                realtime: true,
+                spin_us: 500,
+                journal: Some("/tmp/j.jsonl".into()),
+            },
+        ] {
+            assert_eq!(parse::<AdjustArgs>(x.to_args()), x);
+        }
+    }
+
+    #[test]
+    fn fleet_args_round_trip() {
+        for x in [
+            FleetArgs {
+                common: common("default"),
+                online: OnlineMethod::Greedy,
+                realtime: None,
+                record: None,
+                boundary_timeout_ms: 2000,
+                min_slot_ms: 0,
+                linger_s: 2.0,
+            },
+            FleetArgs {
+                common: common("up-7"),
+                online: OnlineMethod::Random,
+                realtime: Some(61.234_567_890_123),
+                record: Some("/tmp/rec.json".into()),
+                boundary_timeout_ms: 17,
+                min_slot_ms: 5,
+                linger_s: 0.1,
+            },
+        ] {
+            assert_eq!(parse::<FleetArgs>(x.to_args()), x);
+        }
+    }
+}
