@@ -1,32 +1,19 @@
-//! Small order statistics for the benchmark tables.
+//! Order statistics for the benchmark tables: [`fortune_model::stats`] on
+//! unsorted values, `NaN` (JSON `null`) when there are none.
+
+use fortune_model::stats;
 
 /// Median of `xs` (mean of the two middle values for an even count);
 /// `NaN` when empty.
 pub fn median(xs: &[f64]) -> f64 {
-    if xs.is_empty() {
-        return f64::NAN;
-    }
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    stats::median(&stats::sorted(xs)).unwrap_or(f64::NAN)
 }
 
 /// Nearest-rank percentile `q` in (0, 100] of `xs` (sorted or not): the
 /// smallest value with at least `q` % of the values at or below it.
 /// `NaN` when empty.
 pub fn percentile(xs: &[f64], q: f64) -> f64 {
-    if xs.is_empty() {
-        return f64::NAN;
-    }
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let rank = ((q / 100.0) * v.len() as f64).ceil() as usize;
-    v[rank.clamp(1, v.len()) - 1]
+    stats::nearest_rank(&stats::sorted(xs), q).unwrap_or(f64::NAN)
 }
 
 #[cfg(test)]

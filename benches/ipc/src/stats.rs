@@ -1,17 +1,12 @@
 //! Order statistics of the measured round trips.
 
+use fortune_model::stats;
 use serde::Serialize;
 
-/// Nearest-rank percentile `q` in (0, 100] of sorted `v`: the smallest
-/// value with at least `q` % of the values at or below it.
+/// Nearest-rank percentile `q` in (0, 100] of sorted `v`
+/// ([`stats::nearest_rank`]); 0 when empty.
 pub fn percentile_sorted(v: &[u64], q: f64) -> u64 {
-    if v.is_empty() {
-        return 0;
-    }
-    // The epsilon keeps 99.9 % of 1000 at rank 999 (0.999 · 1000 is
-    // 999.0000000000001 in binary floating point).
-    let rank = (q * v.len() as f64 / 100.0 - 1e-9).ceil() as usize;
-    v[rank.clamp(1, v.len()) - 1]
+    stats::nearest_rank(v, q).unwrap_or(0)
 }
 
 /// Summary of one run, µs.

@@ -535,11 +535,10 @@ fn percentiles(mut v: Vec<f64>) -> Value {
         return json!(null);
     }
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        let i = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
-        (v[i] * 1000.0).round() / 1000.0
+    let q = |pct: f64| {
+        fortune_model::stats::nearest_rank(&v, pct).map(|x| (x * 1000.0).round() / 1000.0)
     };
-    json!({"n": v.len(), "p50": q(0.50), "p90": q(0.90), "p99": q(0.99), "p999": q(0.999), "max": q(1.0)})
+    json!({"n": v.len(), "p50": q(50.0), "p90": q(90.0), "p99": q(99.0), "p999": q(99.9), "max": q(100.0)})
 }
 
 fn report(inj: &Injector, sending_s: f64) -> Value {

@@ -15,6 +15,8 @@
 //! scenario presets never reach that case: a usable series has at least one
 //! non-outage history day).
 
+use crate::stats;
+
 /// 5-minute steps per day.
 pub const STEPS_PER_DAY: usize = 288;
 /// First step of the planning horizon: 06:00 (slot 0).
@@ -58,10 +60,7 @@ pub fn is_outage_day(counts: &[f64]) -> bool {
 /// history days that are not outage days.
 ///
 /// The percentile is numpy's default (`method="linear"`), reproduced to the
-/// bit: sort the pooled values `v` (n of them), `p = 0.75·(n−1)`,
-/// `i = ⌊p⌋`, `g = p − i`, `b = v[min(i+1, n−1)]`, and then
-/// `v[i] + (b − v[i])·g` if `g < 0.5`, else `b − (b − v[i])·(1 − g)` (numpy's
-/// `_lerp` switches form at 0.5).
+/// bit: [`stats::percentile_linear`] of the sorted pooled values.
 ///
 /// Days shorter than 112 counts are ignored (they cannot cover the
 /// horizon). Returns `None` when no day qualifies. Counts are expected to
@@ -75,28 +74,8 @@ pub fn o_star(history_days: &[&[f64]]) -> Option<f64> {
         .flatten()
         .copied()
         .collect();
-    if vals.is_empty() {
-        return None;
-    }
     vals.sort_by(f64::total_cmp);
-    Some(percentile_linear(&vals, O_STAR_PERCENTILE / 100.0))
-}
-
-/// numpy's linear percentile on sorted, non-empty `v` (see [`o_star`]).
-fn percentile_linear(v: &[f64], q: f64) -> f64 {
-    let n = v.len();
-    let p = (n - 1) as f64 * q;
-    let i = p.floor();
-    let g = p - i;
-    let i = i as usize;
-    let a = v[i];
-    let b = v[(i + 1).min(n - 1)];
-    let d = b - a;
-    if g >= 0.5 {
-        b - d * (1.0 - g)
-    } else {
-        a + d * g
-    }
+    stats::percentile_linear(&vals, O_STAR_PERCENTILE)
 }
 
 /// Centred 3-step moving average. Interior steps average three values,
@@ -225,32 +204,6 @@ mod tests {
         assert_eq!(o_star(&[]), None);
         // Too short to cover the horizon: ignored.
         assert_eq!(o_star(&[&d[..100]]), None);
-    }
-
-    #[test]
-    fn percentile_matches_numpy_bits() {
-        // Values and results from numpy 2.3.2 `np.percentile(v, 75)`.
-        let cases: [(&[f64], f64); 5] = [
-            (&[0.1, 0.7, 0.3, 0.9, 0.2, 0.6], 0.6749999999999999),
-            (&[1.1, 2.3, 5.7, 0.3, 9.1, 4.4, 3.3, 8.8, 1.7], 5.7),
-            (&[3.0], 3.0),
-            (&[2.5, 7.25], 6.0625),
-            // g = 0.75 uses b − (b − a)·0.25, which differs in the last bit
-            // from a + (b − a)·0.75 (= 4.76725) here.
-            (
-                &[1.031, 5.878, 0.049, 1.435, 7.743, 0.443],
-                4.767250000000001,
-            ),
-        ];
-        for (v, want) in cases {
-            let mut s = v.to_vec();
-            s.sort_by(f64::total_cmp);
-            assert_eq!(
-                percentile_linear(&s, 0.75).to_bits(),
-                want.to_bits(),
-                "{v:?}"
-            );
-        }
     }
 
     #[test]

@@ -16,6 +16,7 @@ pub mod physics;
 pub mod plan;
 pub mod presets;
 pub mod scenario;
+pub mod stats;
 pub mod timeline;
 pub mod validate;
 
