@@ -18,22 +18,21 @@
 //!
 //! Series are grouped by the `series` column of `flows_5min.csv`, as
 //! fcommon does (two ids cover two campaigns each and stay one series with
-//! a calendar gap).
+//! a calendar gap). The files are read by the `basel` preset's reader
+//! ([`BaselData::from_csv`]), so both see the same days and reject the same
+//! malformed lines.
 
 use crate::features::{
     DayRef, SeriesStats, build_features, n_train, n_val, parse_iso_date, usable_prev,
 };
 use crate::scenario::predicted_windows;
 use crate::{ForecastError, ForecastInput, Forecaster, L_PRED, PLANNER_ORIGIN, Prediction};
-use fortune_model::flows::{
-    HORIZON_START_STEP, HORIZON_STEPS, STEPS_PER_DAY, active_windows, is_outage_day, o_star,
-};
+use fortune_model::flows::{STEPS_PER_DAY, active_windows, is_outage_day, o_star};
+use fortune_model::presets::{BaselData, BaselSeries};
 use serde::Serialize;
-use std::collections::BTreeMap;
 
 /// Origin stride of the validation and (a) windows.
 pub const EVAL_STRIDE: usize = 8;
-const FLOWS_FILE: &str = "flows_5min.csv";
 
 /// One MSE figure and the number of windows it averages over.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -107,77 +106,23 @@ pub struct EvalStats {
     pub n_busy_series: usize,
 }
 
-struct Series {
-    days: Vec<(i64, u8, Vec<f64>)>,
-}
-
-/// Parse `flows_5min.csv` into series sorted by name, days by date.
-fn load_flows(flows_csv: &str) -> Result<Vec<Series>, ForecastError> {
-    let csv_err = |line: usize, msg: String| ForecastError::Csv {
-        file: FLOWS_FILE,
-        line,
-        msg,
-    };
-    let mut lines = flows_csv.lines().enumerate();
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| csv_err(1, "empty file".into()))?;
-    let cols: Vec<&str> = header.trim_end_matches('\r').split(',').collect();
-    if cols.len() != 3 + STEPS_PER_DAY || cols[..3] != ["series", "date", "isoweekday"] {
-        return Err(csv_err(
-            1,
-            "header must be series,date,isoweekday,s000..s287".into(),
-        ));
-    }
-    let mut by_name: BTreeMap<String, Vec<(i64, u8, Vec<f64>)>> = BTreeMap::new();
-    for (i, line) in lines {
-        let ln = i + 1;
-        let line = line.trim_end_matches('\r');
-        if line.is_empty() {
-            continue;
-        }
-        // Series ids and dates hold no commas or quotes, so a plain split
-        // is exact for this file.
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != cols.len() {
-            return Err(csv_err(
-                ln,
-                format!("{} fields, expected {}", f.len(), cols.len()),
-            ));
-        }
-        let day =
-            parse_iso_date(f[1]).ok_or_else(|| csv_err(ln, format!("bad date {:?}", f[1])))?;
-        let wd: u8 = f[2]
-            .parse()
-            .ok()
-            .filter(|w| (1..=7).contains(w))
-            .ok_or_else(|| csv_err(ln, format!("bad isoweekday {:?}", f[2])))?;
-        let mut counts = Vec::with_capacity(STEPS_PER_DAY);
-        for (k, v) in f[3..].iter().enumerate() {
-            let c: f64 = v
-                .parse()
-                .ok()
-                .filter(|c: &f64| c.is_finite() && *c >= 0.0)
-                .ok_or_else(|| csv_err(ln, format!("s{k:03}: {v:?} is not a count >= 0")))?;
-            counts.push(c);
-        }
-        by_name
-            .entry(f[0].to_string())
-            .or_default()
-            .push((day, wd, counts));
-    }
-    let mut out = Vec::with_capacity(by_name.len());
-    for (name, mut days) in by_name {
-        days.sort_by_key(|d| d.0);
-        if days.windows(2).any(|w| w[0].0 == w[1].0) {
-            return Err(csv_err(
-                0,
-                format!("series {name:?} has two rows for one date"),
-            ));
-        }
-        out.push(Series { days });
-    }
-    Ok(out)
+/// The days of `s` with their day numbers.
+fn day_refs(s: &BaselSeries) -> Result<Vec<DayRef<'_>>, ForecastError> {
+    s.days
+        .iter()
+        .map(|d| {
+            // `BaselData::from_csv` accepts real dates only; this cannot fail.
+            let day = parse_iso_date(&d.date).ok_or_else(|| ForecastError::BadObservations {
+                at: format!("series {}", s.id),
+                msg: format!("{:?} is not a date YYYY-MM-DD", d.date),
+            })?;
+            Ok(DayRef {
+                day,
+                isoweekday: d.isoweekday,
+                counts: &d.counts,
+            })
+        })
+        .collect()
 }
 
 #[derive(Default)]
@@ -239,53 +184,35 @@ impl Acc {
     }
 }
 
-/// export.py `busy_series`.
-fn is_busy(days: &[DayRef]) -> bool {
-    let n = days.len();
-    if n < 8 || is_outage_day(days[n - 1].counts) {
-        return false;
-    }
-    let hist: Vec<&DayRef> = days[..n - 1]
-        .iter()
-        .filter(|d| !is_outage_day(d.counts))
-        .collect();
-    if hist.is_empty() {
-        return false;
-    }
-    let h = HORIZON_START_STEP..HORIZON_START_STEP + HORIZON_STEPS;
-    let sum: f64 = hist.iter().flat_map(|d| d.counts[h.clone()].iter()).sum();
-    sum / (hist.len() * HORIZON_STEPS) as f64 >= 10.0
-}
-
-/// Validation, test (a) and test (b) MSE of `forecaster` on the Basel data.
+/// Validation, test (a) and test (b) MSE of `forecaster` on the Basel data,
+/// the text of `series.csv` and `flows_5min.csv` (read by
+/// [`BaselData::from_csv`], the one reader of these files).
 ///
-/// `_series_csv` (`series.csv`) is accepted for symmetry with the `basel`
-/// preset loader but not needed: like fcommon, series are the distinct
-/// values of the `series` column of `flows_csv`.
+/// Like fcommon, a series is an id of the `series` column with its days:
+/// an id listed twice in `series.csv` (two campaigns) stays one series with
+/// a calendar gap here, although the `basel` preset never uses it.
 pub fn evaluate_test_split<F: Forecaster + ?Sized>(
-    _series_csv: &str,
+    series_csv: &str,
     flows_csv: &str,
     forecaster: &F,
 ) -> Result<EvalStats, ForecastError> {
-    let series = load_flows(flows_csv)?;
+    let data = BaselData::from_csv(series_csv, flows_csv)?;
+    // A series listed without a single row of counts is not one of fcommon's.
+    let series: Vec<&BaselSeries> = data
+        .series()
+        .iter()
+        .filter(|s| !s.days.is_empty())
+        .collect();
     let (mut val, mut a, mut b) = (Acc::default(), Acc::default(), Acc::default());
     let mut fallback = 0;
     // Per (b) window of a busy series: normalisation, o*, true counts.
     let mut b_busy: Vec<Option<(SeriesStats, f64, Vec<f64>)>> = Vec::new();
     let mut n_busy = 0;
     for s in &series {
-        let days: Vec<DayRef> = s
-            .days
-            .iter()
-            .map(|(d, w, c)| DayRef {
-                day: *d,
-                isoweekday: *w,
-                counts: c,
-            })
-            .collect();
+        let days = day_refs(s)?;
         let n = days.len();
         let stats = SeriesStats::from_days(&days, n)?;
-        let busy = is_busy(&days);
+        let busy = s.is_busy();
         n_busy += usize::from(busy);
         let first_test = n_train(n) + n_val(n);
         for (i, d) in days.iter().enumerate() {
@@ -350,4 +277,65 @@ pub fn evaluate_test_split<F: Forecaster + ?Sized>(
         n_series: series.len(),
         n_busy_series: n_busy,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SeasonalNaive;
+    use fortune_model::presets::BaselError;
+
+    const SERIES: &str = "series,location,direction,first_day,last_day,days\n\
+        a-1,Somewhere,1,2015-02-28,2015-02-28,1\n";
+
+    fn flows(isoweekday: u8, count: &str) -> String {
+        let mut t = String::from("series,date,isoweekday");
+        for k in 0..STEPS_PER_DAY {
+            t.push_str(&format!(",s{k:03}"));
+        }
+        t.push_str(&format!("\na-1,2015-02-28,{isoweekday}"));
+        for _ in 0..STEPS_PER_DAY {
+            t.push_str(&format!(",{count}"));
+        }
+        t.push('\n');
+        t
+    }
+
+    /// The metrics read the files with the `basel` preset's reader: what it
+    /// rejects (here a weekday that is not the date's, 2015-02-28 being a
+    /// Saturday) is rejected here too, naming the file, line and column.
+    #[test]
+    fn malformed_flows_are_rejected_naming_line_and_column() {
+        let e = evaluate_test_split(SERIES, &flows(5, "3"), &SeasonalNaive).unwrap_err();
+        match &e {
+            ForecastError::Basel(BaselError::BadValue {
+                file, line, column, ..
+            }) => assert_eq!(
+                (*file, *line, column.as_str()),
+                ("flows_5min.csv", 2, "isoweekday")
+            ),
+            e => panic!("expected a BadValue, got {e}"),
+        }
+        assert!(
+            e.to_string()
+                .starts_with("flows_5min.csv line 2, column isoweekday"),
+            "{e}"
+        );
+        let e = evaluate_test_split(SERIES, &flows(6, "-1"), &SeasonalNaive).unwrap_err();
+        assert!(e.to_string().contains("column s000"), "{e}");
+        // A series missing from series.csv.
+        let e = evaluate_test_split(
+            "series,location,direction,first_day,last_day,days\n",
+            &flows(6, "3"),
+            &SeasonalNaive,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ForecastError::Basel(BaselError::UnknownSeries { line: 2, .. })
+            ),
+            "{e}"
+        );
+    }
 }

@@ -87,13 +87,10 @@ pub enum ForecastError {
     /// horizon the models were not trained for, a Type-II PoI without one).
     #[error("{at}: {msg}")]
     BadObservations { at: String, msg: String },
-    /// A CSV passed to [`evaluate_test_split`] is malformed.
-    #[error("{file} line {line}: {msg}")]
-    Csv {
-        file: &'static str,
-        line: usize,
-        msg: String,
-    },
+    /// The Basel CSV text passed to [`evaluate_test_split`] is malformed
+    /// (the error names the file, line and column).
+    #[error(transparent)]
+    Basel(#[from] fortune_model::presets::BaselError),
 }
 
 /// A forecaster of normalised counts over the `L_PRED` steps after the

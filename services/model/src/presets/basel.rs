@@ -128,11 +128,18 @@ impl BaselSeries {
         Some(sum / (good.len() * HORIZON_STEPS) as f64)
     }
 
-    /// SPEC §2: at least [`MIN_DAYS`] days, a mean of at least
-    /// [`MIN_MEAN_COUNT`] over 06:00–09:20 on the non-outage history days,
-    /// and no outage on the last day; never an ambiguous id.
+    /// SPEC §2: [`BaselSeries::is_busy`], and never an ambiguous id.
     pub fn is_usable(&self) -> bool {
-        if self.ambiguous || self.days.len() < MIN_DAYS {
+        !self.ambiguous && self.is_busy()
+    }
+
+    /// The usable rule on the counts alone (export.py `busy_series`): at
+    /// least [`MIN_DAYS`] days, a mean of at least [`MIN_MEAN_COUNT`] over
+    /// 06:00–09:20 on the non-outage history days, and no outage on the last
+    /// day. The forecaster's metrics use it whatever the ambiguity, as the
+    /// Python evaluation does.
+    pub fn is_busy(&self) -> bool {
+        if self.days.len() < MIN_DAYS {
             return false;
         }
         match self.last_day() {
