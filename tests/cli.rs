@@ -663,16 +663,9 @@ fn plan_on_forecast_windows_is_scored_on_true_ones() {
 
 #[test]
 fn forecast_plot_draws_one_series_day() {
-    let data =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/basel-radar");
-    if !data.join("flows_5min.csv").exists() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "the Basel data is required under CI"
-        );
-        eprintln!("skipping: no Basel data");
+    let Some(data) = fortune_testdata::basel_dir("forecast_plot_draws_one_series_day") else {
         return;
-    }
+    };
     let dir = TempDir::new("fcplot");
     let png = dir.arg("fig.png");
     let d = data.display().to_string();

@@ -40,21 +40,10 @@ fn mission(sc: &Scenario, offline: Method, online: OnlineMethod, seed: u64) -> M
     .expect("mission runs")
 }
 
-/// The real Basel data (`../shared/data/basel-radar`), required under CI.
-fn basel_data() -> Option<presets::BaselData> {
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/basel-radar");
-    match (
-        std::fs::read_to_string(dir.join("series.csv")),
-        std::fs::read_to_string(dir.join("flows_5min.csv")),
-    ) {
-        (Ok(s), Ok(f)) => Some(presets::BaselData::from_csv(&s, &f).expect("Basel data parses")),
-        _ if std::env::var_os("CI").is_some() => panic!("{} is missing", dir.display()),
-        _ => {
-            eprintln!("skipping basel: {} not found", dir.display());
-            None
-        }
-    }
+/// The real Basel data (see `fortune-testdata`), required under CI.
+fn basel_data(test: &str) -> Option<presets::BaselData> {
+    let csv = fortune_testdata::basel_csv(test)?;
+    Some(presets::BaselData::from_csv(&csv.series, &csv.flows).expect("Basel data parses"))
 }
 
 #[test]
@@ -69,7 +58,7 @@ fn every_offline_and_online_combination_flies_without_violation() {
     .into_iter()
     .map(|p| (p, presets::generate(p, 21, None).unwrap()))
     .collect();
-    if let Some(data) = basel_data() {
+    if let Some(data) = basel_data("every_offline_and_online_combination_flies_without_violation") {
         scenarios.push((
             Preset::Basel,
             presets::generate(Preset::Basel, 21, Some(&data)).unwrap(),

@@ -1,6 +1,6 @@
 //! `evaluate_test_split` against `models/metrics.json` (the Python figures).
-//! Needs the Basel data (`$FORTUNE_BASEL_DATA`, default
-//! `/work/shared/data/basel-radar`); skipped with a message when absent.
+//! Needs the Basel data (see `fortune-testdata`): skipped, with a note on
+//! stderr, when it is missing, and a failure under CI.
 
 use fortune_forecast::{
     EvalStats, Forecaster, OnnxForecaster, Persistence, SeasonalNaive, evaluate_test_split,
@@ -11,15 +11,6 @@ use std::path::PathBuf;
 
 fn models_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models")
-}
-
-fn data() -> Option<(String, String)> {
-    let dir = std::env::var("FORTUNE_BASEL_DATA")
-        .unwrap_or_else(|_| "/work/shared/data/basel-radar".into());
-    let dir = PathBuf::from(dir);
-    let s = std::fs::read_to_string(dir.join("series.csv")).ok()?;
-    let f = std::fs::read_to_string(dir.join("flows_5min.csv")).ok()?;
-    Some((s, f))
 }
 
 fn check(stats: &EvalStats, m: &Value, tol: f64) {
@@ -83,8 +74,7 @@ fn check(stats: &EvalStats, m: &Value, tol: f64) {
 
 #[test]
 fn test_split_metrics_match_python() {
-    let Some((series, flows)) = data() else {
-        eprintln!("Basel data not found: skipped");
+    let Some(csv) = fortune_testdata::basel_csv("test_split_metrics_match_python") else {
         return;
     };
     let m: Value =
@@ -106,7 +96,7 @@ fn test_split_metrics_match_python() {
     ];
     for (f, tol) in fs {
         let t = std::time::Instant::now();
-        let stats = evaluate_test_split(&series, &flows, f.as_ref()).unwrap();
+        let stats = evaluate_test_split(&csv.series, &csv.flows, f.as_ref()).unwrap();
         eprintln!("{}: evaluated in {:?}", f.name(), t.elapsed());
         check(&stats, &m, tol);
     }
@@ -123,11 +113,11 @@ fn basel_scenario_uses_the_training_normalisation() {
     use fortune_forecast::scenario::poi_input;
     use fortune_model::presets::{BaselData, Preset, generate};
 
-    let Some((series, flows)) = data() else {
-        eprintln!("Basel data not found: skipped");
+    let Some(csv) = fortune_testdata::basel_csv("basel_scenario_uses_the_training_normalisation")
+    else {
         return;
     };
-    let basel = BaselData::from_csv(&series, &flows).unwrap();
+    let basel = BaselData::from_csv(&csv.series, &csv.flows).unwrap();
     let lstm = OnnxForecaster::from_path(models_dir().join("lstm.onnx")).unwrap();
     for seed in [1, 2, 3] {
         let sc = generate(Preset::Basel, seed, Some(&basel)).unwrap();
@@ -137,27 +127,17 @@ fn basel_scenario_uses_the_training_normalisation() {
                 continue;
             };
             let got = poi_input(&format!("pois[{i}]"), obs).unwrap().stats;
-            // The full series from the CSV, every day included.
-            let mut days: Vec<(i64, Vec<f64>)> = flows
-                .lines()
-                .skip(1)
-                .filter(|l| l.split(',').next() == Some(obs.series.as_str()))
-                .map(|l| {
-                    let f: Vec<&str> = l.split(',').collect();
-                    (
-                        parse_iso_date(f[1]).unwrap(),
-                        f[3..].iter().map(|v| v.parse().unwrap()).collect(),
-                    )
-                })
-                .collect();
-            days.sort_by_key(|d| d.0);
-            assert_eq!(days.len(), obs.days.len() + 1, "{}", obs.series);
-            let refs: Vec<DayRef> = days
+            // The full series, every day included (the scenario holds the
+            // days before the last).
+            let series = basel.get(&obs.series).unwrap();
+            assert_eq!(series.days.len(), obs.days.len() + 1, "{}", obs.series);
+            let refs: Vec<DayRef> = series
+                .days
                 .iter()
-                .map(|(d, c)| DayRef {
-                    day: *d,
-                    isoweekday: 1,
-                    counts: c,
+                .map(|d| DayRef {
+                    day: parse_iso_date(&d.date).unwrap(),
+                    isoweekday: d.isoweekday,
+                    counts: &d.counts,
                 })
                 .collect();
             let want = SeriesStats::from_days(&refs, refs.len()).unwrap();

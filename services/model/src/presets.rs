@@ -483,33 +483,13 @@ mod tests {
     use nalgebra::Point2;
     use std::sync::OnceLock;
 
-    const BASEL_DIR: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/basel-radar"
-    );
-
-    /// The Basel data, parsed once; `None` (with a note) when the folder is
-    /// missing outside CI. In CI (env `CI` set) a missing folder fails.
+    /// The Basel data, parsed once; `None` (the test says it skipped) when
+    /// it is missing outside CI.
     fn basel_data() -> Option<&'static BaselData> {
         static DATA: OnceLock<Option<BaselData>> = OnceLock::new();
         DATA.get_or_init(|| {
-            let read = |f: &str| std::fs::read_to_string(format!("{BASEL_DIR}/{f}"));
-            match (read("series.csv"), read("flows_5min.csv")) {
-                (Ok(s), Ok(f)) => Some(BaselData::from_csv(&s, &f).expect("the Basel data parses")),
-                (a, b) => {
-                    if std::env::var_os("CI").is_some() {
-                        panic!(
-                            "Basel data missing at {BASEL_DIR}: {:?} {:?}",
-                            a.err(),
-                            b.err()
-                        );
-                    }
-                    eprintln!(
-                        "note: Basel data not found at {BASEL_DIR}; skipping the Basel checks"
-                    );
-                    None
-                }
-            }
+            let csv = fortune_testdata::basel_csv("fortune-model's basel preset tests")?;
+            Some(BaselData::from_csv(&csv.series, &csv.flows).expect("the Basel data parses"))
         })
         .as_ref()
     }
