@@ -590,16 +590,17 @@ fn es2a_plans_do_not_depend_on_threads() {
         assert_eq!(m["decoder_calls"], json!(500), "threads {threads}: {m:?}");
         assert_eq!(m["threads"], json!(threads.parse::<u64>().unwrap()));
         assert_eq!(m["violations"], json!(0));
-        plans.push((std::fs::read(&p).unwrap(), m["off_f2"].clone()));
+        plans.push((std::fs::read(&p).unwrap(), m["fitness"].clone()));
     }
     assert_eq!(
         plans[0].0, plans[1].0,
         "same seed ⇒ same plan file, whatever the thread count"
     );
     assert_eq!(plans[0].1, plans[1].1);
-    // And another seed searches elsewhere (the file records the seed, at least).
-    let p = dir.arg("plan-seed6.json");
-    ok(&[
+    // Another seed searches elsewhere: other flights, another fitness (the
+    // file also records the seed, so its bytes would differ regardless).
+    let p6 = dir.arg("plan-seed6.json");
+    let r = ok(&[
         "plan",
         "--scenario",
         &f,
@@ -612,9 +613,24 @@ fn es2a_plans_do_not_depend_on_threads() {
         "--threads",
         "2",
         "-o",
-        &p,
+        &p6,
+        "--json",
     ]);
-    assert_ne!(std::fs::read(&p).unwrap(), plans[0].0);
+    assert_ne!(
+        read_json(&p6)["uavs"],
+        read_json(&dir.arg("plan-1.json"))["uavs"],
+        "seed 6 flies the seed-5 plan"
+    );
+    assert_ne!(one_json_object(&r)["fitness"], plans[0].1);
+}
+
+/// `fortune plan --json` on `scenario` with `extra` arguments, writing the
+/// plan to `out`: the report and the plan file.
+fn plan_json(scenario: &str, out: &str, extra: &[&str]) -> (serde_json::Map<String, Value>, Value) {
+    let mut args = vec!["plan", "--scenario", scenario, "-o", out, "--json"];
+    args.extend_from_slice(extra);
+    let m = one_json_object(&ok(&args));
+    (m, read_json(out))
 }
 
 #[test]
@@ -622,23 +638,14 @@ fn plan_on_forecast_windows_is_scored_on_true_ones() {
     let dir = TempDir::new("forecast");
     let f = dir.arg("city.json");
     ok(&["scenario", "--preset", "city", "--seed", "1", "-o", &f]);
+    let mut plans = std::collections::BTreeMap::new();
     for fc in ["transformer", "lstm", "seasonal_naive", "oracle"] {
         let p = dir.arg(&format!("plan-{fc}.json"));
-        let r = ok(&[
-            "plan",
-            "--scenario",
+        let (m, plan) = plan_json(
             &f,
-            "--forecast",
-            fc,
-            "--budget",
-            "300",
-            "--seed",
-            "2",
-            "-o",
             &p,
-            "--json",
-        ]);
-        let m = one_json_object(&r);
+            &["--forecast", fc, "--budget", "300", "--seed", "2"],
+        );
         assert_eq!(m["forecast"], json!(fc));
         assert_eq!(m["violations"], json!(0));
         assert_eq!(
@@ -646,7 +653,39 @@ fn plan_on_forecast_windows_is_scored_on_true_ones() {
             json!(20),
             "{fc}: scored on the 20 true tasks"
         );
+        // The report is the plan scored on the scenario's true windows, as
+        // `fortune evaluate` scores it.
+        let ev = one_json_object(&ok(&["evaluate", "--scenario", &f, "--plan", &p, "--json"]));
+        assert_eq!(m["off_f2"], ev["off_f2"], "{fc}");
+        assert_eq!(m["r_net"], ev["r_net"], "{fc}");
+        plans.insert(fc, (m, plan));
     }
+    // The windows the optimizer sees change the plan: on the same seed, the
+    // forecast plan flies elsewhere than the oracle one. The fitness is the
+    // decoded plan's R_net on the windows the optimizer was given, so it is
+    // the true R_net for the oracle only.
+    let (oracle, oracle_plan) = &plans["oracle"];
+    let r_net_gap = |m: &serde_json::Map<String, Value>| {
+        (m["fitness"].as_f64().unwrap() - m["r_net"].as_f64().unwrap()).abs()
+    };
+    // Equal up to the order of the sums (decoder vs evaluator).
+    assert!(r_net_gap(oracle) < 1e-9, "oracle: {oracle:?}");
+    for fc in ["transformer", "lstm", "seasonal_naive"] {
+        let (_, plan) = &plans[fc];
+        assert_ne!(
+            plan["uavs"], oracle_plan["uavs"],
+            "{fc} plans as the oracle does"
+        );
+    }
+    // The fitness is on the forecast windows and the report on the true
+    // ones; where a forecast plan collects inside the true windows too they
+    // agree, but not for every forecaster.
+    assert!(
+        ["transformer", "lstm", "seasonal_naive"]
+            .iter()
+            .any(|fc| r_net_gap(&plans[fc].0) > 1e-6),
+        "every forecast plan reports its fitness"
+    );
     // A scenario without histories cannot be forecast.
     let s1 = dir.arg("s1.json");
     ok(&["scenario", "--preset", "s1", "--seed", "1", "-o", &s1]);
@@ -659,6 +698,73 @@ fn plan_on_forecast_windows_is_scored_on_true_ones() {
         "--json",
     ]);
     assert_eq!(r.code, 2, "{r:?}");
+}
+
+/// PureOn knows nothing in advance and reacts to the real activations, so a
+/// forecast must not change its plan.
+#[test]
+fn pureon_plan_does_not_depend_on_the_forecast() {
+    let dir = TempDir::new("pureon-plan");
+    let f = dir.arg("city.json");
+    ok(&["scenario", "--preset", "city", "--seed", "1", "-o", &f]);
+    let run = |fc: &str| {
+        plan_json(
+            &f,
+            &dir.arg(&format!("plan-{fc}.json")),
+            &[
+                "--method",
+                "pureon",
+                "--forecast",
+                fc,
+                "--budget",
+                "300",
+                "--seed",
+                "2",
+            ],
+        )
+    };
+    let (oracle, oracle_plan) = run("oracle");
+    let (sn, sn_plan) = run("seasonal_naive");
+    assert_eq!(sn_plan["uavs"], oracle_plan["uavs"]);
+    assert_eq!(sn["fitness"], oracle["fitness"]);
+    assert_eq!(sn["off_f2"], oracle["off_f2"]);
+}
+
+/// The same rule for a whole mission: `fortune mission --offline pureon`
+/// flies the same mission whatever `--forecast` says.
+#[test]
+#[ignore = "needs h-plan's PureOn rule"]
+fn pureon_mission_does_not_depend_on_the_forecast() {
+    let dir = TempDir::new("pureon-mission");
+    let f = dir.arg("city.json");
+    ok(&["scenario", "--preset", "city", "--seed", "1", "-o", &f]);
+    let run = |fc: &str| {
+        let out = dir.arg(&format!("mission-{fc}.json"));
+        ok(&[
+            "mission",
+            "--scenario",
+            &f,
+            "--offline",
+            "pureon",
+            "--online",
+            "greedy",
+            "--forecast",
+            fc,
+            "--budget",
+            "300",
+            "--seed",
+            "2",
+            "-o",
+            &out,
+        ]);
+        let mut record = read_json(&out);
+        record
+            .as_object_mut()
+            .expect("a mission record is an object")
+            .remove("timings");
+        record
+    };
+    assert_eq!(run("seasonal_naive"), run("oracle"));
 }
 
 #[test]

@@ -1,10 +1,14 @@
 //! Integration tests: Module C (online adjustment), the fleet executor and
 //! the lock-step mission driver.
 
-use fortune_adjust::{Adjuster, AdjusterConfig, Decision, OnlineMethod, RejectReason};
+use fortune_adjust::{
+    Adjuster, AdjusterConfig, AlertCheck, Decision, DecisionRecord, OnlineMethod, RejectReason,
+    check_alert,
+};
 use fortune_fleet::mission::{MissionConfig, MissionRecord, run_mission};
 use fortune_fleet::{Fleet, UpdateError};
 use fortune_model::evaluate::evaluate;
+use fortune_model::physics;
 use fortune_model::presets::{self, Preset};
 use fortune_model::validate::validate;
 use fortune_model::{Alert, AlertId, Scenario};
@@ -81,7 +85,9 @@ fn every_offline_and_online_combination_flies_without_violation() {
                 ids.sort();
                 ids.dedup();
                 assert_eq!(ids.len(), sc.alerts.len());
-                assert!(r.alerts.iter().all(|a| !a.decision.reason.is_empty()));
+                for a in &r.alerts {
+                    assert_code_fits(&sc, online, &a.decision, &format!("{preset} {offline}"));
+                }
                 // An accepted alert was completed in the realised mission:
                 // the adjuster protects what it inserted.
                 for a in &r.alerts {
@@ -97,6 +103,52 @@ fn every_offline_and_online_combination_flies_without_violation() {
                 }
             }
         }
+    }
+}
+
+/// The decision on an alert is the one its circumstances call for: the
+/// code of a rejection names the rule that rejected it.
+#[track_caller]
+fn assert_code_fits(sc: &Scenario, online: OnlineMethod, rec: &DecisionRecord, what: &str) {
+    let alert = &sc.alerts[rec.alert.idx()];
+    let what = format!("{what}+{online}, alert {}: {rec:?}", rec.alert);
+    let check = check_alert(sc, alert, rec.slot);
+    match &rec.decision {
+        Decision::Accepted { group, delta_j } => {
+            assert!(check.is_ok() && online != OnlineMethod::None, "{what}");
+            let max = physics::max_collectors(&sc.params) as usize;
+            let mut uavs = group.clone();
+            uavs.sort();
+            uavs.dedup();
+            assert!(
+                !group.is_empty() && uavs.len() == group.len() && group.len() <= max,
+                "{what}: group of 1..={max} distinct UAVs"
+            );
+            // Only greedy weighs the net benefit; the baselines take the
+            // first covering group.
+            if online == OnlineMethod::Greedy {
+                assert!(*delta_j > 0.0, "{what}");
+            }
+        }
+        Decision::Rejected { code, delta_j } => match code {
+            RejectReason::Invalid(c) => assert_eq!(check, Err(c.clone()), "{what}"),
+            RejectReason::Disabled => {
+                assert!(check.is_ok() && online == OnlineMethod::None, "{what}")
+            }
+            RejectReason::NotWorthIt => assert!(
+                check.is_ok()
+                    && online == OnlineMethod::Greedy
+                    && delta_j.is_some_and(|dj| dj <= 0.0),
+                "{what}"
+            ),
+            RejectReason::NoFeasibleUav | RejectReason::NoCoveringGroup => assert!(
+                check.is_ok() && online != OnlineMethod::None && delta_j.is_none(),
+                "{what}"
+            ),
+            RejectReason::SchemaMismatch | RejectReason::IdConflict => {
+                panic!("{what}: a services-only code in an in-process mission")
+            }
+        },
     }
 }
 
@@ -229,6 +281,46 @@ fn infeasible_alerts_are_rejected_with_the_reason() {
             Decision::Rejected { code, .. } => assert_eq!(*code, want),
             d => panic!("expected {want:?}, got {d:?}"),
         }
+    }
+}
+
+#[test]
+fn a_disabled_adjuster_and_a_past_window_reject_with_their_codes() {
+    let base = presets::generate(Preset::S1, 5, None).unwrap();
+    // The alert greedy accepts (a_worthwhile_alert_is_accepted_and_completed).
+    let a = alert_near_depot(&base, 0, 10, 30.0, 8.0);
+    let sc = with_alerts(Preset::S1, 5, vec![a.clone()]);
+    let r = mission(&sc, Method::Disg, OnlineMethod::None, 1);
+    match &r.alerts[0].decision.decision {
+        Decision::Rejected {
+            code: RejectReason::Disabled,
+            delta_j: None,
+        } => {}
+        d => panic!("expected Disabled, got {d:?}"),
+    }
+    // Decided after its window closed, the same alert is invalid, whatever
+    // the method.
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let out = fortune_plan::run(&pb, Method::Disg, 1, &small(), &mut |_| {});
+    for online in [OnlineMethod::Greedy, OnlineMethod::None] {
+        let mut adj = Adjuster::new(
+            &pb,
+            Route::from_decoded(&pb, &out.decoded),
+            online,
+            AdjusterConfig::default(),
+            1,
+        );
+        let d = adj.decide(&sc.alerts[0], a.end + 1);
+        assert!(
+            matches!(
+                d.decision,
+                Decision::Rejected {
+                    code: RejectReason::Invalid(AlertCheck::WindowPast),
+                    ..
+                }
+            ),
+            "{online}: {d:?}"
+        );
     }
 }
 
