@@ -19,6 +19,7 @@ pub mod plan;
 pub mod presets;
 pub mod scenario;
 pub mod state;
+pub mod stats;
 pub mod timeline;
 pub mod validate;
 
