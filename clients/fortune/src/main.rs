@@ -25,7 +25,7 @@ use fortune_model::evaluate;
 use fortune_model::plan::Plan;
 use fortune_model::presets::Preset;
 use fortune_model::validate::{self, Violation};
-use fortune_model::{Scenario, Task};
+use fortune_model::Scenario;
 use fortune_plan::opt::Stopping;
 use fortune_plan::{Method, Problem};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
