@@ -351,6 +351,7 @@ fn validate_flags_a_waypoint_inside_a_building() {
     let mut hit = None;
     'search: for (ui, up) in plan["uavs"].as_array().unwrap().iter().enumerate() {
         let segs = up["segments"].as_array().unwrap();
+        #[allow(clippy::needless_range_loop)] // segment k and k + 1
         for k in 0..segs.len().saturating_sub(1) {
             if segs[k]["kind"] != "cruise" {
                 continue;

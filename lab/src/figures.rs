@@ -830,96 +830,6 @@ pub fn plot_mission(
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn font_or_skip() -> bool {
-        match ensure_font() {
-            Ok(()) => true,
-            Err(e) => {
-                if std::env::var_os("CI").is_some() {
-                    panic!("CI is set and no font is available: {e}");
-                }
-                eprintln!("note: skipping figure test, {e}");
-                false
-            }
-        }
-    }
-
-    fn non_empty(files: &[PathBuf]) {
-        assert_eq!(files.len(), 2);
-        for f in files {
-            let len = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
-            assert!(len > 0, "{} missing or empty", f.display());
-        }
-    }
-
-    #[test]
-    fn renders_tiny_bar_chart_and_3d_paths() {
-        if !font_or_skip() {
-            return;
-        }
-        let dir = std::env::temp_dir().join(format!("fortune-figures-test-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let bars = BarChart {
-            title: "tiny".into(),
-            x_desc: "preset".into(),
-            y_desc: "rate".into(),
-            groups: vec!["a".into(), "b".into()],
-            series: vec!["m1".into(), "m2".into()],
-            mean: vec![vec![0.5, 0.9], vec![0.7, f64::NAN]],
-            std: vec![vec![0.1, 0.05], vec![0.0, 0.0]],
-            rate: true,
-            legend_heading: "method".into(),
-            note: "note".into(),
-        };
-        non_empty(&bar_chart(&dir, "bars", &bars).unwrap());
-        let fig = PathsFigure {
-            title: "tiny paths".into(),
-            width_m: 1000.0,
-            height_m: 800.0,
-            h_top: 120.0,
-            slots: 10.0,
-            buildings: vec![[100.0, 100.0, 200.0, 250.0, 60.0]],
-            pois: vec![
-                PoiMark {
-                    kind: 1,
-                    x: 300.0,
-                    y: 300.0,
-                    h: 10.0,
-                },
-                PoiMark {
-                    kind: 2,
-                    x: 600.0,
-                    y: 200.0,
-                    h: 20.0,
-                },
-                PoiMark {
-                    kind: 3,
-                    x: 800.0,
-                    y: 700.0,
-                    h: 0.0,
-                },
-            ],
-            tracks: vec![Track {
-                label: "UAV 0".into(),
-                points: vec![
-                    (0.0, [0.0, 0.0, 0.0]),
-                    (1.0, [0.0, 0.0, 80.0]),
-                    (4.0, [300.0, 300.0, 80.0]),
-                    (6.0, [300.0, 300.0, 80.0]),
-                    (9.0, [0.0, 0.0, 0.0]),
-                ],
-                collects: vec![(4.0, 6.0, [300.0, 300.0, 80.0])],
-            }],
-        };
-        non_empty(&paths_3d(&dir, "paths", &fig).unwrap());
-        non_empty(&altitude(&dir, "alt", &fig).unwrap());
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-}
-
 // ------------------------------------------------------ forecast (Fig. 2)
 
 /// One series-day of forecasts, like the paper's Fig. 2.
@@ -1019,4 +929,94 @@ impl Figure for ForecastFigure {
 /// Write a forecast figure as DIR/STEM.png and DIR/STEM.svg.
 pub fn forecast(dir: &Path, stem: &str, fig: &ForecastFigure) -> Result<Vec<PathBuf>, FigureError> {
     render(fig, dir, stem)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn font_or_skip() -> bool {
+        match ensure_font() {
+            Ok(()) => true,
+            Err(e) => {
+                if std::env::var_os("CI").is_some() {
+                    panic!("CI is set and no font is available: {e}");
+                }
+                eprintln!("note: skipping figure test, {e}");
+                false
+            }
+        }
+    }
+
+    fn non_empty(files: &[PathBuf]) {
+        assert_eq!(files.len(), 2);
+        for f in files {
+            let len = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 0, "{} missing or empty", f.display());
+        }
+    }
+
+    #[test]
+    fn renders_tiny_bar_chart_and_3d_paths() {
+        if !font_or_skip() {
+            return;
+        }
+        let dir = std::env::temp_dir().join(format!("fortune-figures-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let bars = BarChart {
+            title: "tiny".into(),
+            x_desc: "preset".into(),
+            y_desc: "rate".into(),
+            groups: vec!["a".into(), "b".into()],
+            series: vec!["m1".into(), "m2".into()],
+            mean: vec![vec![0.5, 0.9], vec![0.7, f64::NAN]],
+            std: vec![vec![0.1, 0.05], vec![0.0, 0.0]],
+            rate: true,
+            legend_heading: "method".into(),
+            note: "note".into(),
+        };
+        non_empty(&bar_chart(&dir, "bars", &bars).unwrap());
+        let fig = PathsFigure {
+            title: "tiny paths".into(),
+            width_m: 1000.0,
+            height_m: 800.0,
+            h_top: 120.0,
+            slots: 10.0,
+            buildings: vec![[100.0, 100.0, 200.0, 250.0, 60.0]],
+            pois: vec![
+                PoiMark {
+                    kind: 1,
+                    x: 300.0,
+                    y: 300.0,
+                    h: 10.0,
+                },
+                PoiMark {
+                    kind: 2,
+                    x: 600.0,
+                    y: 200.0,
+                    h: 20.0,
+                },
+                PoiMark {
+                    kind: 3,
+                    x: 800.0,
+                    y: 700.0,
+                    h: 0.0,
+                },
+            ],
+            tracks: vec![Track {
+                label: "UAV 0".into(),
+                points: vec![
+                    (0.0, [0.0, 0.0, 0.0]),
+                    (1.0, [0.0, 0.0, 80.0]),
+                    (4.0, [300.0, 300.0, 80.0]),
+                    (6.0, [300.0, 300.0, 80.0]),
+                    (9.0, [0.0, 0.0, 0.0]),
+                ],
+                collects: vec![(4.0, 6.0, [300.0, 300.0, 80.0])],
+            }],
+        };
+        non_empty(&paths_3d(&dir, "paths", &fig).unwrap());
+        non_empty(&altitude(&dir, "alt", &fig).unwrap());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -21,11 +21,11 @@ use fortune_lab::report::{
     EvaluateReport, EvaluationSummary, MissionReport, MissionSummary, PlanReport, ScenarioCheck,
     ValidateReport,
 };
+use fortune_model::Scenario;
 use fortune_model::evaluate;
 use fortune_model::plan::Plan;
 use fortune_model::presets::Preset;
 use fortune_model::validate::{self, Violation};
-use fortune_model::Scenario;
 use fortune_plan::opt::Stopping;
 use fortune_plan::{Method, Problem};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -514,7 +514,8 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let stop = stopping(a.budget, a.generations)?;
     let pool = thread_pool(a.threads)?;
-    let (tasks, windows_from) = forecast::method_tasks(&sc, a.method, a.forecast, a.models.as_deref())?;
+    let (tasks, windows_from) =
+        forecast::method_tasks(&sc, a.method, a.forecast, a.models.as_deref())?;
     let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let pb = progress_bar(stop.max_calls, a.method.name());
     let out = pool.install(|| {

@@ -343,7 +343,6 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     }
     drop(hb_in);
     drop(fleet_in);
-    drop(ports);
     drop(node);
     let _ = dep.remove_files();
     let outcome = result?;

@@ -227,10 +227,10 @@ impl<'a> Adjuster<'a> {
         for r in &self.routes {
             let u = &self.pb.scenario.uavs[r.uav];
             for v in &r.visits {
-                if let TaskRef::Alert(id) = v.task {
-                    if let Some(e) = self.alert_supply.get_mut(&id) {
-                        e.0 += u.data_rate_mbit * v.slots() as f64;
-                    }
+                if let TaskRef::Alert(id) = v.task
+                    && let Some(e) = self.alert_supply.get_mut(&id)
+                {
+                    e.0 += u.data_rate_mbit * v.slots() as f64;
                 }
                 if let TaskRef::Offline(t) = v.task {
                     self.supply[t] += u.data_rate_mbit * v.slots() as f64;
@@ -658,14 +658,12 @@ impl<'a> Adjuster<'a> {
                     .iter()
                     .map(|&i| cands[i].rate * (a.end - cands[i].c0 + 1) as f64)
                     .sum();
-                if avail >= a.data_mbit {
-                    if let Some(n) = Self::simulate(a, cands, &members) {
-                        if let Some(v) = self.group_value(a, cands, &members, &n) {
-                            if best.as_ref().is_none_or(|b| v > b.1 + 1e-12) {
-                                best = Some((members.iter().copied().zip(n).collect(), v));
-                            }
-                        }
-                    }
+                if avail >= a.data_mbit
+                    && let Some(n) = Self::simulate(a, cands, &members)
+                    && let Some(v) = self.group_value(a, cands, &members, &n)
+                    && best.as_ref().is_none_or(|b| v > b.1 + 1e-12)
+                {
+                    best = Some((members.iter().copied().zip(n).collect(), v));
                 }
                 // Next combination.
                 let mut i = size;

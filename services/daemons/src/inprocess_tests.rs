@@ -23,6 +23,8 @@ fn loaded() -> Loaded {
     }
 }
 
+type ServiceFn = Box<dyn FnOnce(&Deployment) -> anyhow::Result<()> + Send>;
+
 #[test]
 fn services_on_local_transport_reproduce_the_in_process_mission() {
     let dep = Deployment::new(&format!("unit-svc-{}", std::process::id())).unwrap();
@@ -31,8 +33,7 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
     let l = loaded();
     let sc = l.scenario.clone();
 
-    let spawn = |name: &'static str,
-                 f: Box<dyn FnOnce(&Deployment) -> anyhow::Result<()> + Send>| {
+    let spawn = |name: &'static str, f: ServiceFn| {
         let d = dep.clone();
         std::thread::Builder::new()
             .name(name.into())

@@ -142,14 +142,15 @@ pub fn evaluate(sc: &Scenario, plan: &Plan) -> Evaluation {
                 let at_target = (c.x - tx).hypot(c.y - ty) <= p.collect_tolerance_m + 1e-9;
                 let legal =
                     c.h_low >= target_h_min(sc, c.target) - 1e-6 && c.h_high <= p.h_max + 1e-6;
-                if at_target && legal {
-                    if let Some(ti) = find_task(c.target, k as u32) {
-                        credits.entry((ti, k as u32)).or_default().push(Credit {
-                            uav: up.uav,
-                            rate: u.data_rate_mbit,
-                            q: physics::quality(p, u.rho, c.h_low),
-                        });
-                    }
+                if at_target
+                    && legal
+                    && let Some(ti) = find_task(c.target, k as u32)
+                {
+                    credits.entry((ti, k as u32)).or_default().push(Credit {
+                        uav: up.uav,
+                        rate: u.data_rate_mbit,
+                        q: physics::quality(p, u.rho, c.h_low),
+                    });
                 }
             }
         }

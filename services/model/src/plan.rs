@@ -191,10 +191,10 @@ impl Plan {
                 if s.from.iter().chain(s.to.iter()).any(|v| !v.is_finite()) {
                     return Err(invalid(at("from"), "positions must be finite"));
                 }
-                if let Some(v) = s.speed {
-                    if !v.is_finite() {
-                        return Err(invalid(at("speed"), "must be finite"));
-                    }
+                if let Some(v) = s.speed
+                    && !v.is_finite()
+                {
+                    return Err(invalid(at("speed"), "must be finite"));
                 }
                 match (s.kind, s.target) {
                     (SegmentKind::Collect, None) => {

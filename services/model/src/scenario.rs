@@ -440,10 +440,10 @@ impl Scenario {
                                 format!("end {e} outside the horizon 0..{}", horizon - 1),
                             ));
                         }
-                        if let Some(pe) = prev_end {
-                            if s <= pe {
-                                return Err(bad(wat, "windows must be sorted and disjoint"));
-                            }
+                        if let Some(pe) = prev_end
+                            && s <= pe
+                        {
+                            return Err(bad(wat, "windows must be sorted and disjoint"));
                         }
                         prev_end = Some(e);
                     }

@@ -106,28 +106,29 @@ pub fn slot_stats_n(p: &Params, segments: &[Segment], n: usize) -> Vec<SlotStats
             st.horiz_m += dxy * frac;
             st.vert_m += dh * frac;
             st.energy_j += e * frac;
-            if s.kind == SegmentKind::Collect && stationary {
-                if let Some(t) = s.target {
-                    let (x, y, h) = (s.from[0], s.from[1], s.from[2]);
-                    match st
-                        .collect
-                        .iter_mut()
-                        .find(|c| c.target == t && (c.x - x).abs() < 1e-9 && (c.y - y).abs() < 1e-9)
-                    {
-                        Some(c) => {
-                            c.seconds += b - a;
-                            c.h_low = c.h_low.min(h);
-                            c.h_high = c.h_high.max(h);
-                        }
-                        None => st.collect.push(CollectPart {
-                            target: t,
-                            seconds: b - a,
-                            x,
-                            y,
-                            h_low: h,
-                            h_high: h,
-                        }),
+            if s.kind == SegmentKind::Collect
+                && stationary
+                && let Some(t) = s.target
+            {
+                let (x, y, h) = (s.from[0], s.from[1], s.from[2]);
+                match st
+                    .collect
+                    .iter_mut()
+                    .find(|c| c.target == t && (c.x - x).abs() < 1e-9 && (c.y - y).abs() < 1e-9)
+                {
+                    Some(c) => {
+                        c.seconds += b - a;
+                        c.h_low = c.h_low.min(h);
+                        c.h_high = c.h_high.max(h);
                     }
+                    None => st.collect.push(CollectPart {
+                        target: t,
+                        seconds: b - a,
+                        x,
+                        y,
+                        h_low: h,
+                        h_high: h,
+                    }),
                 }
             }
         }

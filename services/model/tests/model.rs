@@ -7,6 +7,9 @@
 //! (4) property tests on the crediting rules, (5) scenario-parser robustness
 //! and (6) preset determinism.
 
+// Test tables of closures and tuples: clearer inline than behind aliases.
+#![allow(clippy::type_complexity, clippy::too_many_arguments)]
+
 use fortune_model::evaluate::{self, Evaluation};
 use fortune_model::physics;
 use fortune_model::plan::{Plan, Segment, SegmentKind, UavPlan};
@@ -2479,7 +2482,7 @@ fn parse_error_path_names_the_known_parent() {
     let full = s1_json();
     let cut = full
         .match_indices("\"id\": 6,")
-        .nth(0)
+        .next()
         .map(|(i, _)| i + 1)
         .unwrap();
     let e = Scenario::from_json(&full[..cut]).unwrap_err();

@@ -206,6 +206,9 @@ impl<'a> Decoder<'a> {
         }));
         let mut reward = 0.0;
 
+        // Index loops: the per-UAV state, energies and tables are parallel
+        // arrays indexed by the same UAV (and task) number.
+        #[allow(clippy::needless_range_loop)]
         for oi in 0..order.len() {
             let ti = order[oi];
             let task = &pb.tasks[ti];
@@ -388,6 +391,7 @@ impl<'a> Decoder<'a> {
         }
         // Flights home: their cost was recorded at the last assignment.
         let mut eco = 0.0;
+        #[allow(clippy::needless_range_loop)]
         for m in 0..n_uav {
             if st[m].airborne {
                 st[m].energy += st[m].home_j;

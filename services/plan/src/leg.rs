@@ -251,10 +251,10 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
         if x > 1e-9 {
             walker.advance(x, &mut corners);
             // The final corner of the last slot is the destination itself.
-            if s == n - 1 {
-                if let Some(last) = corners.last_mut() {
-                    *last = *g.path.last().expect("non-empty path");
-                }
+            if s == n - 1
+                && let Some(last) = corners.last_mut()
+            {
+                *last = *g.path.last().expect("non-empty path");
             }
             for &c in &corners {
                 let len = (c - pos).norm();
@@ -287,10 +287,10 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
     }
     // Snap the final time onto the slot boundary for hover legs so the next
     // stop starts exactly there.
-    if g.end == LegEnd::Hover {
-        if let Some(last) = segs.last_mut() {
-            last.t1 = n as f64 * dt;
-        }
+    if g.end == LegEnd::Hover
+        && let Some(last) = segs.last_mut()
+    {
+        last.t1 = n as f64 * dt;
     }
     segs
 }
