@@ -207,9 +207,11 @@ struct PlanArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Budget of decoder calls shared by all population methods (default 50 + 300·50 = 15050).
+    /// ES²A's and SSA's generation horizon G_max is the generations the run lasts:
+    /// (budget − 50)/50, or --generations when that is lower.
     #[arg(long)]
     budget: Option<u64>,
-    /// Largest number of generations (default 300).
+    /// Largest number of generations (default: as many as the budget affords).
     #[arg(long)]
     generations: Option<u32>,
     /// Worker threads for fitness evaluation (default: all cores). Results do not depend on it.

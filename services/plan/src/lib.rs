@@ -138,10 +138,12 @@ pub fn planning_tasks(sc: &Scenario, method: Method, forecast: Option<&Windows>)
     }
 }
 
-/// `G_max` for a run under `stop`: the generation limit (ES²A's discoverer
-/// shrink and SSA's producer step are scheduled over it).
-fn horizon(stop: &Stopping, _population: usize) -> u32 {
-    stop.max_generations
+/// `G_max`, over which ES²A's discoverer shrink and SSA's producer step are
+/// scheduled, for a run under `stop`: the generations the run will last,
+/// `(budget − N)/N` under a call budget, fewer if a generation limit is
+/// lower. The default budget of 15 050 calls gives the paper's 300.
+fn horizon(stop: &Stopping, population: usize) -> u32 {
+    stop.generations_for(population).max(1)
 }
 
 /// The decoder as an optimizer's fitness: `R_net` of the decoded plan.
@@ -215,15 +217,7 @@ pub fn run(
             let fit = DecoderFitness {
                 decoder: Decoder::new(problem, decoder_config(method)),
             };
-            // The GA re-evaluates only its offspring (elites keep their
-            // fitness), so a generation costs fewer calls; let the call
-            // budget bind so it gets the same number of decoder calls as the
-            // others.
-            let mut stop = stop.clone();
-            if method == Method::Ga {
-                stop.max_generations = u32::MAX;
-            }
-            opt.run(&fit, &stop, seed, on_generation)
+            opt.run(&fit, stop, seed, on_generation)
         });
     let (priority, calls, generations, trace) = match searched {
         Some(r) => (r.best, r.calls, r.generations, r.trace),
@@ -275,6 +269,33 @@ mod tests {
             let want = testkit::run(own.as_ref(), &f, &stop, 3);
             assert_eq!(got.method, method.name());
             assert_eq!(got.best, want.best, "{method}");
+            assert_eq!(got.trace, want.trace, "{method}");
+        }
+    }
+
+    /// Under a call budget, G_max of ES²A and SSA is the generations the
+    /// budget affords, `(budget − N)/N`, whatever the generation limit says
+    /// when it does not bind.
+    #[test]
+    fn g_max_follows_the_budget() {
+        let f = testkit::Rastrigin::new(6);
+        let stop = Stopping::with_limits(Some(3000), None).unwrap();
+        let es2a = Es2a {
+            g_max: 59,
+            ..Es2a::default()
+        };
+        let ssa = Ssa {
+            iter_max: 59,
+            ..Ssa::default()
+        };
+        for (method, own) in [
+            (Method::Es2a, &es2a as &dyn Optimizer),
+            (Method::Ssa, &ssa as &dyn Optimizer),
+        ] {
+            let opt = method.optimizer(&stop).unwrap();
+            let got = testkit::run(opt.as_ref(), &f, &stop, 4);
+            let want = testkit::run(own, &f, &stop, 4);
+            assert_eq!(got.generations, 59, "{method}");
             assert_eq!(got.trace, want.trace, "{method}");
         }
     }

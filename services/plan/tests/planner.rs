@@ -177,10 +177,7 @@ fn es2a_beats_its_initial_population_and_random_search() {
     // random search at the same number of decoder calls do not.
     let sc = scenario(Preset::Stress, 4);
     let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
-    let stop = Stopping {
-        max_calls: 3000,
-        ..Stopping::default()
-    };
+    let stop = Stopping::default();
     for seed in 1..=3 {
         let out = fortune_plan::run(&problem, Method::Es2a, seed, &stop, &mut |_| {});
         let initial = out.trace[0].best;
@@ -288,5 +285,68 @@ fn only_pureon_plans_on_the_true_windows_under_a_forecast() {
             truth,
             "{method} without one"
         );
+    }
+}
+
+/// The plan, fitness and trace of a run: what must not depend on how its
+/// stopping rule was spelled.
+fn run_result(problem: &Problem, method: Method, stop: &Stopping) -> (String, f64, String) {
+    let out = fortune_plan::run(problem, method, 1, stop, &mut |_| {});
+    (out.plan.to_json(), out.fitness, format!("{:?}", out.trace))
+}
+
+#[test]
+fn a_budget_of_15050_calls_is_the_default_run() {
+    // `--budget 15050` states the default budget; it must not change the
+    // algorithm (ES²A's and SSA's G_max follow from the budget).
+    let sc = scenario(Preset::S1, 1);
+    let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let default = Stopping::with_limits(None, None).unwrap();
+    let budget = Stopping::with_limits(Some(15_050), None).unwrap();
+    for method in Method::ALL.into_iter().filter(|m| m.is_population()) {
+        assert_eq!(
+            run_result(&problem, method, &budget),
+            run_result(&problem, method, &default),
+            "{method}"
+        );
+    }
+}
+
+#[test]
+fn a_budget_stops_every_population_method_at_the_budget() {
+    let sc = scenario(Preset::S2, 3);
+    let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    for method in Method::ALL.into_iter().filter(|m| m.is_population()) {
+        // Calls per generation: the GA re-evaluates only its 48 offspring.
+        let per_gen: u64 = if method == Method::Ga { 48 } else { 50 };
+        // 1250 = 50 + 24·50 = 50 + 25·48: every method can spend it exactly.
+        for budget in [1250, 1001, 50] {
+            let stop = Stopping::with_limits(Some(budget), None).unwrap();
+            let out = fortune_plan::run(&problem, method, 2, &stop, &mut |_| {});
+            let generations = (budget - 50) / per_gen;
+            assert_eq!(
+                out.decoder_calls,
+                50 + generations * per_gen,
+                "{method} under --budget {budget}"
+            );
+            assert_eq!(u64::from(out.generations), generations, "{method}");
+            assert_eq!(out.trace.last().map(|g| g.calls), Some(out.decoder_calls));
+        }
+    }
+}
+
+#[test]
+fn the_ga_runs_the_shared_budget_and_honours_a_generation_limit() {
+    let sc = scenario(Preset::S1, 2);
+    let problem = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    // Default: bound by the 15 050 calls (312 generations of 48), not by
+    // 300 generations (14 450 calls).
+    let out = fortune_plan::run(&problem, Method::Ga, 1, &Stopping::default(), &mut |_| {});
+    assert_eq!((out.decoder_calls, out.generations), (50 + 312 * 48, 312));
+    // `--generations 10` stops every population method after 10.
+    let stop = Stopping::with_limits(None, Some(10)).unwrap();
+    for method in Method::ALL.into_iter().filter(|m| m.is_population()) {
+        let out = fortune_plan::run(&problem, method, 1, &stop, &mut |_| {});
+        assert_eq!(out.generations, 10, "{method}");
     }
 }

@@ -40,12 +40,14 @@ pub trait Fitness: Sync {
     fn fitness(&self, x: &[f64]) -> f64;
 }
 
-/// When to stop; whichever limit is reached first.
+/// When to stop; whichever limit is reached first. Only stopping criteria:
+/// what the algorithm does on the way is up to its own parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Stopping {
     /// Largest number of fitness calls (the shared budget of all methods).
     pub max_calls: u64,
-    /// Largest number of generations after the initial population.
+    /// Largest number of generations after the initial population
+    /// (`u32::MAX`: no limit).
     pub max_generations: u32,
     /// Wall-clock limit. Breaks determinism when it triggers, so off by default.
     pub max_wall: Option<Duration>,
@@ -53,8 +55,7 @@ pub struct Stopping {
 
 impl Stopping {
     /// The default rule with an optional call budget and generation limit,
-    /// as the command line and the planning service take them. A budget
-    /// alone sets the limit (generations follow from it).
+    /// as the command line and the planning service take them.
     pub fn with_limits(budget: Option<u64>, generations: Option<u32>) -> Result<Self, String> {
         let mut s = Self::default();
         if let Some(b) = budget {
@@ -62,24 +63,34 @@ impl Stopping {
                 return Err("--budget must be at least 1 decoder call".into());
             }
             s.max_calls = b;
-            if generations.is_none() {
-                s.max_generations = u32::MAX;
-            }
         }
         if let Some(g) = generations {
             s.max_generations = g;
         }
         Ok(s)
     }
+
+    /// Generations a population of `n` evaluated once per generation (`n`
+    /// calls each, after `n` for the initial population) completes before
+    /// the call budget or the generation limit stops it.
+    pub fn generations_for(&self, n: usize) -> u32 {
+        let n = n.max(1) as u64;
+        let by_calls = self.max_calls.saturating_sub(n) / n;
+        u32::try_from(by_calls)
+            .unwrap_or(u32::MAX)
+            .min(self.max_generations)
+    }
 }
 
 impl Default for Stopping {
     fn default() -> Self {
         // SPEC §1: population 50, 300 generations, one decoder call per
-        // individual per generation: 50 + 300·50 = 15 050 calls.
+        // individual per generation: 50 + 300·50 = 15 050 calls. The calls
+        // bind, not a generation count, so that the GA (which re-evaluates
+        // only its offspring) gets the same calls as the others.
         Self {
             max_calls: 15_050,
-            max_generations: 300,
+            max_generations: u32::MAX,
             max_wall: None,
         }
     }
