@@ -5,6 +5,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use fortune_interfaces::{Deployment, HeartbeatMsg, Out, Ports, Transport, state};
 use fortune_model::Scenario;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -55,6 +56,9 @@ pub fn init_logging(service: &'static str) -> tracing::span::EnteredSpan {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        // Colour only for a person at a terminal: the logs of a
+        // supervised deployment usually go to a file or a pipe.
+        .with_ansi(std::io::stderr().is_terminal())
         .with_target(false)
         .try_init();
     tracing::info_span!("svc", name = service).entered()
