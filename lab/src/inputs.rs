@@ -126,3 +126,19 @@ pub fn generate(
         msg: e.to_string(),
     })
 }
+
+/// A new, empty folder under the system temp dir, named `PREFIX-PID-N`
+/// with the first N not taken.
+pub fn fresh_temp_dir(prefix: &str) -> Result<PathBuf, InputError> {
+    let base = std::env::temp_dir();
+    let pid = std::process::id();
+    let mut n = 0u32;
+    loop {
+        let path = base.join(format!("{prefix}-{pid}-{n}"));
+        match std::fs::create_dir(&path) {
+            Ok(()) => return Ok(path),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < u32::MAX => n += 1,
+            Err(error) => return Err(InputError::CreateDir { path, error }),
+        }
+    }
+}

@@ -231,3 +231,19 @@ fn report_keys_are_the_published_ones() {
     assert_eq!(m["prc_nr"], serde_json::json!(rec.metrics.prc_nr));
     assert_eq!(m["online"], "greedy");
 }
+
+#[test]
+fn fresh_temp_dirs_are_new_and_empty() {
+    let a = fortune_lab::inputs::fresh_temp_dir("fortune-lab-test").expect("a folder");
+    let b = fortune_lab::inputs::fresh_temp_dir("fortune-lab-test").expect("another");
+    assert_ne!(a, b);
+    for d in [&a, &b] {
+        assert!(d.starts_with(std::env::temp_dir()), "{}", d.display());
+        let entries = std::fs::read_dir(d)
+            .map(|r| r.count())
+            .unwrap_or(usize::MAX);
+        assert_eq!(entries, 0, "{} is not a new empty folder", d.display());
+    }
+    let _ = std::fs::remove_dir(&a);
+    let _ = std::fs::remove_dir(&b);
+}

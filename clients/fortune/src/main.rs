@@ -149,9 +149,10 @@ struct MissionArgs {
 struct DemoArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Folder for scenario.json and record.json (the mission record).
-    #[arg(long, default_value = "fortune-demo")]
-    out: PathBuf,
+    /// Folder for scenario.json and record.json (the mission record). Default: a fresh folder
+    /// under the system temp dir, whose path is printed on stderr.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
     #[arg(long)]
     threads: Option<usize>,
     /// Print the metrics as JSON on stdout.
@@ -584,7 +585,14 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
 
 fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
     let sc = generate(Preset::City, a.seed, None)?;
-    let scenario_path = a.out.join("scenario.json");
+    // Not the current directory: a demo run inside a checkout must not
+    // leave files behind in it.
+    let out = match a.out {
+        Some(dir) => dir,
+        None => inputs::fresh_temp_dir("fortune-demo").map_err(lab_err)?,
+    };
+    eprintln!("fortune demo: writing into {}", out.display());
+    let scenario_path = out.join("scenario.json");
     write_text(&scenario_path, &sc.to_json(), "scenario")?;
     eprintln!(
         "scenario {}: {} UAVs, {} PoIs ({} offline tasks), {} alerts, {} buildings -> {}",
@@ -614,7 +622,7 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         rate_count: None,
         pace_ms: 0,
         spin_us: None,
-        out: Some(a.out.join("record.json")),
+        out: Some(out.join("record.json")),
         latencies: None,
         deployment: None,
         max_restarts: 5,
