@@ -8,6 +8,9 @@
 //! by OffF2/OffTCR and online methods (missions on the ES²A plan) by
 //! PrcNR/F3TSR on basel, s1, s2, s3 — with results.csv, results.md and the
 //! figures (grouped bars as in Figs. 3–4, 3D paths as in Fig. 5).
+//!
+//! A run's seed `k` generates the scenario; the optimizer and the online
+//! method draw from their own streams derived from it ([`crate::seed`]).
 
 use crate::UserError;
 use crate::figures::{self, BarChart, FigureError};
@@ -16,6 +19,7 @@ use crate::planning::{PlanningError, Problems};
 use crate::report::{
     OfflineSuiteReport, OfflineSummary, PaperOfflineSummary, PaperOnlineSummary, PaperSuiteReport,
 };
+use crate::seed::{Stream, derive_seed};
 use fortune_adjust::{AdjusterConfig, OnlineMethod};
 use fortune_fleet::mission::{MissionConfig, MissionError, MissionRecord, run_mission_from};
 use fortune_forecast::ForecasterKind;
@@ -152,7 +156,15 @@ pub fn run_offline(
             let problems = Problems::new(&sc, a.forecast)?;
             for &method in &a.methods {
                 let pb = problems.for_method(method);
-                let out = pool.install(|| fortune_plan::run(pb, method, seed, stop, &mut |_| {}));
+                let out = pool.install(|| {
+                    fortune_plan::run(
+                        pb,
+                        method,
+                        derive_seed(seed, Stream::Optimizer),
+                        stop,
+                        &mut |_| {},
+                    )
+                });
                 let ev = evaluate::evaluate(&sc, &out.plan);
                 let violations = validate::validate(&sc, &out.plan).len();
                 done += 1;
@@ -447,7 +459,7 @@ pub fn run_paper(
         let cfg = MissionConfig {
             offline: Method::Es2a,
             online,
-            seed,
+            seed: derive_seed(seed, Stream::Online),
             stop: stop.clone(),
             adjuster: AdjusterConfig::default(),
         };
@@ -472,7 +484,15 @@ pub fn run_paper(
             let mut es2a = None;
             for &method in &a.methods {
                 let pb = problems.for_method(method);
-                let out = pool.install(|| fortune_plan::run(pb, method, seed, stop, &mut |_| {}));
+                let out = pool.install(|| {
+                    fortune_plan::run(
+                        pb,
+                        method,
+                        derive_seed(seed, Stream::Optimizer),
+                        stop,
+                        &mut |_| {},
+                    )
+                });
                 let ev = evaluate::evaluate(&sc, &out.plan);
                 let violations = validate::validate(&sc, &out.plan).len();
                 done += 1;
@@ -505,7 +525,13 @@ pub fn run_paper(
             let es2a = match es2a {
                 Some(o) => o,
                 None => pool.install(|| {
-                    fortune_plan::run(&problems.planners, Method::Es2a, seed, stop, &mut |_| {})
+                    fortune_plan::run(
+                        &problems.planners,
+                        Method::Es2a,
+                        derive_seed(seed, Stream::Optimizer),
+                        stop,
+                        &mut |_| {},
+                    )
                 }),
             };
             for &online in &a.online {
@@ -695,7 +721,7 @@ pub fn run_paper(
                             fortune_plan::run(
                                 &problems.planners,
                                 Method::Es2a,
-                                0,
+                                derive_seed(0, Stream::Optimizer),
                                 stop,
                                 &mut |_| {},
                             )

@@ -9,7 +9,8 @@
 //!   the Fig. 2 plot of one series-day;
 //! * [`planning`]: which Type-II windows the offline planners see;
 //! * [`report`]: the typed JSON reports of every command (`--json`);
-//! * [`inputs`]: reading and writing the files of all of the above.
+//! * [`inputs`]: reading and writing the files of all of the above;
+//! * [`seed`]: the independent random streams of one experiment seed.
 //!
 //! Errors: one enum per operation. Every message is complete on its own
 //! (it includes its cause), so a caller prints the top-level message; the
@@ -23,6 +24,7 @@ pub mod forecast;
 pub mod inputs;
 pub mod planning;
 pub mod report;
+pub mod seed;
 
 /// Whether an error is the user's (a bad file, flag or environment) rather
 /// than an internal failure.
