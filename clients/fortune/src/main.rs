@@ -663,7 +663,8 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     };
     let pool = thread_pool(a.threads)?;
     let pb = progress_bar(cfg.stop.max_calls, a.offline.name());
-    let (tasks, windows_from) = method_tasks(&sc, a.offline, a.forecast, a.models.as_deref())?;
+    let (tasks, windows_from) =
+        forecast::method_tasks(&sc, a.offline, a.forecast, a.models.as_deref())?;
     let rec = pool
         .install(|| {
             fortune_fleet::mission::run_mission(&sc, tasks, &cfg, &mut |g| {
