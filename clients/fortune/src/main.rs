@@ -679,17 +679,13 @@ pub fn load_alert_file(sc: &mut Scenario, path: &Path) -> Result<()> {
 pub fn mission_json(r: &fortune_fleet::mission::MissionRecord) -> serde_json::Value {
     let m = &r.metrics;
     let dec: Vec<f64> = r.timings.decisions.iter().map(|d| d.compute_us).collect();
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
     json!({
         "scenario": r.scenario, "offline": r.offline_method, "online": r.online_method, "seed": r.seed,
         "off_f2": m.off_f2, "off_tcr": m.off_tcr, "f3tsr": m.f3tsr, "prc_nr": m.prc_nr,
         "violations": m.violations, "alerts": m.alerts, "accepted": m.accepted,
         "completed_type_iii": m.completed_type_iii, "decoder_calls": r.offline.decoder_calls,
         "runtime_s": r.timings.offline_plan_s + r.timings.mission_s,
-        "decision_us_median": median(dec),
+        "decision_us_median": fortune_model::stats::median(&fortune_model::stats::sorted(&dec)),
     })
 }
 
