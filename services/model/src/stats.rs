@@ -59,8 +59,8 @@ pub fn percentile_linear(sorted: &[f64], pct: f64) -> Option<f64> {
 /// first or last value. `None` when `sorted` is empty.
 ///
 /// A percentile written in decimal (99.9) is not exact in binary, and
-/// `99.9·1000/100` evaluates to `999.0000000000001`; the `1e-9` taken off
-/// before rounding up keeps such a rank at 999. It cannot move a rank that
+/// `99.9·41000/100` evaluates to `40959.00000000001`; the `1e-9` taken off
+/// before rounding up keeps such a rank at 40959. It cannot move a rank that
 /// is truly fractional: with `pct` given to three decimals the fraction of
 /// `pct·n/100` is a multiple of 1e-5.
 pub fn nearest_rank<T: Copy>(sorted: &[T], pct: f64) -> Option<T> {
@@ -125,8 +125,10 @@ mod tests {
         let v: Vec<u64> = (1..=1000).collect();
         assert_eq!(nearest_rank(&v, 50.0), Some(500));
         assert_eq!(nearest_rank(&v, 99.0), Some(990));
-        // 99.9 · 1000 / 100 is 999.0000000000001 in binary.
         assert_eq!(nearest_rank(&v, 99.9), Some(999));
+        // 99.9 · 41000 / 100 is 40959.00000000001 in binary.
+        let w: Vec<u32> = (1..=41_000).collect();
+        assert_eq!(nearest_rank(&w, 99.9), Some(40_959));
         assert_eq!(nearest_rank(&v, 100.0), Some(1000));
         assert_eq!(nearest_rank(&[7u64], 99.9), Some(7));
         assert_eq!(nearest_rank(&v, 0.0), Some(1), "clamped to the first");
