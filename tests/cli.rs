@@ -734,7 +734,6 @@ fn pureon_plan_does_not_depend_on_the_forecast() {
 /// The same rule for a whole mission: `fortune mission --offline pureon`
 /// flies the same mission whatever `--forecast` says.
 #[test]
-#[ignore = "needs h-plan's PureOn rule"]
 fn pureon_mission_does_not_depend_on_the_forecast() {
     let dir = TempDir::new("pureon-mission");
     let f = dir.arg("city.json");

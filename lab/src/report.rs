@@ -150,8 +150,8 @@ pub struct MissionSummary {
 impl MissionSummary {
     pub fn new(r: &MissionRecord) -> Self {
         let m = &r.metrics;
-        let mut dec: Vec<f64> = r.timings.decisions.iter().map(|d| d.compute_us).collect();
-        dec.sort_by(f64::total_cmp);
+        let dec: Vec<f64> = r.timings.decisions.iter().map(|d| d.compute_us).collect();
+        let dec = fortune_model::stats::sorted(&dec);
         Self {
             scenario: r.scenario.clone(),
             offline: r.offline_method.clone(),
@@ -167,8 +167,7 @@ impl MissionSummary {
             completed_type_iii: m.completed_type_iii,
             decoder_calls: r.offline.decoder_calls,
             runtime_s: r.timings.offline_plan_s + r.timings.mission_s,
-            // The upper median, as the report always gave.
-            decision_us_median: dec.get(dec.len() / 2).copied(),
+            decision_us_median: fortune_model::stats::median(&dec),
         }
     }
 }
