@@ -125,7 +125,7 @@ fn adopt(
 ) -> Result<(Problem, PlanRevision), String> {
     let method = code_method(h.method)
         .ok_or_else(|| format!("plan names unknown method code {}", h.method))?;
-    let pb = Problem::new(sc, sc.tasks_with_windows(windows))
+    let pb = Problem::new(sc, fortune_plan::planning_tasks(sc, method, Some(windows)))
         .map_err(|e| format!("cannot build the problem: {e}"))?;
     let routes = msgs_to_routes(sc, Some(&pb), steps).map_err(|e| e.to_string())?;
     let plan =

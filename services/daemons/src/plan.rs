@@ -91,7 +91,7 @@ pub fn serve<S: Transport>(
         if replan && let Some(w) = &windows {
             replan = false;
             hb.set(state::STARTING)?;
-            let pb = Problem::new(sc, sc.tasks_with_windows(w))
+            let pb = Problem::new(sc, fortune_plan::planning_tasks(sc, cfg.method, Some(w)))
                 .map_err(|e| bad(format!("cannot plan this scenario: {e}")))?;
             tracing::info!(method = %cfg.method, tasks = pb.tasks.len(), "planning");
             let out = pool
