@@ -10,16 +10,6 @@ use fortune_model::{Scenario, Task};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The planning tasks and the name of what produced their windows; see
-/// [`fortune_lab::planning::planning_tasks`].
-pub fn planning_tasks(
-    sc: &Scenario,
-    choice: Option<ForecasterKind>,
-    models: Option<&Path>,
-) -> Result<(Vec<Task>, String)> {
-    fortune_lab::planning::planning_tasks(sc, choice, models).map_err(lab_err)
-}
-
 /// The tasks `method` plans on; see [`fortune_lab::planning::method_tasks`].
 pub fn method_tasks(
     sc: &Scenario,

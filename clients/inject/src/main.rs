@@ -316,6 +316,12 @@ fn scheduled(
         v.sort_by_key(|m| m.id);
     }
     let mut next_slot = sc.params.t0;
+    if a.retry_ms > 86_400_000 {
+        return Err(bad(format!(
+            "--retry-ms must be at most 86400000 (a day), got {}",
+            a.retry_ms
+        )));
+    }
     let retry = Duration::from_millis(a.retry_ms);
     loop {
         inj.poll()?;

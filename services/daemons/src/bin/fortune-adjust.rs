@@ -14,6 +14,15 @@ fn main() -> ExitCode {
     common::exit((|| {
         let loaded = common::load_scenario(&a.common.scenario)?;
         let dep = common::deployment(&a.common.deployment)?;
+        // A spin budget is a latency knob of microseconds to milliseconds;
+        // past a second it only burns the core (and a huge one would
+        // overflow the clock).
+        if a.spin_us > 1_000_000 {
+            return Err(common::bad(format!(
+                "--spin-us must be at most 1000000 (a second), got {}",
+                a.spin_us
+            )));
+        }
         let cfg = AdjustConfig {
             online: a.online,
             seed: a.seed,

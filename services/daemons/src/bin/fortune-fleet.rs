@@ -23,8 +23,23 @@ fn main() -> ExitCode {
                 )));
             }
         };
-        if !(a.linger_s.is_finite() && a.linger_s >= 0.0) {
-            return Err(common::bad("--linger-s must be a non-negative number"));
+        // A day at most: the linger is added to the clock, which must not
+        // overflow.
+        if !(a.linger_s.is_finite() && (0.0..=86_400.0).contains(&a.linger_s)) {
+            return Err(common::bad(format!(
+                "--linger-s must be between 0 and 86400 seconds, got {}",
+                a.linger_s
+            )));
+        }
+        for (flag, ms) in [
+            ("--boundary-timeout-ms", a.boundary_timeout_ms),
+            ("--min-slot-ms", a.min_slot_ms),
+        ] {
+            if ms > 86_400_000 {
+                return Err(common::bad(format!(
+                    "{flag} must be at most 86400000 (a day), got {ms}"
+                )));
+            }
         }
         let cfg = FleetConfig {
             clock,
