@@ -460,12 +460,22 @@ mod tests {
                 let d = dec.decide(&a).unwrap();
                 accepted += d.record.accepted() as usize;
                 exe.apply(&a, &d).unwrap();
+                for u in &d.updates {
+                    assert_eq!(exe.routes()[u.uav.idx()], u.route, "route not adopted");
+                    assert_eq!(dec.routes()[u.uav.idx()], u.route, "route not adopted");
+                }
             }
             assert_eq!(exe.state(), dec.state());
             dec.advance();
             exe.advance();
         }
         assert!(accepted > 0, "the test needs accepted alerts");
+        let initial = Route::from_decoded(&s.pb, &s.off.decoded);
+        assert_ne!(
+            exe.routes(),
+            &initial[..],
+            "accepted alerts changed no route"
+        );
         assert_eq!(exe.snapshot(), dec.snapshot());
         let cfg = MissionConfig {
             offline: Method::Disg,
