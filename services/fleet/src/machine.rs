@@ -24,7 +24,7 @@ use fortune_model::{Alert, AlertId, Scenario, UavId};
 use fortune_plan::route::Route;
 use fortune_plan::{PlanOutcome, Problem};
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
+use std::collections::HashMap;
 
 /// A plan as a mission adopts it: every UAV's route (its visits — the
 /// state Module C edits) and the segments those routes fly.
@@ -110,7 +110,8 @@ pub struct Mission<'a> {
     /// Module C, where this instance decides (in-process, adjuster service).
     decider: Option<(OnlineMethod, Adjuster<'a>)>,
     decisions: Vec<LoggedDecision>,
-    decided: HashSet<AlertId>,
+    /// Index into `decisions` by alert: decisions are idempotent by id.
+    decided: HashMap<AlertId, usize>,
 }
 
 impl<'a> Mission<'a> {
@@ -127,7 +128,7 @@ impl<'a> Mission<'a> {
             routes: revision.routes,
             decider: None,
             decisions: Vec::new(),
-            decided: HashSet::new(),
+            decided: HashMap::new(),
         }
     }
 
@@ -152,7 +153,9 @@ impl<'a> Mission<'a> {
     pub fn restore(sc: &'a Scenario, s: MissionSnapshot) -> Self {
         Self {
             sc,
-            decided: s.decisions.iter().map(|d| d.alert.id).collect(),
+            decided: (s.decisions.iter().enumerate())
+                .map(|(i, d)| (d.alert.id, i))
+                .collect(),
             labels: s.labels,
             revision: s.revision,
             fleet: Fleet::from_segments(sc, s.segments, s.slot),
@@ -202,14 +205,7 @@ impl<'a> Mission<'a> {
 
     /// The decision taken on `alert`, if any.
     pub fn decided(&self, alert: AlertId) -> Option<&DecisionRecord> {
-        if !self.decided.contains(&alert) {
-            return None;
-        }
-        self.decisions
-            .iter()
-            .rev()
-            .find(|d| d.alert.id == alert)
-            .map(|d| &d.record)
+        self.decided.get(&alert).map(|&i| &self.decisions[i].record)
     }
 
     /// The fleet at the current boundary.
@@ -306,7 +302,7 @@ impl<'a> Mission<'a> {
                 now,
             });
         }
-        if self.decided.contains(&alert.id) || d.record.alert != alert.id {
+        if self.decided.contains_key(&alert.id) || d.record.alert != alert.id {
             return Err(MissionError::Duplicate { alert: alert.id });
         }
         let group: &[UavId] = match &d.record.decision {
@@ -342,7 +338,8 @@ impl<'a> Mission<'a> {
     /// Log a decision that arrived after its boundary was flown: it is
     /// part of what happened (its sender acted on it) but changes no path.
     pub fn record_late(&mut self, alert: &Alert, record: DecisionRecord) {
-        if self.decided.insert(alert.id) {
+        if !self.decided.contains_key(&alert.id) {
+            self.decided.insert(alert.id, self.decisions.len());
             self.decisions.push(LoggedDecision {
                 record,
                 alert: alert.clone(),
@@ -364,7 +361,7 @@ impl<'a> Mission<'a> {
                 *r = u.route.clone();
             }
         }
-        self.decided.insert(alert.id);
+        self.decided.insert(alert.id, self.decisions.len());
         self.decisions.push(LoggedDecision {
             record: d.record.clone(),
             alert: alert.clone(),
