@@ -479,6 +479,42 @@ fn up_refuses_bad_input_with_exit_code_2() {
             ],
             "observation histories",
         ),
+        // Values a child refuses: the supervisor says which child and exits
+        // 2, it does not report a mission that never ran as asked.
+        (
+            vec![
+                "up",
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--offline",
+                "disg",
+                "--realtime",
+                "--speedup",
+                "1e-300",
+                "--deployment",
+                &dep,
+            ],
+            "fortune-fleet refused its input",
+        ),
+        (
+            vec![
+                "up",
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--offline",
+                "disg",
+                "--realtime",
+                "--speedup",
+                "1000",
+                "--rate",
+                "1e-300",
+                "--rate-count",
+                "1",
+                "--deployment",
+                &dep,
+            ],
+            "fortune-inject refused its input",
+        ),
     ] {
         let out = fortune(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -529,8 +529,19 @@ fn supervise(
                 use std::io::Read;
                 let _ = so.read_to_string(&mut out);
             }
+            // The injector is the mission's alert stream: if it failed, the
+            // mission did not run as asked, whatever the fleet recorded.
+            if st.code() == Some(2) {
+                return Err(bad(format!(
+                    "fortune-inject refused its input ({}); see its message above",
+                    describe(st)
+                )));
+            }
             if !st.success() {
-                eprintln!("fortune up: fortune-inject ended with {}", describe(st));
+                return Err(anyhow::anyhow!(
+                    "fortune-inject failed ({}); the alert stream is incomplete",
+                    describe(st)
+                ));
             }
             inject_out = Some(out);
             injector.child = None;

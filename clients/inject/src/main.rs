@@ -223,7 +223,7 @@ fn run(a: &Args) -> Result<()> {
     } else if let Some(rate) = a.rate {
         if !(rate.is_finite() && (rate == 0.0 || rate >= MIN_RATE)) {
             return Err(bad(format!(
-                "--rate must be 0 (as fast as possible) or at least {MIN_RATE} alerts/s, got {rate}"
+                "--rate must be 0 (as fast as possible) or at least one alert a day ({MIN_RATE:.3e} alerts/s), got {rate:e}"
             )));
         }
         if a.count.is_none() && a.duration_s.is_none() {

@@ -256,7 +256,7 @@ pub fn serve<S: Transport>(
             })
             .ok_or_else(|| {
                 crate::common::bad(format!(
-                    "--realtime {speedup}: slots of {} s / {speedup} do not give a usable slot length",
+                    "--realtime {speedup:e}: slots of {} s / {speedup:e} do not give a usable slot length",
                     p.dt_s
                 ))
             })?,
