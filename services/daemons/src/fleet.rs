@@ -395,8 +395,7 @@ pub fn serve<S: Transport>(
     }
     // Decided after the last boundary: part of what happened, flown by none.
     apply(sc, &mut mission, &mut heard, &mut applied);
-    let mut truth = sc.clone();
-    truth.alerts = heard.alerts.values().map(msg_to_alert).collect();
+    let truth = scoring_scenario(sc, heard.alerts.values().map(msg_to_alert));
     let record = mission.finish(
         &truth,
         Timings {
@@ -437,6 +436,37 @@ pub fn serve<S: Transport>(
     }
     hb.set(state::STOPPING)?;
     Ok(Some(record))
+}
+
+/// The scenario a mission is scored on: the static scenario with the
+/// alerts heard, built through `Scenario::validate` like any scenario.
+/// Malformed alerts (the adjuster rejected them with a reason, and the
+/// record keeps that decision) are no emergencies the fleet could serve:
+/// they are left out of the ground truth, and logged.
+fn scoring_scenario(sc: &Scenario, heard: impl Iterator<Item = fortune_model::Alert>) -> Scenario {
+    let mut truth = sc.clone();
+    truth.alerts = heard
+        .filter(
+            |a| match fortune_model::alerts::check_alert(sc, a, a.start) {
+                Ok(()) => true,
+                Err(why) => {
+                    tracing::warn!(
+                        alert = a.id.0,
+                        ?why,
+                        "malformed alert left out of the ground truth"
+                    );
+                    false
+                }
+            },
+        )
+        .collect();
+    if let Err(e) = truth.validate() {
+        // Cannot happen for alerts that passed the check above (heard in id
+        // order); never score on a scenario that is not valid.
+        tracing::error!("heard alerts do not form a valid scenario ({e}); scored without them");
+        truth.alerts.clear();
+    }
+    truth
 }
 
 /// Apply the decisions that take effect at the mission's boundary, in the

@@ -137,11 +137,14 @@ pub fn evaluate(sc: &Scenario, plan: &Plan) -> Evaluation {
         for (k, st) in stats.iter().enumerate() {
             eco += st.eco_penalty(p);
             airborne += st.airborne_s / p.dt_s;
-            if let Some(c) = st.whole_collect(p) {
-                let [tx, ty] = target_xy(sc, c.target);
+            if let Some(c) = st.whole_collect(p)
+                && let (Some([tx, ty]), Some(h_min)) =
+                    (target_xy(sc, c.target), target_h_min(sc, c.target))
+            {
+                // Collecting for a target the scenario does not have earns
+                // nothing (the validator flags it).
                 let at_target = (c.x - tx).hypot(c.y - ty) <= p.collect_tolerance_m + 1e-9;
-                let legal =
-                    c.h_low >= target_h_min(sc, c.target) - 1e-6 && c.h_high <= p.h_max + 1e-6;
+                let legal = c.h_low >= h_min - 1e-6 && c.h_high <= p.h_max + 1e-6;
                 if at_target
                     && legal
                     && let Some(ti) = find_task(c.target, k as u32)

@@ -3,7 +3,7 @@
 //! Segments are contiguous in time and space; a UAV with no segments stays
 //! on the ground.
 
-use crate::ids::{AlertId, PoiId, UavId};
+use crate::ids::{PoiId, UavId};
 use crate::scenario::{Scenario, Target};
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
@@ -218,24 +218,24 @@ fn check_target(sc: &Scenario, t: Target) -> Result<(), String> {
     match t {
         Target::Poi(PoiId(p)) if (p as usize) < sc.pois.len() => Ok(()),
         Target::Poi(p) => Err(format!("unknown PoI {p}")),
-        Target::Alert(AlertId(a)) if (a as usize) < sc.alerts.len() => Ok(()),
+        Target::Alert(a) if sc.alert(a).is_some() => Ok(()),
         Target::Alert(a) => Err(format!("unknown alert {a}")),
     }
 }
 
-/// Position of a target.
-pub fn target_xy(sc: &Scenario, t: Target) -> [f64; 2] {
+/// Position of a target (`None`: the scenario has no such target).
+pub fn target_xy(sc: &Scenario, t: Target) -> Option<[f64; 2]> {
     match t {
-        Target::Poi(p) => [sc.pois[p.idx()].x, sc.pois[p.idx()].y],
-        Target::Alert(a) => [sc.alerts[a.idx()].x, sc.alerts[a.idx()].y],
+        Target::Poi(p) => sc.pois.get(p.idx()).map(|p| [p.x, p.y]),
+        Target::Alert(a) => sc.alert(a).map(|a| [a.x, a.y]),
     }
 }
 
 /// Lowest legal sensing altitude of a target: `max(h_min, h_poi)`.
-pub fn target_h_min(sc: &Scenario, t: Target) -> f64 {
+pub fn target_h_min(sc: &Scenario, t: Target) -> Option<f64> {
     let h = match t {
-        Target::Poi(p) => sc.pois[p.idx()].h_poi,
-        Target::Alert(a) => sc.alerts[a.idx()].h,
+        Target::Poi(p) => sc.pois.get(p.idx())?.h_poi,
+        Target::Alert(a) => sc.alert(a)?.h,
     };
-    sc.params.h_min.max(h)
+    Some(sc.params.h_min.max(h))
 }

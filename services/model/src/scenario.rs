@@ -137,6 +137,17 @@ pub struct Alert {
     pub reward: f64,
 }
 
+impl Scenario {
+    /// The alert with id `id` (ids are usually positions; any increasing
+    /// ids work).
+    pub fn alert(&self, id: AlertId) -> Option<&Alert> {
+        match self.alerts.get(id.idx()) {
+            Some(a) if a.id == id => Some(a),
+            _ => self.alerts.iter().find(|a| a.id == id),
+        }
+    }
+}
+
 impl Alert {
     /// The slot boundary at which the ground station decides this alert: the
     /// slot it appears in, or take-off for alerts announced before it. Every
@@ -480,10 +491,17 @@ impl Scenario {
         }
         for (i, a) in self.alerts.iter().enumerate() {
             let at = |f: &str| format!("alerts[{i}].{f}");
-            if a.id.idx() != i {
+            // Alerts are referred to by id (a live stream need not number
+            // them from 0 without gaps); increasing ids keep them unique.
+            if let Some(prev) = i.checked_sub(1).map(|j| self.alerts[j].id)
+                && a.id <= prev
+            {
                 return Err(bad(
                     at("id"),
-                    format!("must equal its index {i}, got {}", a.id),
+                    format!(
+                        "must be greater than the previous alert's id {prev}, got {}",
+                        a.id
+                    ),
                 ));
             }
             in_map(&at("x"), a.x, w)?;
@@ -700,4 +718,59 @@ fn in_map(path: &str, v: f64, extent: f64) -> Result<(), ScenarioError> {
 
 fn bad(path: impl Into<String>, msg: impl Into<String>) -> ScenarioError {
     ScenarioError::invalid(path, msg)
+}
+
+#[cfg(test)]
+mod alert_id_tests {
+    use super::*;
+    use crate::plan::{Plan, Segment, SegmentKind, UavPlan};
+    use crate::presets::{Preset, generate};
+
+    /// Alerts are looked up by id: a stream with gaps is a valid scenario,
+    /// and ids must increase.
+    #[test]
+    fn alert_ids_may_have_gaps_but_must_increase() {
+        let mut sc = generate(Preset::S1, 1, None).unwrap();
+        assert!(sc.alerts.len() > 3);
+        for (i, a) in sc.alerts.iter_mut().enumerate() {
+            a.id = AlertId(2 * i as u32);
+        }
+        sc.validate().unwrap();
+        assert_eq!(sc.alert(AlertId(4)).map(|a| a.id), Some(AlertId(4)));
+        assert_eq!(sc.alert(AlertId(4)), Some(&sc.alerts[2]));
+        assert!(sc.alert(AlertId(3)).is_none());
+        sc.alerts.swap(1, 2);
+        let e = sc.validate().unwrap_err().to_string();
+        assert!(e.contains("alerts[2].id"), "{e}");
+    }
+
+    /// A plan that collects for an alert the scenario does not have (a
+    /// mission scored without a malformed alert) is a violation and earns
+    /// nothing; it never panics the evaluator or the validator.
+    #[test]
+    fn collecting_for_an_unknown_alert_is_a_violation_not_a_panic() {
+        let sc = generate(Preset::S1, 1, None).unwrap();
+        let dt = sc.params.dt_s;
+        let at = [100.0, 100.0, 80.0];
+        let mut plan = Plan::new(&sc, "test", None);
+        plan.uavs.push(UavPlan {
+            uav: UavId(0),
+            segments: vec![Segment {
+                kind: SegmentKind::Collect,
+                t0: 10.0 * dt,
+                t1: 11.0 * dt,
+                from: at,
+                to: at,
+                speed: None,
+                target: Some(crate::Target::Alert(AlertId(9_999))),
+            }],
+        });
+        let v = crate::validate::validate(&sc, &plan);
+        assert!(
+            v.iter().any(|v| v.to_string().contains("does not have")),
+            "{v:?}"
+        );
+        let ev = crate::evaluate::evaluate(&sc, &plan);
+        assert_eq!(ev.completed_type_iii, 0);
+    }
 }

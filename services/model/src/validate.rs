@@ -355,20 +355,23 @@ fn check_uav(cx: &mut Ctx, uid: UavId, segs: &[Segment]) {
         if s.kind == SegmentKind::Collect
             && let Some(target) = s.target
         {
-            let hmin = target_h_min(sc, target);
-            if h_lo < hmin - POS_EPS {
-                let msg = format!(
-                    "collects at {h_lo:.2} m, below the sensing minimum {hmin:.2} m of {target:?}"
-                );
-                cx.push(Constraint::Altitude, u, t, seg, msg);
-            }
-            let txy = target_xy(sc, target);
-            let off = (s.from[0] - txy[0]).hypot(s.from[1] - txy[1]);
-            if off > p.collect_tolerance_m + 1e-9 {
-                let msg = format!(
-                    "collects {off:.2} m from {target:?} (tolerance {} m)",
-                    p.collect_tolerance_m
-                );
+            if let (Some(hmin), Some(txy)) = (target_h_min(sc, target), target_xy(sc, target)) {
+                if h_lo < hmin - POS_EPS {
+                    let msg = format!(
+                        "collects at {h_lo:.2} m, below the sensing minimum {hmin:.2} m of {target:?}"
+                    );
+                    cx.push(Constraint::Altitude, u, t, seg, msg);
+                }
+                let off = (s.from[0] - txy[0]).hypot(s.from[1] - txy[1]);
+                if off > p.collect_tolerance_m + 1e-9 {
+                    let msg = format!(
+                        "collects {off:.2} m from {target:?} (tolerance {} m)",
+                        p.collect_tolerance_m
+                    );
+                    cx.push(Constraint::CollectPosition, u, t, seg, msg);
+                }
+            } else {
+                let msg = format!("collects for {target:?}, which the scenario does not have");
                 cx.push(Constraint::CollectPosition, u, t, seg, msg);
             }
         }
