@@ -116,6 +116,32 @@ struct Row {
     runtime_s: f64,
 }
 
+/// One suite run's offline plan: `method` on the problem it sees, its
+/// optimizer seeded from the run's own stream, scored on the true windows
+/// (evaluation and validator violations).
+fn plan_scored(
+    pool: &rayon::ThreadPool,
+    sc: &Scenario,
+    problems: &Problems,
+    method: Method,
+    seed: u64,
+    stop: &Stopping,
+) -> (fortune_plan::PlanOutcome, evaluate::Evaluation, usize) {
+    let pb = problems.for_method(method);
+    let out = pool.install(|| {
+        fortune_plan::run(
+            pb,
+            method,
+            derive_seed(seed, Stream::Optimizer),
+            stop,
+            &mut |_| {},
+        )
+    });
+    let ev = evaluate::evaluate(sc, &out.plan);
+    let violations = validate::validate(sc, &out.plan).len();
+    (out, ev, violations)
+}
+
 fn mean_std(xs: &[f64]) -> (f64, f64) {
     let n = xs.len() as f64;
     if xs.is_empty() {
@@ -155,18 +181,7 @@ pub fn run_offline(
             let sc = generate(preset, seed, a.observations.as_deref())?;
             let problems = Problems::new(&sc, a.forecast)?;
             for &method in &a.methods {
-                let pb = problems.for_method(method);
-                let out = pool.install(|| {
-                    fortune_plan::run(
-                        pb,
-                        method,
-                        derive_seed(seed, Stream::Optimizer),
-                        stop,
-                        &mut |_| {},
-                    )
-                });
-                let ev = evaluate::evaluate(&sc, &out.plan);
-                let violations = validate::validate(&sc, &out.plan).len();
+                let (out, ev, violations) = plan_scored(pool, &sc, &problems, method, seed, stop);
                 done += 1;
                 progress(&format!(
                     "[{done}/{total}] {preset} seed {seed} {method}: OffF2 {:.3} OffTCR {:.3} violations {violations} ({:.2} s)",
@@ -483,18 +498,7 @@ pub fn run_paper(
             // The ES²A plan the online methods start from, made once.
             let mut es2a = None;
             for &method in &a.methods {
-                let pb = problems.for_method(method);
-                let out = pool.install(|| {
-                    fortune_plan::run(
-                        pb,
-                        method,
-                        derive_seed(seed, Stream::Optimizer),
-                        stop,
-                        &mut |_| {},
-                    )
-                });
-                let ev = evaluate::evaluate(&sc, &out.plan);
-                let violations = validate::validate(&sc, &out.plan).len();
+                let (out, ev, violations) = plan_scored(pool, &sc, &problems, method, seed, stop);
                 done += 1;
                 progress(&format!(
                     "[{done}/{total}] {preset} seed {seed} offline {method}: OffF2 {:.3} OffTCR {:.3} \
@@ -524,15 +528,7 @@ pub fn run_paper(
             }
             let es2a = match es2a {
                 Some(o) => o,
-                None => pool.install(|| {
-                    fortune_plan::run(
-                        &problems.planners,
-                        Method::Es2a,
-                        derive_seed(seed, Stream::Optimizer),
-                        stop,
-                        &mut |_| {},
-                    )
-                }),
+                None => plan_scored(pool, &sc, &problems, Method::Es2a, seed, stop).0,
             };
             for &online in &a.online {
                 let rec = pool.install(|| mission(&sc, &problems.planners, &es2a, online, seed))?;

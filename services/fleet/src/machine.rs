@@ -439,6 +439,14 @@ mod tests {
         )
     }
 
+    fn executor(s: &Setup) -> Mission<'_> {
+        Mission::executor(
+            &s.sc,
+            PlanRevision::from_outcome(&s.pb, &s.off, 1),
+            labels(2),
+        )
+    }
+
     /// The fleet's instance, fed the decider's outputs, ends in the same
     /// state and writes the same record as the decider and as
     /// `run_mission`: one state machine, two roles.
@@ -446,11 +454,7 @@ mod tests {
     fn an_executor_fed_the_deciders_outputs_is_its_replica() {
         let s = setup(2);
         let mut dec = decider(&s, 2);
-        let mut exe = Mission::executor(
-            &s.sc,
-            PlanRevision::from_outcome(&s.pb, &s.off, 1),
-            labels(2),
-        );
+        let mut exe = executor(&s);
         let mut accepted = 0;
         while !dec.is_over() {
             for a in dec.due_in_order(&s.sc.alerts) {
@@ -525,11 +529,7 @@ mod tests {
     fn bad_decisions_are_refused_without_effect() {
         let s = setup(2);
         let mut dec = decider(&s, 2);
-        let mut exe = Mission::executor(
-            &s.sc,
-            PlanRevision::from_outcome(&s.pb, &s.off, 1),
-            labels(2),
-        );
+        let mut exe = executor(&s);
         // Find the first accepted decision.
         let (alert, d) = 'found: loop {
             assert!(!dec.is_over(), "no accepted alert");
@@ -587,11 +587,7 @@ mod tests {
             exe.apply(&alert, &d),
             Err(MissionError::Duplicate { .. })
         ));
-        let mut no_decider = Mission::executor(
-            &s.sc,
-            PlanRevision::from_outcome(&s.pb, &s.off, 1),
-            labels(2),
-        );
+        let mut no_decider = executor(&s);
         assert!(matches!(
             no_decider.decide(&alert),
             Err(MissionError::NoDecider)
