@@ -158,6 +158,9 @@ pub struct Adjuster<'a> {
     method: OnlineMethod,
     config: AdjusterConfig,
     routes: Vec<Route>,
+    /// The offline tasks the routes' visits refer to: the problem's, or a
+    /// re-plan's ([`Adjuster::adopt`]); the problem's stops and legs stay.
+    tasks: Vec<fortune_model::Task>,
     /// Planned data supply per offline task (Σ rate × collecting slots).
     supply: Vec<f64>,
     /// Planned value per offline task (completion + quality reward).
@@ -186,6 +189,7 @@ impl<'a> Adjuster<'a> {
             method,
             config,
             routes,
+            tasks: pb.tasks.clone(),
             supply: vec![0.0; pb.tasks.len()],
             value: vec![0.0; pb.tasks.len()],
             alert_supply: HashMap::new(),
@@ -219,8 +223,10 @@ impl<'a> Adjuster<'a> {
     fn refresh_supply(&mut self) {
         let p = self.pb.params();
 
-        self.supply.iter_mut().for_each(|s| *s = 0.0);
-        let mut qsum = vec![0.0; self.pb.tasks.len()];
+        self.supply.clear();
+        self.supply.resize(self.tasks.len(), 0.0);
+        self.value.resize(self.tasks.len(), 0.0);
+        let mut qsum = vec![0.0; self.tasks.len()];
         for v in self.alert_supply.values_mut() {
             v.0 = 0.0;
         }
@@ -232,7 +238,9 @@ impl<'a> Adjuster<'a> {
                 {
                     e.0 += u.data_rate_mbit * v.slots() as f64;
                 }
-                if let TaskRef::Offline(t) = v.task {
+                if let TaskRef::Offline(t) = v.task
+                    && t < self.supply.len()
+                {
                     self.supply[t] += u.data_rate_mbit * v.slots() as f64;
                     if let Target::Poi(poi) = v.target {
                         qsum[t] +=
@@ -241,9 +249,19 @@ impl<'a> Adjuster<'a> {
                 }
             }
         }
-        for (t, task) in self.pb.tasks.iter().enumerate() {
+        for (t, task) in self.tasks.iter().enumerate() {
             self.value[t] = task.reward + p.delta_r * qsum[t];
         }
+    }
+
+    /// Adopt a re-plan's routes, whose offline visits refer to `tasks`
+    /// (same stops and legs as the problem). Decisions taken, accepted
+    /// alerts and the legs to them are kept: a re-plan keeps every
+    /// accepted visit.
+    pub fn adopt(&mut self, routes: Vec<Route>, tasks: Vec<fortune_model::Task>) {
+        self.routes = routes;
+        self.tasks = tasks;
+        self.refresh_supply();
     }
 
     /// One UAV's current route.
@@ -622,7 +640,10 @@ impl<'a> Adjuster<'a> {
         });
         for (task, mbit) in lost {
             let (supply, need, value) = match task {
-                TaskRef::Offline(t) => (self.supply[t], self.pb.tasks[t].data.0, self.value[t]),
+                TaskRef::Offline(t) => match (self.supply.get(t), self.tasks.get(t)) {
+                    (Some(&s), Some(task)) => (s, task.data.0, self.value[t]),
+                    _ => (0.0, 0.0, 0.0),
+                },
                 TaskRef::Alert(id) => self
                     .alert_supply
                     .get(&id)

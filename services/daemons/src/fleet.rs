@@ -402,6 +402,7 @@ pub fn serve<S: Transport>(
             offline_plan_s,
             mission_s,
             decisions: applied.timings,
+            replans_s: Vec::new(),
         },
     );
     if let Some(path) = &cfg.record {

@@ -15,4 +15,7 @@ pub mod mission;
 
 pub use executor::{Fleet, UpdateError};
 pub use fortune_model::state::{Activity, FleetState, UavState};
-pub use machine::{Decided, LoggedDecision, Mission, MissionSnapshot, PathUpdate, PlanRevision};
+pub use machine::{
+    Decided, LoggedDecision, Mission, MissionSnapshot, PathUpdate, PlanRevision, ReplanSummary,
+    Replanned,
+};

@@ -18,11 +18,14 @@ use crate::mission::{
     MissionError, MissionRecord, OfflineSummary, RecordLabels, Timings, finish_record,
 };
 use fortune_adjust::{Adjuster, AdjusterConfig, Decision, DecisionRecord, OnlineMethod};
+use fortune_model::Task;
 use fortune_model::plan::{Plan, Segment};
 use fortune_model::state::FleetState;
 use fortune_model::{Alert, AlertId, Scenario, UavId};
+use fortune_plan::opt::Stopping;
+use fortune_plan::replan::{self, Kept};
 use fortune_plan::route::Route;
-use fortune_plan::{PlanOutcome, Problem};
+use fortune_plan::{Context, Method, PlanOutcome, Problem, Realisations};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -74,6 +77,36 @@ pub struct Decided {
     pub repeat: bool,
 }
 
+/// A re-plan of the part not yet flown ([`Mission::replan`]), to adopt at
+/// the boundary it was made for ([`Mission::adopt`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Replanned {
+    /// The boundary it starts from.
+    pub slot: u32,
+    pub revision: u64,
+    /// One route per UAV, and the segments each flies (flown part
+    /// included, unchanged).
+    pub routes: Vec<Route>,
+    pub segments: Vec<Vec<Segment>>,
+    /// The offline tasks the routes' visits refer to.
+    pub tasks: Vec<Task>,
+    pub summary: ReplanSummary,
+}
+
+/// What a re-plan cost and found (deterministic figures only).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplanSummary {
+    pub slot: u32,
+    pub decoder_calls: u64,
+    /// Credit evaluations on window realisations (0 on point windows).
+    pub evaluations: u64,
+    /// The decoder's fitness of the new part (expected over the
+    /// realisations when planned on them).
+    pub fitness: f64,
+    /// UAVs whose route changed.
+    pub changed: Vec<UavId>,
+}
+
 /// Everything a mission is, as data: enough to resume an executing
 /// instance ([`Mission::restore`]) or to inspect one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,6 +122,9 @@ pub struct MissionSnapshot {
     /// Decisions in the order they were taken, with their alerts; `flown`
     /// is false for a decision that came too late to change the paths.
     pub decisions: Vec<LoggedDecision>,
+    /// Re-plans adopted, in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub replans: Vec<ReplanSummary>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -112,6 +148,8 @@ pub struct Mission<'a> {
     decisions: Vec<LoggedDecision>,
     /// Index into `decisions` by alert: decisions are idempotent by id.
     decided: HashMap<AlertId, usize>,
+    /// Re-plans adopted, in order.
+    replans: Vec<ReplanSummary>,
 }
 
 impl<'a> Mission<'a> {
@@ -129,6 +167,7 @@ impl<'a> Mission<'a> {
             decider: None,
             decisions: Vec::new(),
             decided: HashMap::new(),
+            replans: Vec::new(),
         }
     }
 
@@ -164,6 +203,7 @@ impl<'a> Mission<'a> {
             routes: s.routes,
             decider: None,
             decisions: s.decisions,
+            replans: s.replans,
         }
     }
 
@@ -177,6 +217,7 @@ impl<'a> Mission<'a> {
             routes: self.routes.clone(),
             segments: self.fleet.segments().to_vec(),
             decisions: self.decisions.clone(),
+            replans: self.replans.clone(),
         }
     }
 
@@ -370,6 +411,105 @@ impl<'a> Mission<'a> {
         Ok(())
     }
 
+    /// Re-plan what is not yet flown at the current boundary (SPEC §7): the
+    /// kept visits of [`replan::Kept`], the rest decoded anew by `method`
+    /// on `planned` (the offline tasks on the new windows), from the fleet
+    /// as it is, on the expected reward over `realisations` when given.
+    /// `base` must be the problem the mission's routes were planned on,
+    /// built with [`Problem::for_replanning`]. Changes nothing: adopt the
+    /// result with [`Mission::adopt`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn replan(
+        &self,
+        base: &Problem,
+        planned: Vec<Task>,
+        realisations: Option<&Realisations>,
+        method: Method,
+        seed: u64,
+        stop: &Stopping,
+    ) -> Result<(Replanned, PlanOutcome), MissionError> {
+        let b = self.slot();
+        let mut kept = Kept::at(&self.routes, b);
+        let (tasks, n_planned) = replan::tasks_for(self.sc, planned, &self.routes, &kept);
+        let pb = base.with_tasks(tasks)?;
+        let (start, fixed) = replan::start(&pb, &pb, &self.routes, &mut kept, n_planned)?;
+        let ctx = Context {
+            start: Some(&start),
+            realisations,
+            fixed: &fixed,
+        };
+        let out = fortune_plan::run_in(&pb, method, seed, stop, ctx, &mut |_| {});
+        let routes = replan::merge(&pb, &self.routes, &kept, &out.decoded)?;
+        let current = self.fleet.segments();
+        let segments: Vec<Vec<Segment>> = (routes.iter().zip(&kept.keep))
+            .map(|(r, k)| match k {
+                None => current[r.uav].clone(),
+                Some(_) => r.segments(&pb),
+            })
+            .collect();
+        let changed = (0..routes.len())
+            .filter(|&m| segments[m] != current[m])
+            .map(|m| UavId(m as u32))
+            .collect();
+        Ok((
+            Replanned {
+                slot: b,
+                revision: self.revision + 1,
+                summary: ReplanSummary {
+                    slot: b,
+                    decoder_calls: out.decoder_calls,
+                    evaluations: out.evaluations,
+                    fitness: out.expected.unwrap_or(out.fitness),
+                    changed,
+                },
+                routes,
+                segments,
+                tasks: pb.tasks,
+            },
+            out,
+        ))
+    }
+
+    /// Adopt a re-plan at the boundary it was made for. Refused, with
+    /// nothing changed, at another boundary, for another revision, or if
+    /// any UAV's new segments differ from what it has flown.
+    pub fn adopt(&mut self, r: &Replanned) -> Result<(), MissionError> {
+        let now = self.slot();
+        if r.slot != now {
+            return Err(MissionError::ReplanBoundary { slot: r.slot, now });
+        }
+        if r.revision != self.revision + 1 {
+            return Err(MissionError::ReplanRevision {
+                got: r.revision,
+                have: self.revision,
+            });
+        }
+        let n = self.routes.len();
+        if r.routes.len() != n || r.segments.len() != n {
+            return Err(MissionError::ReplanShape {
+                routes: r.routes.len(),
+                uavs: n,
+            });
+        }
+        for (m, segs) in r.segments.iter().enumerate() {
+            self.fleet
+                .check_update(UavId(m as u32), now, segs)
+                .map_err(MissionError::Replan)?;
+        }
+        for (m, segs) in r.segments.iter().enumerate() {
+            self.fleet
+                .apply_update(UavId(m as u32), now, segs.clone())
+                .map_err(MissionError::Replan)?;
+        }
+        self.routes = r.routes.clone();
+        if let Some((_, adj)) = self.decider.as_mut() {
+            adj.adopt(r.routes.clone(), r.tasks.clone());
+        }
+        self.revision = r.revision;
+        self.replans.push(r.summary.clone());
+        Ok(())
+    }
+
     /// Fly the current slot; returns the fleet at the next boundary.
     pub fn advance(&mut self) -> FleetState {
         self.fleet.advance()
@@ -396,6 +536,7 @@ impl<'a> Mission<'a> {
             realised,
             timings,
         )
+        .with_replans(self.replans.clone())
     }
 }
 

@@ -5,7 +5,7 @@
 //! ground truth. The slot loop itself is [`Mission`]'s.
 
 use crate::executor::UpdateError;
-use crate::machine::{Mission, PlanRevision};
+use crate::machine::{Mission, PlanRevision, ReplanSummary, Replanned};
 use fortune_adjust::{AdjusterConfig, DecisionRecord, OnlineMethod};
 use fortune_model::evaluate::{TaskOutcome, evaluate};
 use fortune_model::plan::Plan;
@@ -49,6 +49,16 @@ pub enum MissionError {
     MissingPath { alert: AlertId, uav: UavId },
     #[error("this mission instance only executes decisions; it cannot decide alerts")]
     NoDecider,
+    #[error("re-plan: {0}")]
+    ReplanStart(#[from] fortune_plan::replan::ReplanError),
+    #[error("re-plan refused: {0}")]
+    Replan(#[source] UpdateError),
+    #[error("re-plan made for boundary {slot}, but the mission is at boundary {now}")]
+    ReplanBoundary { slot: u32, now: u32 },
+    #[error("re-plan is revision {got}, but the mission is at revision {have}")]
+    ReplanRevision { got: u64, have: u64 },
+    #[error("re-plan has {routes} routes for {uavs} UAVs")]
+    ReplanShape { routes: usize, uavs: usize },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -106,6 +116,9 @@ pub struct Timings {
     pub offline_plan_s: f64,
     pub mission_s: f64,
     pub decisions: Vec<DecisionTiming>,
+    /// Wall-clock seconds of each re-plan (forecast and planning), in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub replans_s: Vec<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -122,6 +135,9 @@ pub struct MissionRecord {
     pub tasks: Vec<TaskOutcome>,
     /// Every UAV's trajectory as flown.
     pub realised: Plan,
+    /// Re-plans adopted during the mission (closed loop), in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub replans: Vec<ReplanSummary>,
     pub timings: Timings,
 }
 
@@ -130,6 +146,11 @@ impl MissionRecord {
         let mut s = serde_json::to_string_pretty(self).expect("a mission record serializes");
         s.push('\n');
         s
+    }
+
+    pub(crate) fn with_replans(mut self, replans: Vec<ReplanSummary>) -> Self {
+        self.replans = replans;
+        self
     }
 
     /// The record without its timings section, for comparing runs.
@@ -164,6 +185,35 @@ pub fn run_mission_from(
     off: &PlanOutcome,
     cfg: &MissionConfig,
 ) -> Result<MissionRecord, MissionError> {
+    drive(sc, pb, off, cfg, None)
+}
+
+/// Re-plans a running mission (the closed loop). Asked at every boundary
+/// before its alerts are decided; what it returns is adopted there.
+pub trait Replanner {
+    fn replan(&mut self, mission: &Mission<'_>) -> Result<Option<Replanned>, MissionError>;
+}
+
+/// [`run_mission_from`] with a re-planner: at each boundary the re-plan it
+/// makes (if any) is adopted first, then the alerts due are decided on the
+/// new routes.
+pub fn run_closed_loop(
+    sc: &Scenario,
+    pb: &Problem,
+    off: &PlanOutcome,
+    cfg: &MissionConfig,
+    replanner: &mut dyn Replanner,
+) -> Result<MissionRecord, MissionError> {
+    drive(sc, pb, off, cfg, Some(replanner))
+}
+
+fn drive(
+    sc: &Scenario,
+    pb: &Problem,
+    off: &PlanOutcome,
+    cfg: &MissionConfig,
+    mut replanner: Option<&mut dyn Replanner>,
+) -> Result<MissionRecord, MissionError> {
     let revision = PlanRevision::from_outcome(pb, off, 1);
     let labels = RecordLabels {
         offline: cfg.offline.to_string(),
@@ -180,8 +230,16 @@ pub fn run_mission_from(
         cfg.seed,
     );
     let mut timings = Vec::new();
+    let mut replans_s = Vec::new();
     let t_mission = Instant::now();
     while !mission.is_over() {
+        if let Some(rp) = replanner.as_deref_mut() {
+            let clock = Instant::now();
+            if let Some(r) = rp.replan(&mission)? {
+                mission.adopt(&r)?;
+                replans_s.push(clock.elapsed().as_secs_f64());
+            }
+        }
         for a in mission.due_in_order(&sc.alerts) {
             let clock = Instant::now();
             let d = mission.decide(&a)?;
@@ -199,6 +257,7 @@ pub fn run_mission_from(
             offline_plan_s: off.runtime.as_secs_f64(),
             mission_s: t_mission.elapsed().as_secs_f64(),
             decisions: timings,
+            replans_s,
         },
     ))
 }
@@ -270,6 +329,7 @@ pub fn finish_record(
         alerts,
         tasks: ev.tasks,
         realised,
+        replans: Vec::new(),
         timings,
     }
 }

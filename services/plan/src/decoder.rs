@@ -13,7 +13,7 @@
 //! fleet cannot complete is left out: partial collection earns nothing.
 
 use crate::problem::Problem;
-use fortune_model::Target;
+use fortune_model::{Target, TaskKind};
 
 /// In which order tasks are considered.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,6 +96,8 @@ pub struct Decoded {
 struct UavState {
     stop: usize,
     airborne: bool,
+    /// False for a UAV a re-plan keeps as it is.
+    usable: bool,
     free: u32,
     energy: f64,
     eco: f64,
@@ -123,6 +125,45 @@ struct Cand {
     counted: u32,
 }
 
+/// Where a re-plan starts (SPEC §7, closed loop): the fleet at the slot
+/// boundary `floor` after what it keeps of the current plan. Nothing leaves
+/// before `floor`, so the past is never rewritten.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Start {
+    pub floor: u32,
+    /// Per UAV: its state once its kept visits are flown, or `None` for a
+    /// UAV that takes no new work (its whole route is kept).
+    pub uavs: Vec<Option<UavStart>>,
+    /// Per task of the problem: data still to collect, Mbit (≤ 0: the kept
+    /// visits complete it, or its window is over).
+    pub need: Vec<f64>,
+}
+
+/// One UAV's state at a re-plan's start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UavStart {
+    pub stop: usize,
+    pub airborne: bool,
+    /// First slot it is free to leave (≥ the re-plan's floor).
+    pub free: u32,
+    /// Energy used and eco penalty incurred so far (kept visits and the
+    /// hover until `free`).
+    pub energy: f64,
+    pub eco: f64,
+}
+
+/// One decoded collection: `uav` counts `first..first + slots` at `poi`.
+/// The expected fitness re-credits them to every window realisation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Collection {
+    pub poi: u32,
+    pub uav: u32,
+    pub first: u32,
+    pub slots: u32,
+    pub rate: f64,
+    pub q: f64,
+}
+
 /// Reusable buffers, so decoding allocates nothing per task.
 #[derive(Default)]
 pub struct Scratch {
@@ -131,16 +172,38 @@ pub struct Scratch {
     cands: Vec<Cand>,
     group: Vec<Cand>,
     by_id: Vec<usize>,
+    /// The last decode's Type-II collections.
+    pub collections: Vec<Collection>,
+    /// The last decode's reward from tasks other than Type II.
+    pub reward_not_ii: f64,
+    /// The last decode's eco penalty.
+    pub eco: f64,
 }
 
+#[derive(Clone, Copy)]
 pub struct Decoder<'a> {
     pub problem: &'a Problem,
     pub config: DecoderConfig,
+    /// Decode from a re-plan's start instead of take-off.
+    pub start: Option<&'a Start>,
 }
 
 impl<'a> Decoder<'a> {
     pub fn new(problem: &'a Problem, config: DecoderConfig) -> Self {
-        Self { problem, config }
+        Self {
+            problem,
+            config,
+            start: None,
+        }
+    }
+
+    /// A decoder that continues from `start` (see [`Start`]).
+    pub fn from_start(problem: &'a Problem, config: DecoderConfig, start: &'a Start) -> Self {
+        Self {
+            problem,
+            config,
+            start: Some(start),
+        }
     }
 
     /// Decode `priority` (one weight per task; ignored for `Order::Activation`).
@@ -162,7 +225,7 @@ impl<'a> Decoder<'a> {
         self.decode_impl(priority, scratch, None)
     }
 
-    fn decode_impl(
+    pub(crate) fn decode_impl(
         &self,
         priority: &[f64],
         scratch: &mut Scratch,
@@ -193,18 +256,53 @@ impl<'a> Decoder<'a> {
             Order::Activation => order.sort_by_key(|&t| (pb.tasks[t].start, t)),
         }
 
+        let floor = self.start.map_or(p.t0, |s| s.floor.max(p.t0));
         let st = &mut scratch.st;
         st.clear();
-        st.extend((0..n_uav).map(|m| UavState {
-            stop: pb.start_stop[m],
-            airborne: false,
-            free: p.t0,
-            energy: 0.0,
-            eco: 0.0,
-            home_j: 0.0,
-            home_eco: 0.0,
+        st.extend((0..n_uav).map(|m| {
+            let fresh = UavState {
+                stop: pb.start_stop[m],
+                airborne: false,
+                usable: true,
+                free: floor,
+                energy: 0.0,
+                eco: 0.0,
+                home_j: 0.0,
+                home_eco: 0.0,
+            };
+            match self.start.map(|s| s.uavs.get(m).copied().flatten()) {
+                None => fresh,
+                Some(None) => UavState {
+                    usable: false,
+                    ..fresh
+                },
+                Some(Some(u)) => {
+                    let home = pb
+                        .leg_index(u.stop, pb.end_stop[m])
+                        .map(|hi| hi * pb.n_speeds + pb.leg_cheapest[hi] as usize);
+                    let (home_j, home_eco) = match (u.airborne, home) {
+                        (true, Some(hc)) => (pb.leg_energy[hc], pb.leg_eco[hc]),
+                        _ => (0.0, 0.0),
+                    };
+                    // A start without a way home takes no work (and is not
+                    // flown home here: its route is the caller's).
+                    let usable = home.is_some() || !u.airborne;
+                    UavState {
+                        stop: u.stop,
+                        airborne: u.airborne && usable,
+                        usable,
+                        free: u.free.max(floor),
+                        energy: u.energy,
+                        eco: u.eco,
+                        home_j,
+                        home_eco,
+                    }
+                }
+            }
         }));
         let mut reward = 0.0;
+        let mut reward_not_ii = 0.0;
+        scratch.collections.clear();
 
         // Index loops: the per-UAV state, energies and tables are parallel
         // arrays indexed by the same UAV (and task) number.
@@ -216,7 +314,10 @@ impl<'a> Decoder<'a> {
                 continue;
             };
             let (s, e) = (task.start.0, task.end.0);
-            let need = task.data.0;
+            let need = self.start.map_or(task.data.0, |st| st.need[ti]);
+            if need <= 0.0 || e < floor {
+                continue;
+            }
             scratch.cands.clear();
             let ns = pb.n_speeds;
             for m in 0..n_uav {
@@ -224,7 +325,7 @@ impl<'a> Decoder<'a> {
                 let us = st[m];
                 // Cheap rejections first: busy past the window, or no energy
                 // left for even one slot of hover.
-                if us.airborne && us.free > e {
+                if !us.usable || (us.airborne && us.free > e) {
                     continue;
                 }
                 if u.battery_j - us.energy < hover_j {
@@ -253,7 +354,7 @@ impl<'a> Decoder<'a> {
                         continue;
                     }
                     let depart = match (self.config.depart, us.airborne) {
-                        (Depart::Planned, false) => p.t0.max(s.saturating_sub(slots)),
+                        (Depart::Planned, false) => us.free.max(s.saturating_sub(slots)),
                         (Depart::Planned, true) => us.free,
                         (Depart::OnActivation, _) => us.free.max(s),
                     };
@@ -370,6 +471,16 @@ impl<'a> Decoder<'a> {
                 st[m].home_j = c.home_j;
                 st[m].home_eco = c.home_eco;
                 q_sum += pb.quality[k] * c.counted as f64;
+                if task.kind == TaskKind::TypeII {
+                    scratch.collections.push(Collection {
+                        poi: poi.0,
+                        uav: m as u32,
+                        first: c.first,
+                        slots: c.counted,
+                        rate: c.rate,
+                        q: pb.quality[k],
+                    });
+                }
                 if let Some(o) = rec.as_deref_mut() {
                     o.visits[m].push(Visit {
                         task: ti,
@@ -388,7 +499,11 @@ impl<'a> Decoder<'a> {
                 st[m].free = c.last + 1;
             }
             reward += task.reward + p.delta_r * q_sum;
+            if task.kind != TaskKind::TypeII {
+                reward_not_ii += task.reward + p.delta_r * q_sum;
+            }
         }
+        scratch.reward_not_ii = reward_not_ii;
         // Flights home: their cost was recorded at the last assignment.
         let mut eco = 0.0;
         #[allow(clippy::needless_range_loop)]
@@ -400,6 +515,7 @@ impl<'a> Decoder<'a> {
             eco += st[m].eco;
         }
         let fitness = reward - eco;
+        scratch.eco = eco;
         if let Some(o) = rec {
             for (m, s) in st.iter().enumerate() {
                 o.energy_j[m] = s.energy;

@@ -19,12 +19,15 @@
 //! routes), and `opt` knows nothing of planning at all.
 
 pub mod decoder;
+pub mod expected;
 pub mod leg;
 pub mod opt;
 pub mod problem;
+pub mod replan;
 pub mod route;
 
-use decoder::{Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch};
+use decoder::{Collection, Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch, Start};
+pub use expected::{ExpectedFitness, Realisations};
 use fortune_model::plan::Plan;
 use fortune_model::{PoiId, Scenario, Task};
 use opt::{Es2a, Fitness, Ga, GenStats, Optimizer, Pso, Ssa, Stopping};
@@ -168,6 +171,7 @@ impl Fitness for DecoderFitness<'_> {
 #[derive(Clone, Debug)]
 pub struct PlanOutcome {
     pub method: Method,
+    /// The plan decoded (empty for a re-plan from a [`Context::start`]).
     pub plan: Plan,
     pub decoded: Decoded,
     /// Fitness of the returned plan (the decoder's `R_net` on the planning
@@ -179,6 +183,25 @@ pub struct PlanOutcome {
     pub runtime: Duration,
     /// Best priority vector (empty for the fixed-order methods).
     pub priority: Vec<f64>,
+    /// Expected `R_net` of the returned plan over the realisations, when
+    /// it was planned on them ([`Context::realisations`]).
+    pub expected: Option<f64>,
+    /// Credit evaluations on realisations (decoder calls × K), apart from
+    /// the decoder calls.
+    pub evaluations: u64,
+}
+
+/// What a planning run starts from and what it maximises; the default is
+/// a take-off plan on the planning windows as given.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Context<'a> {
+    /// A re-plan's start ([`replan::start`]); `None`: take-off.
+    pub start: Option<&'a Start>,
+    /// Maximise the expected `R_net` over these window realisations
+    /// instead of `R_net` on the planning windows.
+    pub realisations: Option<&'a Realisations>,
+    /// Type-II collections a re-plan keeps, credited with the new ones.
+    pub fixed: &'a [Collection],
 }
 
 /// The decoder configuration of a method.
@@ -207,17 +230,42 @@ pub fn run(
     stop: &Stopping,
     on_generation: &mut dyn FnMut(&GenStats),
 ) -> PlanOutcome {
+    run_in(
+        problem,
+        method,
+        seed,
+        stop,
+        Context::default(),
+        on_generation,
+    )
+}
+
+/// [`run`] in a [`Context`]: from a re-plan's start, and/or on the expected
+/// reward over window realisations.
+pub fn run_in(
+    problem: &Problem,
+    method: Method,
+    seed: u64,
+    stop: &Stopping,
+    ctx: Context<'_>,
+    on_generation: &mut dyn FnMut(&GenStats),
+) -> PlanOutcome {
     let start = Instant::now();
-    let decoder = Decoder::new(problem, decoder_config(method));
+    let decoder = Decoder {
+        problem,
+        config: decoder_config(method),
+        start: ctx.start,
+    };
     let mut scratch = Scratch::default();
+    let expected = ctx
+        .realisations
+        .map(|r| ExpectedFitness::new(decoder, r, ctx.fixed));
     let searched = method
         .optimizer(stop)
         .filter(|_| !problem.tasks.is_empty())
-        .map(|opt| {
-            let fit = DecoderFitness {
-                decoder: Decoder::new(problem, decoder_config(method)),
-            };
-            opt.run(&fit, stop, seed, on_generation)
+        .map(|opt| match &expected {
+            Some(f) => opt.run(f, stop, seed, on_generation),
+            None => opt.run(&DecoderFitness { decoder }, stop, seed, on_generation),
         });
     let (priority, calls, generations, trace) = match searched {
         Some(r) => (r.best, r.calls, r.generations, r.trace),
@@ -225,7 +273,23 @@ pub fn run(
         None => (Vec::new(), 1, 0, Vec::new()),
     };
     let decoded = decoder.decode(&priority, &mut scratch);
-    let plan = route::build_plan(problem, &decoded, method.name(), Some(seed));
+    // A re-plan's decoded visits continue kept routes; only the caller can
+    // join them into flyable routes (`replan::merge`).
+    let plan = match ctx.start {
+        None => route::build_plan(problem, &decoded, method.name(), Some(seed)),
+        Some(_) => Plan::new(&problem.scenario, method.name(), Some(seed)),
+    };
+    let (expected, evaluations) = match &expected {
+        Some(f) => {
+            let evaluations = f.evaluations();
+            let mut slots = Vec::new();
+            (
+                Some(f.expected(&priority, &mut scratch, &mut slots)),
+                evaluations,
+            )
+        }
+        None => (None, 0),
+    };
     PlanOutcome {
         method,
         fitness: decoded.fitness,
@@ -236,6 +300,8 @@ pub fn run(
         trace,
         runtime: start.elapsed(),
         priority,
+        expected,
+        evaluations,
     }
 }
 

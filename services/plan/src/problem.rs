@@ -10,7 +10,7 @@ use fortune_model::physics;
 use fortune_model::{Params, PoiId, Scenario, Target, Task};
 use nalgebra::Point2;
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use thiserror::Error;
 
 /// Planners inflate buildings this much beyond `delta_safe`, and keep
@@ -35,6 +35,10 @@ pub enum ProblemError {
     UnsupportedSlotLength { dt_s: f64, min_dt_s: f64 },
     #[error("task {task} targets {target:?}, which is not a PoI of the scenario")]
     BadTask { task: usize, target: Target },
+    /// [`Problem::with_tasks`] got a task at a PoI the problem computed no
+    /// legs for.
+    #[error("task {task} targets {target:?}, whose legs this problem did not compute")]
+    NoLegs { task: usize, target: Target },
 }
 
 /// A place a UAV can be between legs.
@@ -93,15 +97,71 @@ pub struct Problem {
     pub hover_slot_j: f64,
     pub max_collectors: u32,
     n_poi: usize,
+    /// PoIs with legs to and from them (those some task needed, or all).
+    legs_for: Vec<bool>,
     /// Obstacles and per-band visibility graphs, kept for legs to places
-    /// that are not known in advance (Type-III alerts).
-    geo: Mutex<GeometryCache>,
+    /// that are not known in advance (Type-III alerts); shared by the
+    /// problems [`Problem::with_tasks`] derives.
+    geo: Arc<Mutex<GeometryCache>>,
 }
 
 impl Problem {
     /// Precompute for `tasks` (the scenario's offline tasks, or tasks on
     /// forecast windows). Every task must target a PoI.
     pub fn new(sc: &Scenario, tasks: Vec<Task>) -> Result<Self, ProblemError> {
+        Self::build(sc, tasks, false)
+    }
+
+    /// Like [`Problem::new`], with legs to every PoI whether a task needs it
+    /// or not: a mission that re-plans on new windows derives its problems
+    /// from this one with [`Problem::with_tasks`] and never recomputes a leg.
+    pub fn for_replanning(sc: &Scenario, tasks: Vec<Task>) -> Result<Self, ProblemError> {
+        Self::build(sc, tasks, true)
+    }
+
+    /// The same stops and legs with another task set (a re-plan's windows).
+    /// Cheap next to [`Problem::new`]: the legs are copied, not recomputed.
+    pub fn with_tasks(&self, tasks: Vec<Task>) -> Result<Self, ProblemError> {
+        for (i, t) in tasks.iter().enumerate() {
+            match t.target {
+                Target::Poi(p) if p.idx() < self.n_poi => {
+                    if !self.legs_for[p.idx()] {
+                        return Err(ProblemError::NoLegs {
+                            task: i,
+                            target: t.target,
+                        });
+                    }
+                }
+                target => return Err(ProblemError::BadTask { task: i, target }),
+            }
+        }
+        Ok(Self {
+            scenario: self.scenario.clone(),
+            tasks,
+            stops: self.stops.clone(),
+            start_stop: self.start_stop.clone(),
+            end_stop: self.end_stop.clone(),
+            poi_stop: self.poi_stop.clone(),
+            h_collect: self.h_collect.clone(),
+            quality: self.quality.clone(),
+            eco_hover: self.eco_hover.clone(),
+            stop_eco: self.stop_eco.clone(),
+            leg_of: self.leg_of.clone(),
+            legs: self.legs.clone(),
+            leg_slots: self.leg_slots.clone(),
+            leg_energy: self.leg_energy.clone(),
+            leg_eco: self.leg_eco.clone(),
+            n_speeds: self.n_speeds,
+            leg_cheapest: self.leg_cheapest.clone(),
+            hover_slot_j: self.hover_slot_j,
+            max_collectors: self.max_collectors,
+            n_poi: self.n_poi,
+            legs_for: self.legs_for.clone(),
+            geo: Arc::clone(&self.geo),
+        })
+    }
+
+    fn build(sc: &Scenario, tasks: Vec<Task>, all_pois: bool) -> Result<Self, ProblemError> {
         let p = &sc.params;
         let min_dt_s = (p.h_max / p.v_vertical).max(2.0 * p.h_max / p.max_dv_h);
         if p.dt_s + 1e-9 < min_dt_s {
@@ -181,7 +241,7 @@ impl Problem {
                 }
             };
         // Only the PoIs that some task needs.
-        let mut needed = vec![false; n_poi];
+        let mut needed = vec![all_pois; n_poi];
         for t in &tasks {
             if let Target::Poi(pid) = t.target {
                 needed[pid.idx()] = true;
@@ -244,7 +304,8 @@ impl Problem {
             hover_slot_j: physics::hover_power_w(p) * p.dt_s,
             max_collectors: physics::max_collectors(p),
             n_poi,
-            geo: Mutex::new(geo),
+            legs_for: needed,
+            geo: Arc::new(Mutex::new(geo)),
         })
     }
 

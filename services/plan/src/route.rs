@@ -143,18 +143,32 @@ impl Route {
     /// Energy of the first `k` visits (their legs, waits and collection), J:
     /// what the UAV has used when it is free after visit `k − 1`.
     pub fn prefix_energy(&self, legs: &dyn LegSource, k: usize) -> Option<f64> {
+        self.prefix_cost(legs, k).map(|c| c.energy_j)
+    }
+
+    /// Energy and eco penalty of the first `k` visits (legs, waits and
+    /// collection), as [`Route::cost`] counts them.
+    pub fn prefix_cost(&self, legs: &dyn LegSource, k: usize) -> Option<RouteCost> {
         let pb = legs.problem();
+        let p = pb.params();
         let hover = pb.hover_slot_j;
-        let mut energy = 0.0;
+        let (mut energy, mut eco) = (0.0, 0.0);
         for (i, v) in self.visits.iter().take(k).enumerate() {
             let (prev, free) = self.before(pb, i);
             if let Some(free) = free {
-                energy += hover * v.depart.saturating_sub(free) as f64;
+                let pre = v.depart.saturating_sub(free) as f64;
+                energy += hover * pre;
+                eco += pre * fortune_model::physics::eco_penalty(p, legs.stop(prev).h);
             }
             let prof = legs.leg(prev, v.place)?.profiles[v.speed].as_ref()?;
-            energy += prof.energy_j + hover * (v.first - v.arrive + v.slots()) as f64;
+            let hov = (v.first - v.arrive + v.slots()) as f64;
+            energy += prof.energy_j + hover * hov;
+            eco += prof.eco + hov * fortune_model::physics::eco_penalty(p, legs.stop(v.place).h);
         }
-        Some(energy)
+        Some(RouteCost {
+            energy_j: energy,
+            eco,
+        })
     }
 
     /// Energy and eco penalty of the whole route, or `None` if a leg is
