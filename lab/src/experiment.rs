@@ -91,6 +91,8 @@ pub enum ExperimentError {
     },
     #[error(transparent)]
     Figure(#[from] FigureError),
+    #[error(transparent)]
+    Loop(crate::closed_loop::LoopError),
 }
 
 impl UserError for ExperimentError {
@@ -100,6 +102,7 @@ impl UserError for ExperimentError {
             Self::Planning(e) => e.is_bad_input(),
             Self::Figure(e) => e.is_bad_input(),
             Self::Mission { .. } => false,
+            Self::Loop(e) => e.is_bad_input(),
             _ => true,
         }
     }

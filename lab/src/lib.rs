@@ -18,6 +18,7 @@
 //! [`UserError::is_bad_input`] tells the user's mistakes (exit code 2 of the
 //! command line) from internal failures.
 
+pub mod closed_loop;
 pub mod experiment;
 pub mod figures;
 pub mod forecast;
@@ -25,6 +26,7 @@ pub mod inputs;
 pub mod planning;
 pub mod report;
 pub mod seed;
+pub mod uncertainty;
 
 /// Whether an error is the user's (a bad file, flag or environment) rather
 /// than an internal failure.

@@ -116,11 +116,17 @@ pub struct PlanReport {
     pub scenario: String,
     pub fitness: f64,
     pub decoder_calls: u64,
+    /// Expected fitness over the sampled windows, when planned on them.
+    pub expected_fitness: Option<f64>,
+    /// Credit evaluations on sampled windows (decoder calls × K).
+    pub evaluations: u64,
     pub generations: u32,
     pub runtime_s: f64,
     pub threads: usize,
     /// What produced the windows the planner saw.
     pub forecast: String,
+    /// How the planner used them (point or sampled windows).
+    pub planning: String,
     /// Where the plan and the trace were written.
     pub plan: Option<String>,
     pub trace: Option<String>,
@@ -179,6 +185,11 @@ pub struct MissionReport {
     pub mission: MissionSummary,
     /// What produced the windows the offline planner saw.
     pub forecast: String,
+    /// How the planner used them: point or sampled windows, re-planned or
+    /// planned once.
+    pub planning: String,
+    /// Re-plans adopted (closed loop).
+    pub replans: usize,
 }
 
 /// `fortune up --json`: the mission and how the processes ran it.

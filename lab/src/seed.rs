@@ -13,6 +13,10 @@ pub enum Stream {
     Optimizer,
     /// The online method of a mission (On-RandA's draws).
     Online,
+    /// Window realisations sampled from a probabilistic forecast.
+    Samples,
+    /// The optimizer of a closed-loop re-plan.
+    Replan,
 }
 
 impl Stream {
@@ -22,6 +26,8 @@ impl Stream {
         match self {
             Self::Optimizer => u64::from_be_bytes(*b"optimize"),
             Self::Online => u64::from_be_bytes(*b"online\0\0"),
+            Self::Samples => u64::from_be_bytes(*b"samples\0"),
+            Self::Replan => u64::from_be_bytes(*b"replan\0\0"),
         }
     }
 }
@@ -35,6 +41,13 @@ pub fn derive_seed(seed: u64, stream: Stream) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// The seed of `stream` for the `index`-th use within experiment seed
+/// `seed` (e.g. the re-plan at boundary `index`): independent across
+/// indices as across streams.
+pub fn derive_at(seed: u64, stream: Stream, index: u64) -> u64 {
+    derive_seed(derive_seed(seed, stream) ^ index, stream)
 }
 
 #[cfg(test)]

@@ -19,6 +19,10 @@ pub enum Suite {
     /// The paper's evaluation (§IV): offline methods by OffF2/OffTCR and online methods (on
     /// the ES²A plan) by PrcNR/F3TSR on basel, s1, s2, s3; tables and figures.
     Paper,
+    /// Does forecasting pay off? Whole missions on basel, basel-dense and city: oracle, point
+    /// and sampled forecasts planned once, both re-planned from live counts (closed loop), and
+    /// PureOn-DistG; PrcNR and TCR on the truth, planning and re-planning time.
+    Uncertainty,
 }
 
 #[derive(Args)]
@@ -55,6 +59,21 @@ pub struct ExperimentArgs {
     /// Folder with the Basel data (series.csv, flows_5min.csv) for the basel preset.
     #[arg(long)]
     observations: Option<PathBuf>,
+    /// Uncertainty suite: the planner of every arm but PureOn.
+    #[arg(long, default_value = "es2a")]
+    planner: Method,
+    /// Uncertainty suite: window realisations of the sampled arms.
+    #[arg(long, value_name = "K", default_value_t = fortune_lab::closed_loop::DEFAULT_SAMPLES)]
+    samples: usize,
+    /// Uncertainty suite: closed-loop arms re-plan every SLOTS slots.
+    #[arg(long, value_name = "SLOTS", default_value_t = fortune_lab::closed_loop::DEFAULT_REPLAN_EVERY)]
+    replan_every: u32,
+    /// Uncertainty suite: decoder calls per re-plan.
+    #[arg(long, value_name = "CALLS", default_value_t = fortune_lab::closed_loop::DEFAULT_REPLAN_BUDGET)]
+    replan_budget: u64,
+    /// Folder with transformer.onnx / lstm.onnx (default: the embedded models).
+    #[arg(long)]
+    models: Option<PathBuf>,
     /// Decoder-call budget per population run (default 15050).
     #[arg(long)]
     budget: Option<u64>,
@@ -86,6 +105,35 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
             let report = fortune_lab::experiment::run_offline(&cfg, &pool, &mut progress)
                 .map_err(lab_err)?;
             println!("{}", serde_json::to_string(&report)?);
+        }
+        Suite::Uncertainty => {
+            if a.replan_every == 0 {
+                return Err(bad("--replan-every must be at least 1 slot".into()));
+            }
+            let ucfg = fortune_lab::uncertainty::UncertaintyConfig {
+                seeds: cfg.seeds,
+                presets: cfg.presets.clone(),
+                planner: a.planner,
+                forecast: a.forecast.unwrap_or(ForecasterKind::DEFAULT),
+                models: a.models.clone(),
+                samples: a.samples,
+                replan_every: a.replan_every,
+                stop: cfg.stop.clone(),
+                replan_stop: stopping(Some(a.replan_budget), None)?,
+                observations: cfg.observations.clone(),
+                out: cfg.out.clone(),
+                command_line: cfg.command_line.clone(),
+            };
+            let report = fortune_lab::uncertainty::run_uncertainty(&ucfg, &pool, &mut progress)
+                .map_err(lab_err)?;
+            println!("{}", serde_json::to_string(&report)?);
+            eprintln!(
+                "wrote {} and {} ({} runs, {:.1} s)",
+                ucfg.out.join("results.csv").display(),
+                ucfg.out.join("results.md").display(),
+                report.runs,
+                report.wall_s
+            );
         }
         Suite::Paper => {
             let outcome =

@@ -137,6 +137,19 @@ struct MissionArgs {
     /// Folder with transformer.onnx / lstm.onnx (default: the embedded models).
     #[arg(long)]
     models: Option<PathBuf>,
+    /// Plan on the expected reward over K window realisations sampled from the calibrated
+    /// forecast (0: on the point forecast's windows).
+    #[arg(long, value_name = "K", default_value_t = fortune_lab::closed_loop::DEFAULT_SAMPLES)]
+    samples: usize,
+    /// Closed loop: re-plan what is not yet flown every SLOTS slots from the vehicle counts
+    /// seen so far (the scenario's observations.horizon_counts, replayed: the count of a
+    /// 5-minute step is seen at its end). 0: plan once at take-off. Default 5, i.e. at each
+    /// new count; a scenario without replay counts then plans once, with a note.
+    #[arg(long, value_name = "SLOTS")]
+    replan_every: Option<u32>,
+    /// Decoder-call budget of each re-plan.
+    #[arg(long, value_name = "CALLS", default_value_t = fortune_lab::closed_loop::DEFAULT_REPLAN_BUDGET)]
+    replan_budget: u64,
     /// Write the mission record (JSON) here.
     #[arg(short, long)]
     out: Option<PathBuf>,
@@ -240,6 +253,11 @@ struct PlanArgs {
     /// Folder with transformer.onnx / lstm.onnx (default: the models embedded in the binary).
     #[arg(long)]
     models: Option<PathBuf>,
+    /// Plan on the expected reward over K window realisations sampled from the calibrated
+    /// forecast (0: on the point forecast's windows). Each decoder call is credited on all K
+    /// (reported as evaluations); same seed, same samples.
+    #[arg(long, value_name = "K", default_value_t = fortune_lab::closed_loop::DEFAULT_SAMPLES)]
+    samples: usize,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -519,12 +537,30 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let stop = stopping(a.budget, a.generations)?;
     let pool = thread_pool(a.threads)?;
-    let (tasks, windows_from) =
-        forecast::method_tasks(&sc, a.method, a.forecast, a.models.as_deref())?;
+    // Planned once: re-planning needs a mission (`fortune mission`).
+    let u = fortune_lab::closed_loop::Uncertainty::for_mission(
+        &sc,
+        a.method,
+        a.forecast,
+        a.samples,
+        Some(0),
+        stop.clone(),
+    )
+    .map_err(lab_err)?;
+    let module_a =
+        fortune_lab::closed_loop::ModuleA::load(u.forecast, a.models.as_deref()).map_err(lab_err)?;
+    let (tasks, real) =
+        fortune_lab::closed_loop::take_off(&sc, a.method, a.seed, &u, &module_a).map_err(lab_err)?;
+    let windows_from = u.source(a.method);
+    let planning = u.describe();
     let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let pb = progress_bar(stop.max_calls, a.method.name());
+    let ctx = fortune_plan::Context {
+        realisations: real.as_ref(),
+        ..Default::default()
+    };
     let out = pool.install(|| {
-        fortune_plan::run(&problem, a.method, a.seed, &stop, &mut |g| {
+        fortune_plan::run_in(&problem, a.method, a.seed, &stop, ctx, &mut |g| {
             pb.set_position(g.calls);
             pb.set_message(format!("best {:.3}", g.best));
         })
@@ -553,10 +589,13 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
             scenario: sc.name.clone(),
             fitness: out.fitness,
             decoder_calls: out.decoder_calls,
+            expected_fitness: out.expected,
+            evaluations: out.evaluations,
             generations: out.generations,
             runtime_s: out.runtime.as_secs_f64(),
             threads: pool.current_num_threads(),
             forecast: windows_from,
+            planning,
             plan: a.out.as_ref().map(|p| p.display().to_string()),
             trace: a.trace.as_ref().map(|p| p.display().to_string()),
         })?;
@@ -663,15 +702,29 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     };
     let pool = thread_pool(a.threads)?;
     let pb = progress_bar(cfg.stop.max_calls, a.offline.name());
-    let (tasks, windows_from) =
-        forecast::method_tasks(&sc, a.offline, a.forecast, a.models.as_deref())?;
+    let u = fortune_lab::closed_loop::Uncertainty::for_mission(
+        &sc,
+        a.offline,
+        a.forecast,
+        a.samples,
+        a.replan_every,
+        stopping(Some(a.replan_budget), None)?,
+    )
+    .map_err(lab_err)?;
+    if let Some(note) = &u.note {
+        eprintln!("note: {note}");
+    }
+    let module_a = fortune_lab::closed_loop::ModuleA::load(u.forecast, a.models.as_deref())
+        .map_err(lab_err)?;
+    let windows_from = u.source(a.offline);
+    let planning = u.describe();
     let rec = pool
         .install(|| {
-            fortune_fleet::mission::run_mission(&sc, tasks, &cfg, &mut |g| {
+            fortune_lab::closed_loop::run_mission(&sc, &cfg, &u, &module_a, &mut |g| {
                 pb.set_position(g.calls);
             })
         })
-        .map_err(|e| bad(e.to_string()))?;
+        .map_err(lab_err)?;
     pb.finish_and_clear();
     if let Some(path) = &a.out {
         write_text(path, &rec.to_json(), "mission record")?;
@@ -680,6 +733,8 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
         print_json(&MissionReport {
             mission: MissionSummary::new(&rec),
             forecast: windows_from,
+            planning,
+            replans: rec.replans.len(),
         })?;
     } else {
         let m = &rec.metrics;
@@ -696,6 +751,12 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
             m.alerts,
             m.completed_type_iii,
             m.violations
+        );
+        eprintln!(
+            "windows: {planning}; {} re-plans, Type-I/II completed {}/{}",
+            rec.replans.len(),
+            m.completed_type_i_ii,
+            m.tasks_type_i_ii
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -57,6 +57,8 @@ pub enum MissionError {
     ReplanBoundary { slot: u32, now: u32 },
     #[error("re-plan is revision {got}, but the mission is at revision {have}")]
     ReplanRevision { got: u64, have: u64 },
+    #[error("re-plan at boundary {slot}: {msg}")]
+    ReplanInput { slot: u32, msg: String },
     #[error("re-plan has {routes} routes for {uavs} UAVs")]
     ReplanShape { routes: usize, uavs: usize },
 }

@@ -108,11 +108,12 @@ pub fn smooth3(flow: &[f64]) -> Vec<f64> {
 /// between two windows.
 pub fn active_windows(flow: &[f64], o_star: f64) -> Vec<[u32; 2]> {
     let active: Vec<bool> = smooth3(flow).iter().map(|&s| s >= o_star).collect();
-    windows_from_mask(&active)
+    windows_of_mask(&active)
 }
 
-/// Steps 2 and 3 of [`active_windows`] on an activity mask.
-fn windows_from_mask(active: &[bool]) -> Vec<[u32; 2]> {
+/// Steps 2 and 3 of [`active_windows`] on an activity mask (also the
+/// planning windows of a probabilistic forecast's likely steps).
+pub fn windows_of_mask(active: &[bool]) -> Vec<[u32; 2]> {
     let n = active.len();
     let mut merged = active.to_vec();
     for h in 1..n.saturating_sub(1) {
@@ -225,20 +226,20 @@ mod tests {
     #[test]
     fn mask_merging_and_dropping() {
         // Single-step gaps merge, two-step gaps do not.
-        assert_eq!(windows_from_mask(&mask("##.##..##")), vec![[0, 4], [7, 8]]);
+        assert_eq!(windows_of_mask(&mask("##.##..##")), vec![[0, 4], [7, 8]]);
         // Two single steps one gap apart merge into a window of three.
-        assert_eq!(windows_from_mask(&mask("..#.#..")), vec![[2, 4]]);
+        assert_eq!(windows_of_mask(&mask("..#.#..")), vec![[2, 4]]);
         // Alternating steps merge into one window.
-        assert_eq!(windows_from_mask(&mask("#.#.#")), vec![[0, 4]]);
+        assert_eq!(windows_of_mask(&mask("#.#.#")), vec![[0, 4]]);
         // A lone active step is dropped (after merging had its chance).
-        assert_eq!(windows_from_mask(&mask("#..##..#")), vec![[3, 4]]);
+        assert_eq!(windows_of_mask(&mask("#..##..#")), vec![[3, 4]]);
         // Edges: a gap at the very first or last step is not merged (one
         // neighbour only), runs touching the edges are kept.
-        assert_eq!(windows_from_mask(&mask(".##.")), vec![[1, 2]]);
-        assert_eq!(windows_from_mask(&mask("####")), vec![[0, 3]]);
-        assert!(windows_from_mask(&mask("#")).is_empty());
-        assert!(windows_from_mask(&mask("")).is_empty());
-        assert!(windows_from_mask(&mask("....")).is_empty());
+        assert_eq!(windows_of_mask(&mask(".##.")), vec![[1, 2]]);
+        assert_eq!(windows_of_mask(&mask("####")), vec![[0, 3]]);
+        assert!(windows_of_mask(&mask("#")).is_empty());
+        assert!(windows_of_mask(&mask("")).is_empty());
+        assert!(windows_of_mask(&mask("....")).is_empty());
     }
 
     #[test]

@@ -1,0 +1,379 @@
+//! A mission as the product runs it (issue 12): the take-off plan on a
+//! forecast — its point windows, or its distribution — and, in closed
+//! loop, a re-plan every few slots from the counts seen so far.
+//!
+//! The count of 5-minute step `k` becomes visible at the end of step `k`
+//! (slot boundary `(k + 1)·slots_per_step`), replayed from the scenario's
+//! `horizon_counts`; nothing later is ever shown to Module A. Every re-plan
+//! runs under a decoder-call budget and draws from its own seed stream, so
+//! a closed-loop mission is deterministic.
+//!
+//! Planning on the distribution: `K` window realisations are sampled from
+//! the calibrated forecast; the planning task set is the windows of the
+//! steps more likely active than not (`P(active) ≥ 0.5`, under the same
+//! gap-merge and minimum-length rule as SPEC §2); the optimizer maximises
+//! the expected reward over the realisations.
+
+use crate::UserError;
+use crate::seed::{Stream, derive_at};
+use fortune_fleet::Replanned;
+use fortune_fleet::machine::Mission;
+use fortune_fleet::mission::{
+    MissionConfig, MissionError, MissionRecord, Replanner, run_closed_loop, run_mission_from,
+};
+use fortune_forecast::{
+    Calibration, ForecastError, Forecaster, ForecasterKind, Observed, ProbForecast,
+    forecast_distribution, forecast_windows_observed, realisations,
+};
+use fortune_model::flows::HORIZON_STEPS;
+use fortune_model::{PoiId, PoiKind, Scenario, Task};
+use fortune_plan::opt::{GenStats, Stopping};
+use fortune_plan::{Context, Method, PlanOutcome, Problem, ProblemError, Realisations};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+/// Window realisations a mission plans on by default.
+pub const DEFAULT_SAMPLES: usize = 32;
+/// Re-plan at every new count (one 5-minute step).
+pub const DEFAULT_REPLAN_EVERY: u32 = 5;
+/// Decoder calls per re-plan: a re-plan runs every 5 minutes of mission
+/// time, and lock-step suites run dozens of them per mission.
+pub const DEFAULT_REPLAN_BUDGET: u64 = 1500;
+
+/// How a mission uses Module A.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Uncertainty {
+    /// Where Type-II windows come from; `Oracle`: the true windows.
+    pub forecast: ForecasterKind,
+    /// Window realisations to plan on (`0`: the point forecast's windows).
+    pub samples: usize,
+    /// Re-plan every this many slots from the counts seen so far (`None`:
+    /// plan once at take-off). Ignored for the oracle and for PureOn, which
+    /// see the truth as it happens.
+    pub replan_every: Option<u32>,
+    /// Decoder-call budget of each re-plan.
+    pub replan_stop: Stopping,
+    /// What was decided for the user and why (printed by the CLI).
+    pub note: Option<String>,
+}
+
+impl Uncertainty {
+    /// The command line's choice: `forecast` (default: the default model
+    /// where the scenario carries histories, else the true windows),
+    /// `samples`, and re-planning every `replan_every` slots (default
+    /// [`DEFAULT_REPLAN_EVERY`]; a scenario without replay counts then
+    /// plans once, with a note; asked for explicitly it is an error).
+    pub fn for_mission(
+        sc: &Scenario,
+        method: Method,
+        forecast: Option<ForecasterKind>,
+        samples: usize,
+        replan_every: Option<u32>,
+        replan_stop: Stopping,
+    ) -> Result<Self, LoopError> {
+        let forecast = forecast.unwrap_or_else(|| ForecasterKind::default_for(sc));
+        let sees = method.sees_forecast() && forecast != ForecasterKind::Oracle;
+        let mut note = None;
+        let replan_every = match replan_every {
+            Some(0) => None,
+            Some(e) => {
+                if sees && replay_counts(sc).is_none() {
+                    return Err(LoopError::NoReplayCounts(sc.name.clone()));
+                }
+                Some(e)
+            }
+            None if sees && replay_counts(sc).is_none() => {
+                note = Some(format!(
+                    "{} carries no replay counts (observations.horizon_counts): planning once at take-off",
+                    sc.name
+                ));
+                None
+            }
+            None => Some(DEFAULT_REPLAN_EVERY),
+        };
+        Ok(Self {
+            forecast,
+            samples,
+            replan_every: replan_every.filter(|_| sees),
+            replan_stop,
+            note,
+        })
+    }
+
+    /// What produced the windows `method` plans on (the reports'
+    /// `forecast` field): the forecaster's name, or the truth.
+    pub fn source(&self, method: Method) -> String {
+        if !method.sees_forecast() {
+            "true windows, revealed at activation".into()
+        } else {
+            self.forecast.name().into()
+        }
+    }
+
+    /// How the planner uses the forecast, for reports.
+    pub fn describe(&self) -> String {
+        if self.forecast == ForecasterKind::Oracle {
+            return "true windows".into();
+        }
+        let how = if self.samples > 0 {
+            format!("{} sampled windows", self.samples)
+        } else {
+            "point windows".into()
+        };
+        match self.replan_every {
+            Some(e) => format!("{} ({how}), re-planned every {e} slots", self.forecast),
+            None => format!("{} ({how}), planned once", self.forecast),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    #[error(
+        "--replan-every needs the mission day's counts for replay (observations.horizon_counts \
+         on every Type-II PoI); {0} has none (use --replan-every 0, or a city/basel scenario)"
+    )]
+    NoReplayCounts(String),
+    #[error(
+        "--forecast {0} needs observation histories on every Type-II PoI; this scenario has none \
+         (use --forecast oracle, or a city/basel scenario)"
+    )]
+    NoHistories(ForecasterKind),
+    #[error("--replan-every must be at least 1 slot (0 turns re-planning off)")]
+    ZeroEvery,
+    #[error("{0}")]
+    Forecaster(String),
+    #[error("forecast failed: {0}")]
+    Forecast(#[from] ForecastError),
+    #[error("{0}")]
+    Problem(#[from] ProblemError),
+    #[error("mission failed: {0}")]
+    Mission(#[from] MissionError),
+}
+
+impl UserError for LoopError {
+    fn is_bad_input(&self) -> bool {
+        !matches!(self, Self::Mission(_))
+    }
+}
+
+/// Module A as a mission uses it: the forecaster and its calibration.
+pub struct ModuleA {
+    kind: ForecasterKind,
+    forecaster: Option<Box<dyn Forecaster>>,
+    calibration: Option<Calibration>,
+}
+
+impl ModuleA {
+    pub fn load(kind: ForecasterKind, models: Option<&Path>) -> Result<Self, LoopError> {
+        let forecaster = kind
+            .forecaster(models)
+            .map_err(|e| LoopError::Forecaster(e.to_string()))?;
+        let calibration = match &forecaster {
+            Some(_) => Some(
+                Calibration::embedded(kind).map_err(|e| LoopError::Forecaster(e.to_string()))?,
+            ),
+            None => None,
+        };
+        Ok(Self {
+            kind,
+            forecaster,
+            calibration,
+        })
+    }
+
+    /// The planning tasks and, when `samples > 0`, the realisations to plan
+    /// on, from the counts in `obs`; `None` for the oracle.
+    fn plan_input(
+        &self,
+        sc: &Scenario,
+        obs: &Observed,
+        samples: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Option<(Vec<Task>, Option<Realisations>)>, LoopError> {
+        let Some(f) = self.forecaster.as_deref() else {
+            return Ok(None);
+        };
+        if samples == 0 {
+            let windows = forecast_windows_observed(sc, f, obs)?;
+            return Ok(Some((sc.tasks_with_windows(&windows), None)));
+        }
+        let cal = self
+            .calibration
+            .as_ref()
+            .ok_or_else(|| LoopError::Forecaster(format!("{} has no calibration", self.kind)))?;
+        let dist = forecast_distribution(sc, f, cal, obs, samples, rng)?;
+        let windows = likely_windows(sc, &dist);
+        let real = Realisations::new(sc, &realisations(&dist));
+        Ok(Some((sc.tasks_with_windows(&windows), Some(real))))
+    }
+}
+
+/// Slot windows of the steps with `P(active) ≥ 0.5`, one-step gaps merged
+/// and runs shorter than two steps dropped (the SPEC §2 rule on the mask).
+pub fn likely_windows(sc: &Scenario, dist: &[ProbForecast]) -> Vec<(PoiId, Vec<[u32; 2]>)> {
+    dist.iter()
+        .map(|d| {
+            let k = sc.pois[d.poi.idx()]
+                .observations
+                .as_ref()
+                .map_or(1, |o| o.slots_per_step.max(1));
+            let mask: Vec<bool> = d.p_active.iter().map(|&p| p >= 0.5).collect();
+            let steps = fortune_model::flows::windows_of_mask(&mask);
+            (d.poi, fortune_model::flows::steps_to_slots(&steps, k))
+        })
+        .collect()
+}
+
+/// The mission day's true counts of every Type-II PoI, for replay.
+fn replay_counts(sc: &Scenario) -> Option<Vec<(PoiId, Vec<f64>)>> {
+    sc.pois
+        .iter()
+        .filter(|p| p.kind == PoiKind::TypeII)
+        .map(|p| {
+            let obs = p.observations.as_ref()?;
+            Some((p.id, obs.horizon_counts.clone()?))
+        })
+        .collect()
+}
+
+/// Counts visible at slot boundary `b`: the steps that ended by `b`.
+pub fn visible(truth: &[(PoiId, Vec<f64>)], slots_per_step: u32, b: u32) -> Observed {
+    let k = ((b / slots_per_step.max(1)) as usize).min(HORIZON_STEPS);
+    Observed {
+        steps: k,
+        counts: truth
+            .iter()
+            .map(|(id, c)| (*id, c[..k.min(c.len())].to_vec()))
+            .collect(),
+    }
+}
+
+fn slots_per_step(sc: &Scenario) -> u32 {
+    sc.pois
+        .iter()
+        .find_map(|p| p.observations.as_ref().map(|o| o.slots_per_step))
+        .unwrap_or(5)
+}
+
+/// The closed loop's re-planner.
+struct Loop<'a> {
+    sc: &'a Scenario,
+    base: &'a Problem,
+    module_a: &'a ModuleA,
+    truth: Vec<(PoiId, Vec<f64>)>,
+    every: u32,
+    samples: usize,
+    method: Method,
+    seed: u64,
+    stop: Stopping,
+}
+
+impl Replanner for Loop<'_> {
+    fn replan(&mut self, m: &Mission<'_>) -> Result<Option<Replanned>, MissionError> {
+        let b = m.slot();
+        let p = &self.sc.params;
+        // Nothing to gain once nothing can be flown any more.
+        if b == 0 || b % self.every != 0 || b + 1 >= p.slots {
+            return Ok(None);
+        }
+        let obs = visible(&self.truth, slots_per_step(self.sc), b);
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_at(self.seed, Stream::Samples, b as u64));
+        let input = self
+            .module_a
+            .plan_input(self.sc, &obs, self.samples, &mut rng)
+            .map_err(|e| MissionError::ReplanInput {
+                slot: b,
+                msg: e.to_string(),
+            })?;
+        let Some((tasks, real)) = input else {
+            return Ok(None);
+        };
+        let seed = derive_at(self.seed, Stream::Replan, b as u64);
+        let (r, _) = m.replan(
+            self.base,
+            tasks,
+            real.as_ref(),
+            self.method,
+            seed,
+            &self.stop,
+        )?;
+        Ok(Some(r))
+    }
+}
+
+/// The take-off planning tasks of `method` and, when it plans on sampled
+/// windows, the realisations (drawn from the `Samples` stream of `seed`):
+/// the forecast from the counts before the horizon, or the true windows
+/// for the oracle and for PureOn.
+pub fn take_off(
+    sc: &Scenario,
+    method: Method,
+    seed: u64,
+    u: &Uncertainty,
+    module_a: &ModuleA,
+) -> Result<(Vec<Task>, Option<Realisations>), LoopError> {
+    let sees = method.sees_forecast() && u.forecast != ForecasterKind::Oracle;
+    if !sees {
+        return Ok((fortune_plan::planning_tasks(sc, method, None), None));
+    }
+    if !fortune_forecast::choice::has_histories(sc) {
+        return Err(LoopError::NoHistories(u.forecast));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_at(seed, Stream::Samples, 0));
+    Ok(module_a
+        .plan_input(sc, &Observed::none(), u.samples, &mut rng)?
+        .unwrap_or_else(|| (fortune_plan::planning_tasks(sc, method, None), None)))
+}
+
+/// A whole mission: the take-off plan as `u` says, then (closed loop)
+/// re-plans, Type-III alerts decided slot by slot; scored on the truth.
+/// `cfg.seed` seeds the take-off optimizer (as `fortune plan --seed`); the
+/// sampler and each re-plan draw from streams derived from it.
+pub fn run_mission(
+    sc: &Scenario,
+    cfg: &MissionConfig,
+    u: &Uncertainty,
+    module_a: &ModuleA,
+    on_generation: &mut dyn FnMut(&GenStats),
+) -> Result<MissionRecord, LoopError> {
+    let sees = cfg.offline.sees_forecast() && u.forecast != ForecasterKind::Oracle;
+    let closed = match u.replan_every {
+        Some(0) => return Err(LoopError::ZeroEvery),
+        Some(e) if sees => Some(e),
+        _ => None,
+    };
+    let truth = match closed {
+        Some(_) => {
+            Some(replay_counts(sc).ok_or_else(|| LoopError::NoReplayCounts(sc.name.clone()))?)
+        }
+        None => None,
+    };
+    let (tasks, real) = take_off(sc, cfg.offline, cfg.seed, u, module_a)?;
+    let base = Problem::for_replanning(sc, tasks)?;
+    let ctx = Context {
+        realisations: real.as_ref(),
+        ..Context::default()
+    };
+    let off: PlanOutcome =
+        fortune_plan::run_in(&base, cfg.offline, cfg.seed, &cfg.stop, ctx, on_generation);
+    let rec = match (closed, truth) {
+        (Some(every), Some(truth)) => {
+            let mut lp = Loop {
+                sc,
+                base: &base,
+                module_a,
+                truth,
+                every,
+                samples: u.samples,
+                method: cfg.offline,
+                seed: cfg.seed,
+                stop: u.replan_stop.clone(),
+            };
+            run_closed_loop(sc, &base, &off, cfg, &mut lp)?
+        }
+        _ => run_mission_from(sc, &base, &off, cfg)?,
+    };
+    Ok(rec)
+}

@@ -1,0 +1,125 @@
+//! The closed loop in-process (issue 12): deterministic on 1 and 2 threads,
+//! no look-ahead (counts not yet seen change nothing), valid realised
+//! trajectories, commitments kept, and clear errors for what cannot run.
+
+use fortune_adjust::{AdjusterConfig, OnlineMethod};
+use fortune_fleet::mission::{MissionConfig, MissionRecord};
+use fortune_forecast::ForecasterKind;
+use fortune_lab::UserError;
+use fortune_lab::closed_loop::{LoopError, ModuleA, Uncertainty, run_mission};
+use fortune_model::presets::{self, Preset};
+use fortune_model::{PoiKind, Scenario};
+use fortune_plan::Method;
+use fortune_plan::opt::Stopping;
+
+fn cfg(seed: u64) -> MissionConfig {
+    MissionConfig {
+        offline: Method::Ga,
+        online: OnlineMethod::Greedy,
+        seed,
+        stop: Stopping::with_limits(Some(600), None).unwrap(),
+        adjuster: AdjusterConfig::default(),
+    }
+}
+
+fn closed(samples: usize) -> Uncertainty {
+    Uncertainty {
+        forecast: ForecasterKind::SeasonalNaive,
+        samples,
+        replan_every: Some(5),
+        replan_stop: Stopping::with_limits(Some(150), None).unwrap(),
+        note: None,
+    }
+}
+
+fn mission(sc: &Scenario, samples: usize, threads: usize) -> MissionRecord {
+    let ma = ModuleA::load(ForecasterKind::SeasonalNaive, None).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| run_mission(sc, &cfg(7), &closed(samples), &ma, &mut |_| {}))
+        .unwrap()
+}
+
+#[test]
+fn closed_loop_missions_are_deterministic_and_valid() {
+    let sc = presets::generate(Preset::City, 2, None).unwrap();
+    for samples in [0, 8] {
+        let one = mission(&sc, samples, 1);
+        let two = mission(&sc, samples, 2);
+        assert_eq!(one.without_timings(), two.without_timings(), "K={samples}");
+        assert_eq!(one.metrics.violations, 0, "K={samples}");
+        // A re-plan at every new count before the end: boundaries 5..195.
+        assert_eq!(one.replans.len(), 39, "K={samples}");
+        assert!(one.replans.iter().any(|r| !r.changed.is_empty()));
+        if samples > 0 {
+            assert!(one.replans.iter().all(|r| r.evaluations == r.decoder_calls * 8));
+        } else {
+            assert!(one.replans.iter().all(|r| r.evaluations == 0));
+        }
+        // Every accepted alert is completed by the realised mission.
+        for a in one.alerts.iter().filter(|a| a.decision.accepted()) {
+            assert!(a.completed, "accepted alert {} not completed", a.decision.alert);
+        }
+    }
+}
+
+/// Counts the mission has not seen yet cannot change what it did: perturb
+/// every count from step 20 on; everything decided before boundary 100
+/// (the end of step 19) is the same.
+#[test]
+fn counts_not_yet_seen_change_nothing_before_they_arrive() {
+    let sc = presets::generate(Preset::City, 3, None).unwrap();
+    let mut other = sc.clone();
+    for p in other.pois.iter_mut().filter(|p| p.kind == PoiKind::TypeII) {
+        let obs = p.observations.as_mut().unwrap();
+        for c in obs.horizon_counts.as_mut().unwrap().iter_mut().skip(20) {
+            *c = (*c * 3.0 + 7.0).round();
+        }
+    }
+    for samples in [0, 4] {
+        let a = mission(&sc, samples, 2);
+        let b = mission(&other, samples, 2);
+        let before = |r: &MissionRecord| {
+            r.replans
+                .iter()
+                .filter(|x| x.slot <= 100)
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(before(&a), before(&b), "K={samples}");
+        let later = |r: &MissionRecord| r.replans.iter().filter(|x| x.slot > 100).cloned().collect::<Vec<_>>();
+        assert_ne!(later(&a), later(&b), "K={samples}: the perturbation is seen later");
+    }
+}
+
+#[test]
+fn closed_loop_without_replay_counts_is_a_clear_error() {
+    let mut sc = presets::generate(Preset::City, 1, None).unwrap();
+    for p in sc.pois.iter_mut() {
+        if let Some(o) = p.observations.as_mut() {
+            o.horizon_counts = None;
+        }
+    }
+    let e = Uncertainty::for_mission(
+        &sc,
+        Method::Es2a,
+        Some(ForecasterKind::SeasonalNaive),
+        0,
+        Some(5),
+        Stopping::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, LoopError::NoReplayCounts(_)));
+    assert!(e.is_bad_input());
+    assert!(e.to_string().contains("horizon_counts"), "{e}");
+    // By default it plans once, and says so.
+    let u = Uncertainty::for_mission(&sc, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
+    assert_eq!(u.replan_every, None);
+    assert!(u.note.is_some());
+    // Scenarios without histories plan on the truth: no loop, no note.
+    let s1 = presets::generate(Preset::S1, 1, None).unwrap();
+    let u = Uncertainty::for_mission(&s1, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
+    assert_eq!((u.forecast, u.replan_every, u.note), (ForecasterKind::Oracle, None, None));
+}
