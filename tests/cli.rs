@@ -799,3 +799,50 @@ fn forecast_plot_draws_one_series_day() {
     ]);
     assert_eq!(r.code, 2, "{r:?}");
 }
+
+/// `basel-dense` (SPEC §7) is a preset like `basel`: it needs the data,
+/// is listed in the help, and on the data it has 10 UAVs of 200 kJ, 10
+/// Type-I and 40 Type-II PoIs whose replay counts give their windows.
+#[test]
+fn basel_dense_preset_from_the_command_line() {
+    let dir = TempDir::new("dense");
+    let r = fortune(&["scenario", "--preset", "basel-dense", "--seed", "1"]);
+    assert_eq!(r.code, 2, "{r:?}");
+    assert!(r.stderr.contains("--observations"), "{r:?}");
+    assert!(r.stdout.is_empty(), "{r:?}");
+    let r = ok(&["scenario", "--help"]);
+    assert!(r.stdout.contains("basel-dense"), "{r:?}");
+    let Some(data) = fortune_testdata::basel_dir("basel_dense_preset_from_the_command_line") else {
+        return;
+    };
+    let f = dir.arg("d.json");
+    let d = data.display().to_string();
+    let args = [
+        "scenario",
+        "--preset",
+        "basel-dense",
+        "--seed",
+        "2",
+        "--observations",
+        &d,
+        "-o",
+        &f,
+    ];
+    ok(&args);
+    let first = std::fs::read(&f).unwrap();
+    ok(&args);
+    assert_eq!(std::fs::read(&f).unwrap(), first, "same seed, same bytes");
+    ok(&["scenario", "check", &f]);
+    let sc: Value = serde_json::from_slice(&first).unwrap();
+    assert_eq!(sc["preset"], "basel-dense");
+    let uavs = sc["uavs"].as_array().unwrap();
+    assert_eq!(uavs.len(), 10);
+    assert!(uavs.iter().all(|u| u["battery_j"] == 200_000.0));
+    let pois = sc["pois"].as_array().unwrap();
+    let kind = |k: &str| pois.iter().filter(|p| p["kind"] == k).count();
+    assert_eq!((kind("I"), kind("II")), (10, 40));
+    for p in pois.iter().filter(|p| p["kind"] == "II") {
+        let n = p["observations"]["horizon_counts"].as_array().map(Vec::len);
+        assert_eq!(n, Some(40), "{}", p["id"]);
+    }
+}

@@ -161,6 +161,7 @@ pub fn plot(
             isoweekday: last.isoweekday,
             counts: last.counts[..origin].to_vec(),
         },
+        horizon_counts: None,
     };
     let forecast_error = |error| ForecastPlotError::Forecast {
         id: id.to_string(),

@@ -39,7 +39,7 @@ pub enum InputError {
     #[error("{}: {msg}", dir.display())]
     Basel { dir: PathBuf, msg: String },
     #[error(
-        "--preset basel needs --observations DIR (a folder with series.csv and flows_5min.csv, \
+        "--preset basel and basel-dense need --observations DIR (a folder with series.csv and flows_5min.csv, \
          e.g. ../shared/data/basel-radar)"
     )]
     BaselWithoutObservations,
@@ -117,8 +117,8 @@ pub fn generate(
     observations: Option<&Path>,
 ) -> Result<Scenario, InputError> {
     let data = match (preset, observations) {
-        (Preset::Basel, Some(dir)) => Some(load_basel(dir)?),
-        (Preset::Basel, None) => return Err(InputError::BaselWithoutObservations),
+        (p, Some(dir)) if p.needs_basel_data() => Some(load_basel(dir)?),
+        (p, None) if p.needs_basel_data() => return Err(InputError::BaselWithoutObservations),
         _ => None,
     };
     presets::generate(preset, seed, data.as_ref()).map_err(|e| InputError::Generate {

@@ -166,13 +166,14 @@ struct ScenarioArgs {
     #[command(subcommand)]
     action: Option<ScenarioAction>,
     /// Preset: s1 (20 UAVs, 3 km), s2 (30, 4 km), s3 (40, 5 km), stress (20 UAVs, 90 PoIs,
-    /// 200 kJ), city (generated traffic histories; the embedded default), basel (real Basel flows).
+    /// 200 kJ), city (generated traffic histories; the embedded default), basel (real Basel flows),
+    /// basel-dense (real flows, 10 UAVs, 50 PoIs, 200 kJ: capacity binds).
     #[arg(long)]
     preset: Option<Preset>,
     /// Seed of the generator.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Folder with series.csv and flows_5min.csv (needed by `--preset basel`).
+    /// Folder with series.csv and flows_5min.csv (needed by `--preset basel` and `basel-dense`).
     #[arg(long)]
     observations: Option<PathBuf>,
     /// Output file (default: stdout).
@@ -381,7 +382,7 @@ fn cmd_scenario(a: ScenarioArgs) -> Result<ExitCode> {
     }
     let Some(preset) = a.preset else {
         return Err(bad(
-            "give --preset NAME (s1, s2, s3, stress, city, basel) or `scenario check FILE`",
+            "give --preset NAME (s1, s2, s3, stress, city, basel, basel-dense) or `scenario check FILE`",
         ));
     };
     let sc = generate(preset, a.seed, a.observations.as_deref())?;

@@ -191,6 +191,7 @@ fn scenario_path_matches_fixture_on_last_days() {
             o_star: c.v["o_star"].as_f64().unwrap(),
             days: (0..i).map(|j| day(j, 288)).collect(),
             today: day(i, 72),
+            horizon_counts: None,
         };
         let p = poi_input("case", &obs).unwrap();
         assert_eq!(p.stats, c.stats(), "{}", c.name);

@@ -1,5 +1,5 @@
-//! Seeded scenario presets (SPEC §2): `s1`, `s2`, `s3`, `stress`, `city`
-//! and `basel`. The same preset and seed give the same scenario, byte for
+//! Seeded scenario presets (SPEC §2 and §7): `s1`, `s2`, `s3`, `stress`,
+//! `city`, `basel` and `basel-dense`. The same preset and seed give the same scenario, byte for
 //! byte (`Scenario::to_json`); how each part is drawn is written down in
 //! `docs/scenario-presets.md`.
 //!
@@ -42,19 +42,24 @@ pub enum Preset {
     Stress,
     City,
     Basel,
+    /// `basel` with 40 Type-II PoIs on real series, 10 Type-I PoIs and 10
+    /// UAVs of 200 kJ: more work than the fleet can do (SPEC §7). Last in
+    /// the enum because the discriminant numbers the random streams.
+    BaselDense,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 6] = [
+    pub const ALL: [Preset; 7] = [
         Preset::S1,
         Preset::S2,
         Preset::S3,
         Preset::Stress,
         Preset::City,
         Preset::Basel,
+        Preset::BaselDense,
     ];
 
-    /// The command-line name: `s1 s2 s3 stress city basel`.
+    /// The command-line name: `s1 s2 s3 stress city basel basel-dense`.
     pub fn name(self) -> &'static str {
         match self {
             Preset::S1 => "s1",
@@ -63,12 +68,13 @@ impl Preset {
             Preset::Stress => "stress",
             Preset::City => "city",
             Preset::Basel => "basel",
+            Preset::BaselDense => "basel-dense",
         }
     }
 
     /// Whether [`generate`] needs [`BaselData`] for this preset.
     pub fn needs_basel_data(self) -> bool {
-        self == Preset::Basel
+        matches!(self, Preset::Basel | Preset::BaselDense)
     }
 
     fn spec(self) -> Spec {
@@ -115,6 +121,14 @@ impl Preset {
                 windows: WindowSource::Basel,
                 ..base
             },
+            Preset::BaselDense => Spec {
+                uavs: 10,
+                type_ii: 40,
+                battery_j: 200_000.0,
+                t0: 60,
+                windows: WindowSource::Basel,
+                ..base
+            },
         }
     }
 }
@@ -139,11 +153,13 @@ impl FromStr for Preset {
 /// Why a preset could not be generated.
 #[derive(Debug, Error, PartialEq)]
 pub enum PresetError {
-    #[error("unknown preset {0:?} (expected one of s1, s2, s3, stress, city, basel)")]
+    #[error("unknown preset {0:?} (expected one of s1, s2, s3, stress, city, basel, basel-dense)")]
     UnknownPreset(String),
-    #[error("preset basel needs the Basel traffic data (data/basel-radar); none was given")]
+    #[error(
+        "presets basel and basel-dense need the Basel traffic data (data/basel-radar); none was given"
+    )]
     MissingBaselData,
-    #[error("preset basel needs {needed} usable Basel series, the data has {usable}")]
+    #[error("the preset needs {needed} usable Basel series, the data has {usable}")]
     NotEnoughSeries { usable: usize, needed: usize },
     #[error("series {series}: {msg}")]
     Series { series: String, msg: String },
@@ -230,7 +246,7 @@ fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64), decimals: i32) -> f64 {
 }
 
 /// Generate a preset scenario. `basel` is needed for [`Preset::Basel`]
-/// only (ignored otherwise). The result passes [`Scenario::validate`].
+/// and [`Preset::BaselDense`] only (ignored otherwise). The result passes [`Scenario::validate`].
 pub fn generate(
     preset: Preset,
     seed: u64,
@@ -393,7 +409,8 @@ fn synthetic_windows(rng: &mut ChaCha8Rng, p: &Params) -> Vec<[u32; 2]> {
 /// Observations and true windows of a Type-II PoI from its days (oldest
 /// first, the last is the mission day): history = every day before the
 /// last, today = the last day before 06:00, `o*` from the history, true
-/// windows = the flow rules on the last day's 06:00–09:20.
+/// windows = the flow rules on the last day's 06:00–09:20, whose counts are
+/// kept for closed-loop replay.
 fn observed(
     series: String,
     days: &[ObservationDay],
@@ -422,6 +439,7 @@ fn observed(
         o_star,
         days: history.to_vec(),
         today,
+        horizon_counts: Some(horizon.to_vec()),
     };
     Ok((windows, obs))
 }
@@ -516,7 +534,11 @@ mod tests {
             assert_eq!(p.to_string().parse::<Preset>(), Ok(p));
         }
         let names: Vec<String> = Preset::ALL.iter().map(|p| p.to_string()).collect();
-        assert_eq!(names, ["s1", "s2", "s3", "stress", "city", "basel"]);
+        assert_eq!(
+            names,
+            ["s1", "s2", "s3", "stress", "city", "basel", "basel-dense"]
+        );
+        assert_eq!("basel-dense".parse::<Preset>(), Ok(Preset::BaselDense));
         assert_eq!(
             "S1".parse::<Preset>(),
             Err(PresetError::UnknownPreset("S1".into()))
@@ -543,6 +565,7 @@ mod tests {
             (Preset::Stress, 20, 4000.0, 30, 60, 200_000.0, 0),
             (Preset::City, 20, 4000.0, 10, 10, 300_000.0, 60),
             (Preset::Basel, 20, 4000.0, 10, 10, 300_000.0, 60),
+            (Preset::BaselDense, 10, 4000.0, 10, 40, 200_000.0, 60),
         ];
         for (p, uavs, side, n1, n2, battery, t0) in want {
             if !presets().contains(&p) {
@@ -581,7 +604,7 @@ mod tests {
                 let m = 100.0;
                 assert!(q.x >= m && q.x <= side - m && q.y >= m && q.y <= side - m);
             }
-            let expect_obs = matches!(p, Preset::City | Preset::Basel);
+            let expect_obs = matches!(p, Preset::City | Preset::Basel | Preset::BaselDense);
             for q in sc.pois.iter().filter(|q| q.kind == PoiKind::TypeII) {
                 assert_eq!(q.observations.is_some(), expect_obs, "{p}");
             }
@@ -792,6 +815,14 @@ mod tests {
                         .iter()
                         .all(|w| w[1] < 200 && w[0] % 5 == 0 && w[1] % 5 == 4)
                 );
+                // The replayed counts are the generated mission day's, the
+                // windows' source.
+                let replay = obs.horizon_counts.as_deref().unwrap();
+                assert_eq!(replay.len(), 40);
+                assert_eq!(
+                    q.windows,
+                    flows::steps_to_slots(&flows::active_windows(replay, obs.o_star), 5)
+                );
                 n += 1;
                 with_window += usize::from(!q.windows.is_empty());
             }
@@ -822,6 +853,17 @@ mod tests {
                 needed: 10
             })
         );
+        assert_eq!(
+            generate(Preset::BaselDense, 1, None),
+            Err(PresetError::MissingBaselData)
+        );
+        assert_eq!(
+            generate(Preset::BaselDense, 1, Some(&data)),
+            Err(PresetError::NotEnoughSeries {
+                usable: 0,
+                needed: 40
+            })
+        );
         // Other presets ignore the data.
         assert_eq!(
             generate(Preset::S1, 1, Some(&data)),
@@ -831,6 +873,18 @@ mod tests {
 
     #[test]
     fn basel_binds_usable_series_to_type_ii_pois() {
+        binds_usable_series(Preset::Basel, 10);
+    }
+
+    #[test]
+    fn basel_dense_binds_forty_usable_series_to_type_ii_pois() {
+        binds_usable_series(Preset::BaselDense, 40);
+    }
+
+    /// `preset` binds `n` different usable series, one per Type-II PoI, with
+    /// the SPEC §2 rules: history, today, `o*`, windows and the replayed
+    /// mission day all from the series.
+    fn binds_usable_series(preset: Preset, n: usize) {
         let Some(data) = basel_data() else { return };
         let usable = data.usable_ids();
         eprintln!(
@@ -838,7 +892,7 @@ mod tests {
             data.series().len(),
             usable.len()
         );
-        assert!(usable.len() >= 10);
+        assert!(usable.len() >= n);
         // Two campaigns share these ids: never usable.
         for id in ["1-flughafenstras-1", "1-flughafenstras-2"] {
             if let Some(s) = data.get(id) {
@@ -847,7 +901,7 @@ mod tests {
         }
         let mut picks = Vec::new();
         for seed in 0..5 {
-            let sc = gen_ok(Preset::Basel, seed);
+            let sc = gen_ok(preset, seed);
             let mut ids = Vec::new();
             for q in sc.pois.iter().filter(|q| q.kind == PoiKind::TypeII) {
                 let obs = q.observations.as_ref().unwrap();
@@ -863,12 +917,13 @@ mod tests {
                     5,
                 );
                 assert_eq!(q.windows, w);
+                assert_eq!(obs.horizon_counts.as_deref(), Some(&last.counts[72..112]));
                 ids.push(obs.series.clone());
             }
             let mut sorted = ids.clone();
             sorted.sort();
             sorted.dedup();
-            assert_eq!(sorted.len(), 10, "ten different series");
+            assert_eq!(sorted.len(), n, "{preset}: {n} different series");
             picks.push(sorted);
         }
         picks.dedup();

@@ -95,6 +95,21 @@ pub struct Observations {
     pub days: Vec<ObservationDay>,
     /// The mission day: counts before `horizon_start_step` only.
     pub today: ObservationDay,
+    /// The mission day's true counts from `horizon_start_step` on, one per
+    /// forecast step of the horizon (`params.slots / slots_per_step`), for
+    /// closed-loop replay. They are the ground truth the PoI's `windows`
+    /// come from, so a forecaster must never read them at take-off: the
+    /// count of step `k` becomes known at the end of step `k` (slot
+    /// boundary `(k + 1) · slots_per_step`, see [`crate::observations`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon_counts: Option<Vec<f64>>,
+}
+
+impl Observations {
+    /// Forecast steps in a horizon of `slots` slots.
+    pub fn horizon_steps(&self, slots: u32) -> u32 {
+        slots.div_ceil(self.slots_per_step.max(1))
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -460,6 +475,9 @@ impl Scenario {
                     }
                     if let Some(obs) = &poi.observations {
                         validate_observations(&at("observations"), obs)?;
+                        if let Some(counts) = &obs.horizon_counts {
+                            validate_replay(i, poi, obs, counts, horizon)?;
+                        }
                     }
                 }
             }
@@ -650,6 +668,67 @@ fn validate_observations(at: &str, obs: &Observations) -> Result<(), ScenarioErr
     Ok(())
 }
 
+/// The replayed counts of PoI `i` must cover the horizon and be the truth
+/// its windows were made from: a closed-loop run that replays counts which
+/// contradict the windows it is scored on would measure nothing.
+fn validate_replay(
+    i: usize,
+    poi: &Poi,
+    obs: &Observations,
+    counts: &[f64],
+    slots: u32,
+) -> Result<(), ScenarioError> {
+    let at = format!("pois[{i}].observations.horizon_counts");
+    let k = obs.slots_per_step;
+    if slots % k != 0 {
+        return Err(bad(
+            at,
+            format!("replay needs params.slots ({slots}) to be a multiple of slots_per_step ({k})"),
+        ));
+    }
+    let steps = (slots / k) as usize;
+    if counts.len() != steps {
+        return Err(bad(
+            at,
+            format!(
+                "must hold one count per forecast step of the horizon ({slots} slots / {k} = {steps}), got {}",
+                counts.len()
+            ),
+        ));
+    }
+    let day_end = obs.horizon_start_step as usize + steps;
+    if day_end > crate::flows::STEPS_PER_DAY {
+        return Err(bad(
+            at,
+            format!(
+                "steps {}..{day_end} run past the end of the mission day ({} steps)",
+                obs.horizon_start_step,
+                crate::flows::STEPS_PER_DAY
+            ),
+        ));
+    }
+    for (s, c) in counts.iter().enumerate() {
+        if !c.is_finite() || *c < 0.0 {
+            return Err(bad(
+                format!("{at}[{s}]"),
+                format!("must be a finite count >= 0, got {c}"),
+            ));
+        }
+    }
+    let replayed =
+        crate::flows::steps_to_slots(&crate::flows::active_windows(counts, obs.o_star), k);
+    if replayed != poi.windows {
+        return Err(bad(
+            at,
+            format!(
+                "PoI {}: the replayed counts give the windows {replayed:?} (o* = {}), but its windows are {:?}",
+                poi.id, obs.o_star, poi.windows
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn day_len_ok(day: &ObservationDay, n: usize) -> bool {
     day.counts.len() == n
 }
@@ -772,5 +851,130 @@ mod alert_id_tests {
         );
         let ev = crate::evaluate::evaluate(&sc, &plan);
         assert_eq!(ev.completed_type_iii, 0);
+    }
+}
+
+#[cfg(test)]
+mod replay_tests {
+    use super::*;
+    use crate::presets::{Preset, generate};
+
+    fn city() -> Scenario {
+        generate(Preset::City, 1, None).unwrap()
+    }
+
+    /// The first Type-II PoI that has a window (so a change of its counts
+    /// can contradict it) and its index.
+    fn poi_with_window(sc: &mut Scenario) -> (usize, &mut Poi) {
+        sc.pois
+            .iter_mut()
+            .enumerate()
+            .find(|(_, q)| q.kind == PoiKind::TypeII && !q.windows.is_empty())
+            .unwrap()
+    }
+
+    fn replay(q: &mut Poi) -> &mut Vec<f64> {
+        q.observations
+            .as_mut()
+            .unwrap()
+            .horizon_counts
+            .as_mut()
+            .unwrap()
+    }
+
+    fn err(sc: &Scenario) -> String {
+        sc.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_file_without_replay_counts_stays_valid_and_round_trips() {
+        let mut sc = city();
+        sc.validate().unwrap();
+        let text = sc.to_json();
+        assert_eq!(Scenario::from_json(&text).unwrap(), sc);
+        for q in &mut sc.pois {
+            if let Some(o) = q.observations.as_mut() {
+                o.horizon_counts = None;
+            }
+        }
+        let text = sc.to_json();
+        assert!(!text.contains("horizon_counts"), "skipped when absent");
+        assert_eq!(Scenario::from_json(&text).unwrap(), sc);
+    }
+
+    #[test]
+    fn replay_counts_must_cover_the_horizon() {
+        let mut sc = city();
+        let (i, q) = poi_with_window(&mut sc);
+        replay(q).pop();
+        let e = err(&sc);
+        assert!(
+            e.starts_with(&format!("pois[{i}].observations.horizon_counts:"))
+                && e.contains("(200 slots / 5 = 40), got 39"),
+            "{e}"
+        );
+        let mut sc = city();
+        let (_, q) = poi_with_window(&mut sc);
+        replay(q).push(0.0);
+        assert!(err(&sc).contains("got 41"));
+    }
+
+    #[test]
+    fn replay_counts_must_be_finite_and_non_negative() {
+        for (v, shown) in [(f64::NAN, "NaN"), (f64::INFINITY, "inf"), (-1.0, "-1")] {
+            let mut sc = city();
+            let (i, q) = poi_with_window(&mut sc);
+            replay(q)[7] = v;
+            let e = err(&sc);
+            assert_eq!(
+                e,
+                format!(
+                    "pois[{i}].observations.horizon_counts[7]: must be a finite count >= 0, got {shown}"
+                )
+            );
+        }
+    }
+
+    #[test]
+    fn replay_counts_that_contradict_the_windows_are_rejected_naming_the_poi() {
+        let mut sc = city();
+        let (i, q) = poi_with_window(&mut sc);
+        let id = q.id;
+        // Silence the first window's steps: the truth no longer has it.
+        let [s, e] = q.windows[0];
+        let k = q.observations.as_ref().unwrap().slots_per_step;
+        for step in s / k..=e / k {
+            replay(q)[step as usize] = 0.0;
+        }
+        let msg = err(&sc);
+        assert!(
+            msg.starts_with(&format!(
+                "pois[{i}].observations.horizon_counts: PoI {id}: the replayed counts give the windows"
+            )),
+            "{msg}"
+        );
+        // The windows alone changed: equally a contradiction.
+        let mut sc = city();
+        let (_, q) = poi_with_window(&mut sc);
+        q.windows.remove(0);
+        assert!(err(&sc).contains("but its windows are"));
+    }
+
+    #[test]
+    fn replay_needs_whole_steps_inside_the_mission_day() {
+        let mut sc = city();
+        sc.params.slots = 199;
+        assert!(
+            err(&sc).contains("to be a multiple of slots_per_step (5)"),
+            "{}",
+            err(&sc)
+        );
+        let mut sc = city();
+        let (_, q) = poi_with_window(&mut sc);
+        let o = q.observations.as_mut().unwrap();
+        o.horizon_start_step = 260;
+        o.today.counts = vec![0.0; 260];
+        let e = err(&sc);
+        assert!(e.contains("run past the end of the mission day"), "{e}");
     }
 }

@@ -51,7 +51,7 @@ pub enum ScaledError {
     Preset(#[from] PresetError),
 }
 
-/// First stream number of scaled scenarios; the presets use `0 … 6 × 16`.
+/// First stream number of scaled scenarios; the presets use `0 … 7 × 16`.
 pub const STREAM_BASE: u64 = 4096;
 /// Map area per offline task, km²: `s3` has 5 × 5 km for 20 Type-I PoIs
 /// and 20 Type-II PoIs with 2 windows each on average (60 tasks).
