@@ -931,6 +931,252 @@ pub fn forecast(dir: &Path, stem: &str, fig: &ForecastFigure) -> Result<Vec<Path
     render(fig, dir, stem)
 }
 
+// ------------------------------------------------------ probabilistic Module A
+
+/// A reliability diagram: observed frequency of activity against the mean
+/// forecast P(active), per bin, one curve per model.
+#[derive(Clone, Debug)]
+pub struct ReliabilityFigure {
+    pub title: String,
+    /// (model, bins as (mean p, observed frequency, forecasts in the bin)).
+    pub curves: Vec<(String, Vec<(f64, f64, usize)>)>,
+}
+
+impl Figure for ReliabilityFigure {
+    fn size(&self) -> (u32, u32) {
+        (1000, 700)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let (main, legend) = root.split_horizontally(720);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&self.title, (FONT, 20).into_font().color(&BLACK))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("forecast P(active) (bin mean)")
+            .y_desc("observed frequency of active steps")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(rgb(0xf0f0f0))
+            .bold_line_style(rgb(0xdddddd))
+            .draw()?;
+        let grey = rgb(0x999999);
+        chart.draw_series(DashedLineSeries::new(
+            vec![(0.0, 0.0), (1.0, 1.0)],
+            8,
+            6,
+            grey.stroke_width(2),
+        ))?;
+        let mut entries = vec![("perfect calibration".to_string(), Mark::Line(grey, 2))];
+        for (i, (name, bins)) in self.curves.iter().enumerate() {
+            let c = rgb(SERIES_COLOURS[i % SERIES_COLOURS.len()]);
+            let pts: Vec<(f64, f64)> = bins
+                .iter()
+                .filter(|b| b.2 > 0 && b.0.is_finite() && b.1.is_finite())
+                .map(|b| (b.0, b.1))
+                .collect();
+            chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?;
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+            entries.push((name.clone(), Mark::Line(c, 2)));
+        }
+        draw_legend(&legend, "model", &entries, 80)?;
+        Ok(())
+    }
+}
+
+/// Write a reliability diagram as DIR/STEM.png and DIR/STEM.svg.
+pub fn reliability(
+    dir: &Path,
+    stem: &str,
+    fig: &ReliabilityFigure,
+) -> Result<Vec<PathBuf>, FigureError> {
+    render(fig, dir, stem)
+}
+
+/// Fig. 2 with the forecast distribution: counts with the quantile band
+/// above, P(active) against the true windows below.
+#[derive(Clone, Debug)]
+pub struct ProbForecastFigure {
+    pub title: String,
+    pub model: String,
+    /// The day's counts before 06:00.
+    pub history: Vec<f64>,
+    /// First step of the horizon (72 = 06:00).
+    pub origin: usize,
+    pub truth: Vec<f64>,
+    pub point: Vec<f64>,
+    /// Per step: the 5, 25, 75 and 95 % quantiles of the counts.
+    pub band: Vec<[f64; 4]>,
+    pub p_active: Vec<f64>,
+    /// Steps inside the true windows.
+    pub true_active: Vec<bool>,
+    pub o_star: f64,
+}
+
+impl Figure for ProbForecastFigure {
+    fn size(&self) -> (u32, u32) {
+        (1200, 800)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let (main, legend) = root.split_horizontally(900);
+        let (top, bottom) = main.split_vertically(520);
+        let hours = |step: f64| step * 5.0 / 60.0;
+        let n = self.truth.len();
+        let (x0, x1) = (
+            hours(self.origin as f64 - 24.0),
+            hours((self.origin + n) as f64),
+        );
+        let y_top = self
+            .history
+            .iter()
+            .chain(&self.truth)
+            .chain(&self.point)
+            .chain(self.band.iter().map(|b| &b[3]))
+            .chain(std::iter::once(&self.o_star))
+            .fold(1.0f64, |a, &b| a.max(b))
+            * 1.1;
+        let mut chart = ChartBuilder::on(&top)
+            .caption(&self.title, (FONT, 20).into_font().color(&BLACK))
+            .margin(15)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, 0.0..y_top)?;
+        chart
+            .configure_mesh()
+            .y_desc("vehicles per 5 minutes")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(rgb(0xf0f0f0))
+            .bold_line_style(rgb(0xdddddd))
+            .x_label_formatter(&|v| format!("{v:.1}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()?;
+        let at = |k: usize| hours((self.origin + k) as f64);
+        let blue = rgb(SERIES_COLOURS[1]);
+        for (lo, hi, alpha) in [(0usize, 3usize, 0.15), (1, 2, 0.3)] {
+            let mut poly: Vec<(f64, f64)> = self
+                .band
+                .iter()
+                .enumerate()
+                .map(|(k, b)| (at(k), b[hi]))
+                .collect();
+            poly.extend(
+                self.band
+                    .iter()
+                    .enumerate()
+                    .rev()
+                    .map(|(k, b)| (at(k), b[lo])),
+            );
+            chart.draw_series(std::iter::once(Polygon::new(
+                poly,
+                blue.mix(alpha).filled(),
+            )))?;
+        }
+        let grey = rgb(0x7f7f7f);
+        let first = self.history.len().saturating_sub(24);
+        chart.draw_series(LineSeries::new(
+            self.history
+                .iter()
+                .enumerate()
+                .skip(first)
+                .map(|(k, &c)| (hours(k as f64), c)),
+            grey.stroke_width(2),
+        ))?;
+        chart.draw_series(LineSeries::new(
+            self.truth.iter().enumerate().map(|(k, &c)| (at(k), c)),
+            BLACK.stroke_width(3),
+        ))?;
+        chart.draw_series(LineSeries::new(
+            self.point.iter().enumerate().map(|(k, &c)| (at(k), c)),
+            blue.stroke_width(2),
+        ))?;
+        let o = rgb(TYPE_II);
+        chart.draw_series(DashedLineSeries::new(
+            vec![(x0, self.o_star), (x1, self.o_star)],
+            8,
+            6,
+            o.stroke_width(2),
+        ))?;
+        let mut lower = ChartBuilder::on(&bottom)
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, 0.0..1.0)?;
+        lower
+            .configure_mesh()
+            .x_desc("time of day (h)")
+            .y_desc("P(active)")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(rgb(0xf0f0f0))
+            .bold_line_style(rgb(0xdddddd))
+            .x_label_formatter(&|v| format!("{v:.1}"))
+            .y_labels(3)
+            .draw()?;
+        let truth_c = rgb(0x2ca02c);
+        lower.draw_series(
+            self.true_active
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| **a)
+                .map(|(k, _)| {
+                    Rectangle::new(
+                        [(at(k) - hours(0.5), 0.0), (at(k) + hours(0.5), 1.0)],
+                        truth_c.mix(0.2).filled(),
+                    )
+                }),
+        )?;
+        lower.draw_series(
+            AreaSeries::new(
+                self.p_active.iter().enumerate().map(|(k, &p)| (at(k), p)),
+                0.0,
+                blue.mix(0.35),
+            )
+            .border_style(blue.stroke_width(2)),
+        )?;
+        let entries = vec![
+            ("history (this day)".to_string(), Mark::Line(grey, 2)),
+            ("truth".to_string(), Mark::Line(BLACK, 3)),
+            (format!("{} point", self.model), Mark::Line(blue, 2)),
+            ("25-75 % band".to_string(), Mark::Box(tint(blue, 0.45))),
+            ("5-95 % band".to_string(), Mark::Box(tint(blue, 0.15))),
+            (format!("o* = {:.1}", self.o_star), Mark::Line(o, 2)),
+            ("P(active)".to_string(), Mark::Box(tint(blue, 0.35))),
+            ("true window".to_string(), Mark::Box(tint(truth_c, 0.2))),
+        ];
+        draw_legend(&legend, "series", &entries, 80)?;
+        Ok(())
+    }
+}
+
+/// `c` at opacity `a` over white, as the legend's opaque swatch.
+fn tint(c: RGBColor, a: f64) -> RGBColor {
+    let m = |v: u8| (f64::from(v) * a + 255.0 * (1.0 - a)).round() as u8;
+    RGBColor(m(c.0), m(c.1), m(c.2))
+}
+
+/// Write a probabilistic forecast figure as DIR/STEM.png and DIR/STEM.svg.
+pub fn prob_forecast(
+    dir: &Path,
+    stem: &str,
+    fig: &ProbForecastFigure,
+) -> Result<Vec<PathBuf>, FigureError> {
+    render(fig, dir, stem)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

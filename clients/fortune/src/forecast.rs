@@ -57,6 +57,47 @@ enum ForecastCmd {
         #[arg(long)]
         models: Option<PathBuf>,
     },
+    /// Fit the ridge forecaster (direct 40-step ridge regression on lagged, previous-day and
+    /// time-of-day features) on the train split of the Basel data, λ chosen on validation.
+    TrainRidge {
+        /// Folder with series.csv and flows_5min.csv.
+        #[arg(long)]
+        observations: PathBuf,
+        /// Where to write the model JSON.
+        #[arg(long, default_value = "models/ridge.json")]
+        out: PathBuf,
+    },
+    /// Residual calibration of transformer, lstm, seasonal_naive and ridge: joint 40-step
+    /// residual vectors on the validation split at origins 06:00..09:20.
+    Calibrate {
+        /// Folder with series.csv and flows_5min.csv.
+        #[arg(long)]
+        observations: PathBuf,
+        /// Folder with transformer.onnx, lstm.onnx and ridge.json (default: the embedded models).
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Where to write the calibration JSON.
+        #[arg(long, default_value = "models/calibration.json")]
+        out: PathBuf,
+    },
+    /// Probabilistic scores on the test split (06:00 on every series' last day): Brier score and
+    /// reliability of P(active), pinball loss of the count quantiles, window F1/IoU, MSE; writes
+    /// metrics.json, README.md and figures to --out.
+    EvalProb {
+        /// Folder with series.csv and flows_5min.csv.
+        #[arg(long)]
+        observations: PathBuf,
+        /// Folder with the models and calibration.json (default: the embedded ones).
+        #[arg(long)]
+        models: Option<PathBuf>,
+        #[arg(long, default_value = "results/forecast-prob")]
+        out: PathBuf,
+        /// Sampled trajectories per test window.
+        #[arg(long, default_value_t = 256)]
+        samples: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 pub fn run(a: ForecastArgs) -> Result<ExitCode> {
@@ -95,6 +136,72 @@ pub fn run(a: ForecastArgs) -> Result<ExitCode> {
             let files =
                 fortune_lab::forecast::plot(&observations, &series, &out, models.as_deref())
                     .map_err(lab_err)?;
+            for f in &files {
+                eprintln!("wrote {}", f.display());
+            }
+        }
+        ForecastCmd::TrainRidge { observations, out } => {
+            let r = fortune_lab::forecast::train_ridge(&observations, &out).map_err(lab_err)?;
+            for (l, m) in &r.val_mse {
+                eprintln!("lambda {l:>8}: validation MSE {m:.6}");
+            }
+            eprintln!(
+                "chose lambda {} ({} train, {} validation windows); wrote {}",
+                r.lambda,
+                r.train_windows,
+                r.val_windows,
+                out.display()
+            );
+        }
+        ForecastCmd::Calibrate {
+            observations,
+            models,
+            out,
+        } => {
+            fortune_lab::forecast::calibrate(
+                &observations,
+                models.as_deref(),
+                &out,
+                &mut |m, e| {
+                    eprintln!(
+                        "{m}: {} validation windows, kept {} residual vectors",
+                        e.windows,
+                        e.residuals.len()
+                    )
+                },
+            )
+            .map_err(lab_err)?;
+            eprintln!("wrote {}", out.display());
+        }
+        ForecastCmd::EvalProb {
+            observations,
+            models,
+            out,
+            samples,
+            seed,
+        } => {
+            let files = fortune_lab::forecast::eval_prob(
+                &observations,
+                models.as_deref(),
+                &out,
+                samples,
+                seed,
+                &mut |e| {
+                    println!(
+                        "{:<15} Brier {:.4} (busy {:.4})  pinball {:.5}  point F1 {:.3} IoU {:.3}  P>=0.5 F1 {:.3} IoU {:.3}  MSE {:.5}",
+                        e.forecaster,
+                        e.all.brier,
+                        e.busy.brier,
+                        e.all.pinball,
+                        e.all.point_windows.f1,
+                        e.all.point_windows.iou,
+                        e.all.p50_windows.f1,
+                        e.all.p50_windows.iou,
+                        e.all.mse
+                    )
+                },
+            )
+            .map_err(lab_err)?;
             for f in &files {
                 eprintln!("wrote {}", f.display());
             }

@@ -1,5 +1,7 @@
 //! The forecasters by kind, as the command line and the services select them.
 
+use crate::prob::{Calibration, CalibrationFile};
+use crate::ridge::{Ridge, RidgeError};
 use crate::{ForecastError, Forecaster, OnnxForecaster, Persistence, SeasonalNaive, embedded};
 use fortune_model::{PoiKind, Scenario};
 use std::fmt;
@@ -21,6 +23,8 @@ pub enum ForecasterKind {
     SeasonalNaive,
     /// Last observed value repeated.
     Persistence,
+    /// Ridge regression on lagged and previous-day counts (`models/ridge.json`).
+    Ridge,
     /// The scenario's true windows (no forecast error).
     Oracle,
 }
@@ -29,7 +33,7 @@ pub enum ForecasterKind {
 #[derive(Debug, thiserror::Error)]
 pub enum ChoiceError {
     #[error(
-        "unknown forecaster '{0}' (expected one of transformer, lstm, seasonal_naive, persistence, oracle)"
+        "unknown forecaster '{0}' (expected one of transformer, lstm, seasonal_naive, persistence, ridge, oracle)"
     )]
     Unknown(String),
     #[error("cannot load the {file} model: {source}")]
@@ -38,24 +42,46 @@ pub enum ChoiceError {
         #[source]
         source: ForecastError,
     },
+    #[error("cannot load the ridge model {file}: {source}")]
+    Ridge {
+        file: String,
+        #[source]
+        source: RidgeError,
+    },
+    #[error("cannot load the calibration {file}: {source}")]
+    Calibration {
+        file: String,
+        #[source]
+        source: ForecastError,
+    },
 }
 
 impl ForecasterKind {
-    pub const ALL: [ForecasterKind; 5] = [
+    pub const ALL: [ForecasterKind; 6] = [
         Self::Transformer,
         Self::Lstm,
         Self::SeasonalNaive,
         Self::Persistence,
+        Self::Ridge,
         Self::Oracle,
     ];
 
     /// The forecasters proper (every kind but the oracle), in the order
     /// of the model card.
-    pub const FORECASTERS: [ForecasterKind; 4] = [
+    pub const FORECASTERS: [ForecasterKind; 5] = [
         Self::Transformer,
         Self::Lstm,
         Self::SeasonalNaive,
         Self::Persistence,
+        Self::Ridge,
+    ];
+
+    /// The forecasters with a residual calibration (`models/calibration.json`).
+    pub const CALIBRATED: [ForecasterKind; 4] = [
+        Self::Transformer,
+        Self::Lstm,
+        Self::SeasonalNaive,
+        Self::Ridge,
     ];
 
     /// The stable name (`--forecast` value, `Forecaster::name`, the
@@ -66,6 +92,7 @@ impl ForecasterKind {
             Self::Lstm => "lstm",
             Self::SeasonalNaive => "seasonal_naive",
             Self::Persistence => "persistence",
+            Self::Ridge => "ridge",
             Self::Oracle => "oracle",
         }
     }
@@ -80,8 +107,9 @@ impl ForecasterKind {
         }
     }
 
-    /// The forecaster (`None` for the oracle); ONNX models from `models` (a
-    /// folder with transformer.onnx / lstm.onnx) or the embedded copies.
+    /// The forecaster (`None` for the oracle); models from `models` (a
+    /// folder with transformer.onnx / lstm.onnx / ridge.json) or the
+    /// embedded copies.
     pub fn forecaster(
         self,
         models: Option<&Path>,
@@ -99,7 +127,51 @@ impl ForecasterKind {
             Self::Lstm => onnx("lstm.onnx", embedded::LSTM_ONNX),
             Self::SeasonalNaive => Ok(Some(Box::new(SeasonalNaive))),
             Self::Persistence => Ok(Some(Box::new(Persistence))),
+            Self::Ridge => {
+                let (file, text) = read_or_embedded(models, "ridge.json", embedded::RIDGE_JSON)
+                    .map_err(|(file, source)| ChoiceError::Ridge {
+                        file,
+                        source: RidgeError::Data(source),
+                    })?;
+                let r = Ridge::from_json(&text)
+                    .map_err(|source| ChoiceError::Ridge { file, source })?;
+                Ok(Some(Box::new(r)))
+            }
             Self::Oracle => Ok(None),
+        }
+    }
+
+    /// The residual calibration of this forecaster, from `models`
+    /// (calibration.json) or the embedded copy; `None` for a kind without
+    /// one (persistence, oracle).
+    pub fn calibration(self, models: Option<&Path>) -> Result<Option<Calibration>, ChoiceError> {
+        if !Self::CALIBRATED.contains(&self) {
+            return Ok(None);
+        }
+        let (file, text) = read_or_embedded(models, "calibration.json", embedded::CALIBRATION_JSON)
+            .map_err(|(file, source)| ChoiceError::Calibration { file, source })?;
+        CalibrationFile::parse(&text)
+            .and_then(|c| c.get(self.name()))
+            .map(Some)
+            .map_err(|source| ChoiceError::Calibration { file, source })
+    }
+}
+
+/// `dir/file` when a folder is given, else the embedded text; the name for
+/// messages comes along.
+fn read_or_embedded(
+    dir: Option<&Path>,
+    file: &str,
+    embedded: &'static str,
+) -> Result<(String, String), (String, ForecastError)> {
+    match dir {
+        None => Ok((format!("{file} (embedded)"), embedded.to_string())),
+        Some(d) => {
+            let path = d.join(file);
+            let name = path.display().to_string();
+            std::fs::read_to_string(&path)
+                .map(|t| (name.clone(), t))
+                .map_err(|source| (name.clone(), ForecastError::ModelIo { path: name, source }))
         }
     }
 }

@@ -107,7 +107,7 @@ pub struct EvalStats {
 }
 
 /// The days of `s` with their day numbers.
-fn day_refs(s: &BaselSeries) -> Result<Vec<DayRef<'_>>, ForecastError> {
+pub(crate) fn day_refs(s: &BaselSeries) -> Result<Vec<DayRef<'_>>, ForecastError> {
     s.days
         .iter()
         .map(|d| {

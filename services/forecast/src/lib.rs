@@ -17,7 +17,11 @@
 //!   LSTM), [`SeasonalNaive`] and [`Persistence`];
 //! * [`forecast_windows`]: predicted slot windows of every Type-II PoI of a
 //!   scenario, with one batched inference call;
-//! * [`eval`]: the test-split MSE metrics (a) and (b) of the model card.
+//! * [`eval`]: the test-split MSE metrics (a) and (b) of the model card;
+//! * [`Ridge`]: a linear autoregressive forecaster fitted with faer;
+//! * [`prob`]: P(active), count quantiles and window samples by residual
+//!   calibration of any forecaster, conditioned on the counts seen so far;
+//!   [`score`]: their test-split scores (Brier, reliability, pinball).
 
 pub mod baselines;
 pub mod choice;
@@ -25,13 +29,22 @@ pub mod embedded;
 pub mod eval;
 pub mod features;
 pub mod onnx;
+pub mod prob;
+pub mod ridge;
 pub mod scenario;
+pub mod score;
+pub mod split;
 
 pub use baselines::{Persistence, SeasonalNaive};
 pub use choice::ForecasterKind;
 pub use eval::{EvalStats, MseStat, StepAgreement, evaluate_test_split};
 pub use features::{DayRef, ForecastInput, SeriesStats};
 pub use onnx::OnnxForecaster;
+pub use prob::{
+    Calibration, N_Q, Observed, ProbForecast, QUANTILE_LEVELS, forecast_distribution,
+    forecast_windows_observed, realisations,
+};
+pub use ridge::Ridge;
 pub use scenario::{PoiWindows, forecast_windows, predicted_windows};
 
 use thiserror::Error;
@@ -88,6 +101,10 @@ pub enum ForecastError {
     /// horizon the models were not trained for, a Type-II PoI without one).
     #[error("{at}: {msg}")]
     BadObservations { at: String, msg: String },
+    /// A residual calibration that cannot be used (missing model, bad
+    /// file, or a pool for another model).
+    #[error("calibration of {model}: {msg}")]
+    Calibration { model: String, msg: String },
     /// The Basel CSV text passed to [`evaluate_test_split`] is malformed
     /// (the error names the file, line and column).
     #[error(transparent)]
@@ -102,7 +119,7 @@ pub enum ForecastError {
 /// `Send + Sync` so a service can share one behind an `Arc`.
 pub trait Forecaster: Send + Sync {
     /// Short stable name (`transformer`, `lstm`, `seasonal_naive`,
-    /// `persistence`), as used in `models/metrics.json`.
+    /// `persistence`, `ridge`), as used in `models/metrics.json`.
     fn name(&self) -> &str;
     /// Predictions for a batch of inputs; an empty batch gives an empty
     /// result.

@@ -27,6 +27,18 @@ pub struct PoiInput {
 /// Build the 06:00 input window of an observation history. `at` names the
 /// PoI in error messages.
 pub fn poi_input(at: &str, obs: &Observations) -> Result<PoiInput, ForecastError> {
+    poi_input_observed(at, obs, &[])
+}
+
+/// The input window at origin `72 + k` once the first `k = observed.len()`
+/// horizon steps of the mission day have been counted: the day's counts
+/// before 06:00 followed by `observed` (checked by the caller). `k = 0` is
+/// [`poi_input`].
+pub fn poi_input_observed(
+    at: &str,
+    obs: &Observations,
+    observed: &[f64],
+) -> Result<PoiInput, ForecastError> {
     if obs.horizon_start_step as usize != PLANNER_ORIGIN {
         return Err(ForecastError::BadObservations {
             at: format!("{at}.horizon_start_step"),
@@ -66,7 +78,14 @@ pub fn poi_input(at: &str, obs: &Observations) -> Result<PoiInput, ForecastError
             ),
         });
     }
-    days.push(day_ref(&tat, &obs.today)?);
+    let mut today = day_ref(&tat, &obs.today)?;
+    let known: Vec<f64> = obs.today.counts[..PLANNER_ORIGIN]
+        .iter()
+        .chain(observed)
+        .copied()
+        .collect();
+    today.counts = &known;
+    days.push(today);
     // fcommon sorts a series by date and looks the previous calendar day up
     // by date; insist on the order the scenario format documents instead of
     // silently re-sorting.
@@ -86,7 +105,7 @@ pub fn poi_input(at: &str, obs: &Observations) -> Result<PoiInput, ForecastError
     let n = days.len();
     let stats = SeriesStats::from_days(&days[..n - 1], n)?;
     let prev = usable_prev(&days, n - 1);
-    let input = build_features(&stats, &days[n - 1], prev, PLANNER_ORIGIN)?;
+    let input = build_features(&stats, &days[n - 1], prev, PLANNER_ORIGIN + observed.len())?;
     Ok(PoiInput { input, stats })
 }
 
