@@ -680,7 +680,7 @@ fn validate_replay(
 ) -> Result<(), ScenarioError> {
     let at = format!("pois[{i}].observations.horizon_counts");
     let k = obs.slots_per_step;
-    if slots % k != 0 {
+    if !slots.is_multiple_of(k) {
         return Err(bad(
             at,
             format!("replay needs params.slots ({slots}) to be a multiple of slots_per_step ({k})"),
