@@ -281,6 +281,47 @@ mod tests {
     }
 
     #[test]
+    fn observations_round_trip_in_order_with_stamped_headers() {
+        let d = deployment("obs");
+        let node = d.node::<local::Service>("t").unwrap();
+        let ports = Ports::new(&node, role::INJECT);
+        let mut out = ports.observations_out().unwrap();
+        let input = ports.observations_in().unwrap();
+        let ws = waitset::<local::Service>().unwrap();
+        let _g = local::Service::attach(&ws, input.listener()).unwrap();
+        // Take-off's burst: every step that ended before it, at once.
+        let sent: Vec<ObservationMsg> = (0..12)
+            .flat_map(|step| {
+                (10..14).map(move |poi| ObservationMsg {
+                    poi,
+                    step,
+                    slot: 60,
+                    count: f64::from(poi * 100 + step) + 0.5,
+                    scenario_hash: 0xfeed_beef,
+                    ..Default::default()
+                })
+            })
+            .collect();
+        for m in &sent {
+            out.send(*m).unwrap();
+        }
+        assert_eq!(wait(&ws, Duration::from_secs(5)).unwrap(), Wake::Activity);
+        input.clear_events();
+        let mut got = Vec::new();
+        while let Some(s) = input.receive().unwrap() {
+            let m = *s;
+            assert!(m.header.schema_ok());
+            assert_eq!(m.header.sender, role::INJECT);
+            assert_eq!(m.header.seq, got.len() as u64 + 1, "no gap, in order");
+            got.push(ObservationMsg {
+                header: Header::default(),
+                ..m
+            });
+        }
+        assert_eq!(got, sent);
+    }
+
+    #[test]
     fn late_joiners_get_the_latest_snapshot() {
         let d = deployment("late");
         let node = d.node::<local::Service>("t").unwrap();

@@ -90,6 +90,31 @@ pub struct AlertMsg {
     pub reward: f64,
 }
 
+/// One live 5-minute count of a Type-II PoI (closed loop, SPEC §7): the
+/// count of forecast step `step` of the horizon (0 = the step that starts at
+/// slot 0), published at the end of that step, slot boundary
+/// `(step + 1) · slots_per_step` (take-off for the steps that ended before
+/// it). Receivers check it with `fortune_model::observations::
+/// check_observation` and log what they refuse.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fortune::ObservationMsg")]
+pub struct ObservationMsg {
+    pub header: Header,
+    /// PoI id (its index in the scenario).
+    pub poi: u32,
+    /// Forecast step of the horizon whose count this is.
+    pub step: u32,
+    /// The slot boundary it was published for.
+    pub slot: u32,
+    pub reserved: u32,
+    /// Vehicles counted in the step.
+    pub count: f64,
+    /// FNV-1a of the scenario file the count belongs to (0: not given, e.g.
+    /// a user's own counter), so a receiver can refuse another city's.
+    pub scenario_hash: u64,
+}
+
 /// Rejection reasons of an [`DecisionMsg`]; 0 means accepted.
 pub mod reason {
     pub const ACCEPTED: u32 = 0;
@@ -530,6 +555,8 @@ mod tests {
         assert_eq!(size_of::<UpdateHeader>(), 32 + 16 + 4 * MAX_GROUP + 8);
         assert_eq!(size_of::<RouteStepMsg>(), 16 * 4);
         assert_eq!(size_of::<RoutesHeader>(), 32 + 8 + 8 + 8);
+        assert_eq!(size_of::<ObservationMsg>(), 32 + 16 + 8 + 8);
+        assert_eq!(align_of::<ObservationMsg>(), 8);
     }
 
     #[test]

@@ -176,6 +176,19 @@ pub const HEARTBEAT: Topic = Topic {
     },
 };
 
+/// Live Type-II counts, one message per PoI and 5-minute step (injector or
+/// a user's own counter → forecaster, planner, monitor). Lossless: a lost
+/// count would be a gap the receivers refuse everything after. The buffer
+/// holds a whole mission's replay of 400 PoIs × 40 steps without
+/// back-pressure, and take-off's burst of the steps before it.
+pub const OBSERVATIONS: Topic = Topic {
+    name: "fortune/observations",
+    qos: Qos {
+        buffer: 16_384,
+        ..LOSSLESS
+    },
+};
+
 /// Requests (supervisor, operators → services).
 pub const CONTROL: Topic = Topic {
     name: "fortune/control",
@@ -185,7 +198,7 @@ pub const CONTROL: Topic = Topic {
     },
 };
 
-pub const ALL: [Topic; 12] = [
+pub const ALL: [Topic; 13] = [
     ALERTS,
     DECISIONS,
     FLEET_STATE,
@@ -198,6 +211,7 @@ pub const ALL: [Topic; 12] = [
     SLOT_DONE,
     HEARTBEAT,
     CONTROL,
+    OBSERVATIONS,
 ];
 
 /// Access to the common header of a message (the payload's own field, or
@@ -223,6 +237,7 @@ has_header!(
     SlotDoneMsg,
     HeartbeatMsg,
     ControlMsg,
+    ObservationMsg,
     FleetHeader,
     WindowsHeader,
     PlanHeader,
@@ -513,4 +528,35 @@ impl<'n, S: Service> Ports<'n, S> {
     topic_fns!(slot_done_out, slot_done_in, SLOT_DONE, fixed SlotDoneMsg);
     topic_fns!(heartbeat_out, heartbeat_in, HEARTBEAT, fixed HeartbeatMsg);
     topic_fns!(control_out, control_in, CONTROL, fixed ControlMsg);
+    topic_fns!(observations_out, observations_in, OBSERVATIONS, fixed ObservationMsg);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topic_names_are_distinct_and_namespaced() {
+        let mut names = std::collections::HashSet::new();
+        for t in ALL {
+            assert!(t.name.starts_with("fortune/"), "{}", t.name);
+            assert!(names.insert(t.name), "{} listed twice", t.name);
+        }
+        assert!(ALL.contains(&OBSERVATIONS));
+    }
+
+    /// A dropped count is a gap after which receivers refuse the PoI's
+    /// counts, so the observations topic must never overwrite.
+    #[test]
+    fn observations_are_lossless_and_hold_a_mission() {
+        let q = OBSERVATIONS.qos;
+        assert_eq!(OBSERVATIONS.name, "fortune/observations");
+        assert!(!q.safe_overflow);
+        assert_eq!(
+            backpressure(&OBSERVATIONS),
+            BackpressureStrategy::RetryUntilDelivered
+        );
+        assert!(q.buffer >= 400 * 40, "{}", q.buffer);
+        assert_eq!(q.history, 0);
+    }
 }

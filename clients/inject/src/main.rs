@@ -1,14 +1,16 @@
 //! fortune-inject: feeds Type-III alerts into a running deployment and
 //! reports, per alert, the end-to-end latency from its send timestamp to
-//! the arrival of its decision.
+//! the arrival of its decision; with `--observations` it also replays the
+//! mission day's Type-II counts on the same slot clock.
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::{
-    AlertMsg, ClockMsg, DecisionMsg, Header, SCHEMA_VERSION, Wake, clock, now_ns, phase, reason,
-    role,
+    AlertMsg, ClockMsg, DecisionMsg, Header, ObservationMsg, SCHEMA_VERSION, Wake, clock, now_ns,
+    phase, reason, role,
 };
+use fortune_model::observations::{DueObservation, replay_schedule};
 use fortune_model::{Alert, AlertId, Scenario};
 use fortune_wire::convert::alert_to_msg;
 use fortune_wire::service::{self as common, CommonArgs, bad};
@@ -40,6 +42,13 @@ struct Args {
     /// boundary reaches their first slot.
     #[arg(long)]
     lockstep: bool,
+    /// Also replay the scenario's mission-day counts (`horizon_counts`) on
+    /// fortune/observations, on the alerts' clock (lock-step or real time):
+    /// the count of step k of every Type-II PoI at the end of step k, slot
+    /// boundary (k+1)·slots_per_step (the steps that ended before take-off
+    /// at take-off), before that boundary's alerts.
+    #[arg(long, conflicts_with_all = ["rate", "probe_bad"])]
+    observations: bool,
     /// Poisson stream at this many alerts per second (0: as fast as
     /// possible), open loop: no send waits for a decision.
     #[arg(long, value_name = "PER_S")]
@@ -101,6 +110,10 @@ struct Injector<'i> {
     inp: &'i Inputs,
     alerts_out: fortune_interfaces::Out<ipc::Service, AlertMsg, ()>,
     clock_out: fortune_interfaces::Out<ipc::Service, ClockMsg, ()>,
+    /// Only with `--observations` (a publisher takes one of the topic's
+    /// few publisher places).
+    observations_out: Option<fortune_interfaces::Out<ipc::Service, ObservationMsg, ()>>,
+    observations_sent: u64,
     sent: BTreeMap<u32, Sent>,
     /// Last decision sequence number per adjuster instance (gap check).
     seqs: HashMap<u32, u64>,
@@ -117,6 +130,17 @@ impl Injector<'_> {
         let e = self.sent.entry(a.id).or_default();
         e.header = h;
         e.boundary = boundary;
+        Ok(())
+    }
+
+    fn send_observations(&mut self, batch: &[ObservationMsg]) -> Result<()> {
+        let Some(out) = self.observations_out.as_mut() else {
+            return Ok(());
+        };
+        for o in batch {
+            out.send(*o)?;
+            self.observations_sent += 1;
+        }
         Ok(())
     }
 
@@ -163,6 +187,18 @@ fn main() -> ExitCode {
 fn run(a: &Args) -> Result<()> {
     let loaded = common::load_scenario(&a.common.scenario)?;
     let sc = &loaded.scenario;
+    // Before touching the deployment: a scenario that cannot be replayed is
+    // the user's input error, whatever is running.
+    let replay = if a.observations {
+        Some(replay_schedule(sc).map_err(|e| {
+            bad(format!(
+                "{}: --observations needs the mission day's counts: {e}",
+                a.common.scenario.display()
+            ))
+        })?)
+    } else {
+        None
+    };
     let dep = common::deployment(&a.common.deployment)?;
     let node = dep.node::<ipc::Service>("inject")?;
     let ports = fortune_interfaces::Ports::new(&node, role::INJECT);
@@ -175,6 +211,11 @@ fn run(a: &Args) -> Result<()> {
         inp: &inp,
         alerts_out: ports.alerts_out()?,
         clock_out: ports.clock_out()?,
+        observations_out: match replay {
+            Some(_) => Some(ports.observations_out()?),
+            None => None,
+        },
+        observations_sent: 0,
         sent: BTreeMap::new(),
         seqs: HashMap::new(),
         seq_gaps: 0,
@@ -248,7 +289,8 @@ fn run(a: &Args) -> Result<()> {
             }
             None => sc.alerts.clone(),
         };
-        terminated = scheduled(&mut inj, sc, &alerts, a, &ws)?;
+        let by_slot = batches(sc, &alerts, replay.as_deref(), loaded.hash);
+        terminated = scheduled(&mut inj, by_slot, sc.params.t0, a, &ws)?;
     }
     let sending_s = started.elapsed().as_secs_f64();
     // Outstanding decisions.
@@ -290,6 +332,9 @@ fn run(a: &Args) -> Result<()> {
             report["latency_us"]["all"]["p50"],
             report["latency_us"]["all"]["p99"]
         );
+        if inj.observations_out.is_some() {
+            println!("{} counts replayed", inj.observations_sent);
+        }
     }
     if missing > 0 {
         return Err(anyhow::anyhow!("{missing} alert(s) got no decision"));
@@ -297,25 +342,76 @@ fn run(a: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Scenario or file alerts at their slots. Returns whether terminated.
-fn scheduled(
-    inj: &mut Injector<'_>,
+/// What is sent at one slot boundary: the counts that became known there,
+/// then the alerts due there (a count is news about the past, so a
+/// receiver has it before it decides the boundary's alerts).
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Batch {
+    observations: Vec<ObservationMsg>,
+    alerts: Vec<AlertMsg>,
+}
+
+/// The replay by slot boundary: alerts at [`Alert::due_slot`] in id order,
+/// counts at their [`DueObservation::slot`] in the replay's order (step,
+/// then PoI).
+fn batches(
     sc: &Scenario,
     alerts: &[Alert],
-    a: &Args,
-    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
-) -> Result<bool> {
-    let mut by_slot: BTreeMap<u32, Vec<AlertMsg>> = BTreeMap::new();
+    replay: Option<&[DueObservation]>,
+    scenario_hash: u64,
+) -> BTreeMap<u32, Batch> {
+    let mut by_slot: BTreeMap<u32, Batch> = BTreeMap::new();
     for al in alerts {
         by_slot
             .entry(al.due_slot(sc.params.t0))
             .or_default()
+            .alerts
             .push(alert_to_msg(al));
     }
-    for v in by_slot.values_mut() {
-        v.sort_by_key(|m| m.id);
+    for b in by_slot.values_mut() {
+        b.alerts.sort_by_key(|m| m.id);
     }
-    let mut next_slot = sc.params.t0;
+    for d in replay.unwrap_or_default() {
+        by_slot
+            .entry(d.slot)
+            .or_default()
+            .observations
+            .push(ObservationMsg {
+                poi: d.poi.0,
+                step: d.step,
+                slot: d.slot,
+                count: d.count,
+                scenario_hash,
+                ..Default::default()
+            });
+    }
+    by_slot
+}
+
+/// The mission is over (the fleet's last state is boundary `T`): the counts
+/// of the steps that end with it, and any left behind, are still news to
+/// a listener; alerts are not, their windows are past.
+fn finish(inj: &mut Injector<'_>, by_slot: &mut BTreeMap<u32, Batch>, last: u32) -> Result<()> {
+    while let Some(e) = by_slot.first_entry() {
+        if *e.key() > last {
+            break;
+        }
+        let batch = e.remove();
+        inj.send_observations(&batch.observations)?;
+    }
+    Ok(())
+}
+
+/// Scenario or file alerts (and replayed counts) at their slots, from
+/// take-off `t0` on. Returns whether terminated.
+fn scheduled(
+    inj: &mut Injector<'_>,
+    mut by_slot: BTreeMap<u32, Batch>,
+    t0: u32,
+    a: &Args,
+    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
+) -> Result<bool> {
+    let mut next_slot = t0;
     if a.retry_ms > 86_400_000 {
         return Err(bad(format!(
             "--retry-ms must be at most 86400000 (a day), got {}",
@@ -327,6 +423,7 @@ fn scheduled(
         inj.poll()?;
         let Some(f) = inj.fleet else { continue };
         if f.phase == phase::DONE {
+            finish(inj, &mut by_slot, f.slot)?;
             return Ok(false);
         }
         // Lock-step: the fleet waits at boundary f.slot. Real time: the
@@ -335,11 +432,12 @@ fn scheduled(
         while next_slot <= target {
             let b = next_slot;
             let batch = by_slot.remove(&b).unwrap_or_default();
-            for m in &batch {
+            inj.send_observations(&batch.observations)?;
+            for m in &batch.alerts {
                 inj.send(m, b)?;
             }
             if a.lockstep && b == f.slot {
-                close(inj, b, batch.len() as u32)?;
+                close(inj, b, batch.alerts.len() as u32)?;
                 let mut last = Instant::now();
                 // Wait for the adjuster's answer; re-send on silence.
                 while !inj.done_slots.contains(&b) {
@@ -347,11 +445,15 @@ fn scheduled(
                         return Ok(true);
                     }
                     inj.poll()?;
-                    if inj.fleet.is_some_and(|f| f.phase == phase::DONE) {
+                    if let Some(f) = inj.fleet.filter(|f| f.phase == phase::DONE) {
+                        finish(inj, &mut by_slot, f.slot)?;
                         return Ok(false);
                     }
                     if last.elapsed() >= retry {
+                        // Counts are not re-sent: the topic is lossless,
+                        // and a receiver refuses a repeated step.
                         let undecided: Vec<AlertMsg> = batch
+                            .alerts
                             .iter()
                             .filter(|m| inj.sent.get(&m.id).is_some_and(|e| e.decision.is_none()))
                             .copied()
@@ -360,7 +462,7 @@ fn scheduled(
                         for m in &undecided {
                             inj.send(m, b)?;
                         }
-                        close(inj, b, batch.len() as u32)?;
+                        close(inj, b, batch.alerts.len() as u32)?;
                         last = Instant::now();
                     }
                 }
@@ -607,6 +709,7 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         "decision_seq_gaps": inj.seq_gaps,
         "unknown_decisions": inj.unknown,
         "sending_s": sending_s,
+        "observations_sent": inj.observations_sent,
         "by_reason": by_reason,
         "probes": probes,
         "latency_us": {"all": percentiles(lat.0), "accepted": percentiles(lat.1), "rejected": percentiles(lat.2)},
@@ -615,4 +718,46 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         "return_hop_us": percentiles(back),
         "compute_us": {"accepted": percentiles(comp.0), "rejected": percentiles(comp.1)},
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fortune_model::presets::{Preset, generate};
+
+    /// The replay rides the alerts' schedule: each boundary carries the
+    /// counts of the steps that ended there (all steps before take-off at
+    /// take-off) and the alerts due there, in the order sent.
+    #[test]
+    fn counts_join_the_alert_schedule_at_the_end_of_their_step() {
+        let sc = generate(Preset::City, 1, None).unwrap();
+        let replay = replay_schedule(&sc).unwrap();
+        let plain = batches(&sc, &sc.alerts, None, 7);
+        let with = batches(&sc, &sc.alerts, Some(&replay), 7);
+        // The alerts are unchanged by the replay.
+        for (b, batch) in &plain {
+            assert!(batch.observations.is_empty());
+            assert_eq!(with[b].alerts, batch.alerts, "boundary {b}");
+        }
+        let mut n = 0;
+        for (b, batch) in &with {
+            let mut order = Vec::new();
+            for o in &batch.observations {
+                assert_eq!(o.slot, *b);
+                assert_eq!(o.slot, ((o.step + 1) * 5).max(60), "{o:?}");
+                assert_eq!(o.scenario_hash, 7);
+                let q = &sc.pois[o.poi as usize];
+                let counts = q.observations.as_ref().unwrap().horizon_counts.as_ref();
+                assert_eq!(o.count, counts.unwrap()[o.step as usize]);
+                order.push((o.step, o.poi));
+                n += 1;
+            }
+            assert!(order.is_sorted(), "boundary {b}: {order:?}");
+        }
+        assert_eq!(n, 10 * 40);
+        assert_eq!(with[&60].observations.len(), 10 * 12);
+        assert_eq!(with[&65].observations.len(), 10);
+        assert_eq!(with.keys().next_back(), Some(&200));
+        assert!(with[&200].alerts.is_empty(), "no alert is due at T");
+    }
 }
