@@ -172,7 +172,8 @@ impl ModuleA {
             .map_err(|e| LoopError::Forecaster(e.to_string()))?;
         let calibration = match &forecaster {
             Some(_) => Some(
-                Calibration::embedded(kind).map_err(|e| LoopError::Forecaster(e.to_string()))?,
+                Calibration::embedded(kind.name())
+                    .map_err(|e| LoopError::Forecaster(e.to_string()))?,
             ),
             None => None,
         };

@@ -54,13 +54,21 @@ fn closed_loop_missions_are_deterministic_and_valid() {
         assert_eq!(one.replans.len(), 39, "K={samples}");
         assert!(one.replans.iter().any(|r| !r.changed.is_empty()));
         if samples > 0 {
-            assert!(one.replans.iter().all(|r| r.evaluations == r.decoder_calls * 8));
+            assert!(
+                one.replans
+                    .iter()
+                    .all(|r| r.evaluations == r.decoder_calls * 8)
+            );
         } else {
             assert!(one.replans.iter().all(|r| r.evaluations == 0));
         }
         // Every accepted alert is completed by the realised mission.
         for a in one.alerts.iter().filter(|a| a.decision.accepted()) {
-            assert!(a.completed, "accepted alert {} not completed", a.decision.alert);
+            assert!(
+                a.completed,
+                "accepted alert {} not completed",
+                a.decision.alert
+            );
         }
     }
 }
@@ -89,8 +97,18 @@ fn counts_not_yet_seen_change_nothing_before_they_arrive() {
                 .collect::<Vec<_>>()
         };
         assert_eq!(before(&a), before(&b), "K={samples}");
-        let later = |r: &MissionRecord| r.replans.iter().filter(|x| x.slot > 100).cloned().collect::<Vec<_>>();
-        assert_ne!(later(&a), later(&b), "K={samples}: the perturbation is seen later");
+        let later = |r: &MissionRecord| {
+            r.replans
+                .iter()
+                .filter(|x| x.slot > 100)
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        assert_ne!(
+            later(&a),
+            later(&b),
+            "K={samples}: the perturbation is seen later"
+        );
     }
 }
 
@@ -115,11 +133,16 @@ fn closed_loop_without_replay_counts_is_a_clear_error() {
     assert!(e.is_bad_input());
     assert!(e.to_string().contains("horizon_counts"), "{e}");
     // By default it plans once, and says so.
-    let u = Uncertainty::for_mission(&sc, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
+    let u =
+        Uncertainty::for_mission(&sc, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
     assert_eq!(u.replan_every, None);
     assert!(u.note.is_some());
     // Scenarios without histories plan on the truth: no loop, no note.
     let s1 = presets::generate(Preset::S1, 1, None).unwrap();
-    let u = Uncertainty::for_mission(&s1, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
-    assert_eq!((u.forecast, u.replan_every, u.note), (ForecasterKind::Oracle, None, None));
+    let u =
+        Uncertainty::for_mission(&s1, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
+    assert_eq!(
+        (u.forecast, u.replan_every, u.note),
+        (ForecasterKind::Oracle, None, None)
+    );
 }

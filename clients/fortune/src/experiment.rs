@@ -108,7 +108,7 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
         }
         Suite::Uncertainty => {
             if a.replan_every == 0 {
-                return Err(bad("--replan-every must be at least 1 slot".into()));
+                return Err(bad("--replan-every must be at least 1 slot"));
             }
             let ucfg = fortune_lab::uncertainty::UncertaintyConfig {
                 seeds: cfg.seeds,

@@ -97,11 +97,15 @@ impl ForecasterKind {
         }
     }
 
-    /// The default of a scenario: the Transformer when it can run (every
+    /// The product's forecaster: the lowest Brier score of P(active) on the
+    /// Basel test split (results/forecast-prob).
+    pub const DEFAULT: Self = Self::Transformer;
+
+    /// The default of a scenario: [`Self::DEFAULT`] when it can run (every
     /// Type-II PoI carries an observation history), else the true windows.
     pub fn default_for(sc: &Scenario) -> Self {
         if has_histories(sc) {
-            Self::Transformer
+            Self::DEFAULT
         } else {
             Self::Oracle
         }
