@@ -7,7 +7,9 @@ use crate::inputs::{self, InputError};
 use crate::report::{ForecastEvalReport, ForecasterScore, WindowAgreement};
 use fortune_forecast::choice::ChoiceError;
 use fortune_forecast::prob::{self, CalibrationEntry, CalibrationFile};
-use fortune_forecast::score::{ProbEval, WindowResult, evaluate_prob, mask};
+use fortune_forecast::score::{
+    ProbEval, WindowResult, evaluate_prob, mask, recalibrate, validation_p_active,
+};
 use fortune_forecast::{ForecasterKind, Ridge};
 use fortune_model::flows::{HORIZON_START_STEP, active_windows};
 use fortune_model::{ObservationDay, Observations};
@@ -329,7 +331,10 @@ pub fn eval_prob(
         ) else {
             continue;
         };
-        let e = evaluate_prob(&data, f.as_ref(), &cal, samples, seed).map_err(forecast_err)?;
+        let mut e = evaluate_prob(&data, f.as_ref(), &cal, samples, seed).map_err(forecast_err)?;
+        let val =
+            validation_p_active(&data, f.as_ref(), &cal, samples, seed).map_err(forecast_err)?;
+        e.isotonic = Some(recalibrate(&val, &e));
         done(&e);
         evals.push(e);
     }
@@ -476,7 +481,37 @@ fn prob_readme(r: &ProbReport) -> String {
             e.busy.brier_climatology
         );
     }
-    let _ = writeln!(t, "## Reliability of P(active), all test windows\n");
+    let _ = writeln!(t, "## Isotonic recalibration of P(active)\n");
+    let _ = writeln!(
+        t,
+        "A monotone map of P(active) to the observed frequency, fitted (pool adjacent \
+         violators) on the validation windows at 06:00 with the same samples. Validation \
+         Brier is cross-fitted over two halves of the series (out of sample); the test columns \
+         use the map fitted on all validation windows. The planner's samples are not changed \
+         by it: it only maps the P(active) numbers.\n"
+    );
+    let _ = writeln!(
+        t,
+        "| model | val windows | val Brier | val Brier isotonic (cross-fit) | test Brier | test Brier isotonic | busy Brier | busy Brier isotonic |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
+    for e in &r.models {
+        if let Some(i) = &e.isotonic {
+            let _ = writeln!(
+                t,
+                "| {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} |",
+                e.forecaster,
+                i.val_windows,
+                i.val_brier,
+                i.val_brier_isotonic_crossfit,
+                i.test_brier,
+                i.test_brier_isotonic,
+                i.test_busy_brier,
+                i.test_busy_brier_isotonic
+            );
+        }
+    }
+    let _ = writeln!(t, "\n## Reliability of P(active), all test windows\n");
     let mut head = String::from("| bin |");
     let mut rule = String::from("|---|");
     for e in &r.models {

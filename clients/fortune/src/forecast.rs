@@ -187,6 +187,18 @@ pub fn run(a: ForecastArgs) -> Result<ExitCode> {
                 samples,
                 seed,
                 &mut |e| {
+                    if let Some(i) = &e.isotonic {
+                        eprintln!(
+                            "{}: isotonic recalibration: val Brier {:.4} -> {:.4} (cross-fit), test {:.4} -> {:.4}, busy {:.4} -> {:.4}",
+                            e.forecaster,
+                            i.val_brier,
+                            i.val_brier_isotonic_crossfit,
+                            i.test_brier,
+                            i.test_brier_isotonic,
+                            i.test_busy_brier,
+                            i.test_busy_brier_isotonic
+                        );
+                    }
                     println!(
                         "{:<15} Brier {:.4} (busy {:.4})  pinball {:.5}  point F1 {:.3} IoU {:.3}  P>=0.5 F1 {:.3} IoU {:.3}  MSE {:.5}",
                         e.forecaster,

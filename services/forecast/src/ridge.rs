@@ -18,7 +18,6 @@ use crate::split::{Split, SplitWindow, split_windows};
 use crate::{ForecastError, ForecastInput, Forecaster, L_HIS, L_PRED, PLANNER_ORIGIN, Prediction};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
-use fortune_model::flows::STEPS_PER_DAY;
 use fortune_model::presets::BaselData;
 use serde::{Deserialize, Serialize};
 
@@ -30,9 +29,16 @@ pub const LAMBDAS: [f64; 13] = [
     1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0,
 ];
 
-/// Train origins of the model card (stride 16), validation stride 8.
-const TRAIN_STRIDE: usize = 16;
-const VAL_STRIDE: usize = 8;
+/// The origins the ridge is fitted and validated at: the mission's
+/// (06:00 to 09:20, where it re-forecasts from), every 2nd step for
+/// training and every 4th for validation. One linear map cannot follow the
+/// daily shape of traffic (time of day enters only as sin/cos terms), so
+/// fitting it on the model card's all-day origins (72..=248) costs it the
+/// morning it is used for: test (b) MSE 0.0259 then, against validation
+/// 0.0186 over the day.
+pub const RIDGE_ORIGINS: std::ops::RangeInclusive<usize> = PLANNER_ORIGIN..=PLANNER_ORIGIN + L_PRED;
+const TRAIN_STRIDE: usize = 2;
+const VAL_STRIDE: usize = 4;
 
 /// The feature vector of one input.
 pub fn ridge_features(inp: &ForecastInput) -> [f64; N_RIDGE_FEATURES] {
@@ -222,14 +228,13 @@ pub fn fit_select(
     Ok(best)
 }
 
-/// `fortune forecast train-ridge`: fit on the model card's train windows of
-/// the Basel data (origins 72, 88, …, 248), choose λ on its validation
-/// windows (origins 72, 80, …, 248). Targets in f64 (the MSE is reported
-/// against them; the model card's f32 rounding changes it below 1e-8).
+/// `fortune forecast train-ridge`: fit on the train windows of the Basel
+/// data (model card split, outage and previous-day rules) at origins
+/// [`RIDGE_ORIGINS`] every 2nd step, choose λ on the validation windows at
+/// every 4th. Targets in f64.
 pub fn train_ridge(data: &BaselData) -> Result<Ridge, RidgeError> {
-    let last = STEPS_PER_DAY - L_PRED;
-    let train_o: Vec<usize> = (PLANNER_ORIGIN..=last).step_by(TRAIN_STRIDE).collect();
-    let val_o: Vec<usize> = (PLANNER_ORIGIN..=last).step_by(VAL_STRIDE).collect();
+    let train_o: Vec<usize> = RIDGE_ORIGINS.step_by(TRAIN_STRIDE).collect();
+    let val_o: Vec<usize> = RIDGE_ORIGINS.step_by(VAL_STRIDE).collect();
     let rows = |w: Vec<SplitWindow>| {
         w.into_iter()
             .map(|w| (w.input, w.target))

@@ -183,6 +183,9 @@ pub struct ProbEval {
     pub all: ProbScores,
     /// The series of the `basel` pool (the planner's).
     pub busy: ProbScores,
+    /// An isotonic recalibration of P(active) fitted on validation, if
+    /// asked for ([`recalibrate`]).
+    pub isotonic: Option<Recalibration>,
     #[serde(skip)]
     pub windows: Vec<WindowResult>,
 }
@@ -276,6 +279,7 @@ pub fn evaluate_prob(
         no_o_star,
         all: scores(&out),
         busy: scores(out.iter().filter(|w| w.busy)),
+        isotonic: None,
         windows: out,
     })
 }
@@ -328,5 +332,173 @@ mod tests {
         assert_eq!((a.tp, a.fp, a.fn_), (2, 2, 2));
         assert_eq!((a.precision, a.recall, a.f1), (0.5, 0.5, 0.5));
         assert!((a.iou - 1.0 / 3.0).abs() < 1e-15);
+    }
+}
+
+/// An isotonic (pool-adjacent-violators) map of P(active) to the observed
+/// frequency: knots `(mean p of a block, frequency of the block)`, sorted
+/// by p; [`isotonic_apply`] interpolates between them.
+pub fn isotonic_fit(p: &[f64], y: &[bool]) -> Vec<[f64; 2]> {
+    let mut pairs: Vec<(f64, f64)> = p
+        .iter()
+        .zip(y)
+        .map(|(&p, &y)| (p, f64::from(u8::from(y))))
+        .collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Blocks of (Σp, Σy, n); equal p values share a block first, so ties
+    // map to one value.
+    let mut blocks: Vec<(f64, f64, f64)> = Vec::new();
+    for (i, &(pi, yi)) in pairs.iter().enumerate() {
+        if i > 0 && pairs[i - 1].0 == pi {
+            if let Some(b) = blocks.last_mut() {
+                *b = (b.0 + pi, b.1 + yi, b.2 + 1.0);
+            }
+        } else {
+            blocks.push((pi, yi, 1.0));
+        }
+        while blocks.len() >= 2 {
+            let (b, a) = (blocks[blocks.len() - 1], blocks[blocks.len() - 2]);
+            if a.1 / a.2 <= b.1 / b.2 {
+                break;
+            }
+            blocks.pop();
+            blocks.pop();
+            blocks.push((a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        }
+    }
+    blocks.iter().map(|b| [b.0 / b.2, b.1 / b.2]).collect()
+}
+
+/// The isotonic map at `p` (linear between knots, flat beyond the ends;
+/// `p` itself without knots).
+pub fn isotonic_apply(knots: &[[f64; 2]], p: f64) -> f64 {
+    let (Some(first), Some(last)) = (knots.first(), knots.last()) else {
+        return p;
+    };
+    if p <= first[0] {
+        return first[1];
+    }
+    if p >= last[0] {
+        return last[1];
+    }
+    let i = knots.partition_point(|k| k[0] <= p);
+    let (a, b) = (knots[i - 1], knots[i]);
+    a[1] + (b[1] - a[1]) * (p - a[0]) / (b[0] - a[0])
+}
+
+/// P(active) and labels of `f` with `cal` on the validation windows at
+/// 06:00 (origin 72, `o*` from the days before each), with their series
+/// index, for fitting a recalibration.
+pub fn validation_p_active(
+    data: &BaselData,
+    f: &dyn Forecaster,
+    cal: &Calibration,
+    k: usize,
+    seed: u64,
+) -> Result<Vec<(usize, [f64; L_PRED], [bool; L_PRED])>, ForecastError> {
+    let ws: Vec<SplitWindow> =
+        crate::split::split_windows(data, crate::split::Split::Val, &[crate::PLANNER_ORIGIN])?
+            .into_iter()
+            .filter(|w| w.o_star.is_some())
+            .collect();
+    let inputs: Vec<ForecastInput> = ws.iter().map(|w| w.input.clone()).collect();
+    let preds = f.predict(&inputs)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    Ok(ws
+        .iter()
+        .zip(&preds)
+        .filter_map(|(w, pred)| {
+            let os = w.o_star?;
+            let d = sample_distribution(pred, &w.stats, os, &[], cal, k, &mut rng);
+            Some((
+                w.series,
+                d.p_active,
+                mask(&active_windows(&w.horizon_counts, os)),
+            ))
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod isotonic_tests {
+    use super::*;
+
+    /// By hand: p = 0.1, 0.2, 0.3, 0.4 with y = 0, 1, 0, 1: the pair
+    /// (0.2, 1), (0.3, 0) violates order and pools to 0.5 at p 0.25.
+    #[test]
+    fn pav_by_hand() {
+        let k = isotonic_fit(&[0.3, 0.1, 0.4, 0.2], &[false, false, true, true]);
+        assert_eq!(k, vec![[0.1, 0.0], [0.25, 0.5], [0.4, 1.0]]);
+        assert_eq!(isotonic_apply(&k, 0.0), 0.0);
+        assert!((isotonic_apply(&k, 0.325) - 0.75).abs() < 1e-12);
+        assert_eq!(isotonic_apply(&k, 0.9), 1.0);
+        assert_eq!(isotonic_apply(&[], 0.3), 0.3);
+        // Ties share one block.
+        let k = isotonic_fit(&[0.5, 0.5], &[true, false]);
+        assert_eq!(k, vec![[0.5, 0.5]]);
+    }
+}
+
+/// What an isotonic recalibration of P(active) does.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Recalibration {
+    /// Validation windows at 06:00 it is fitted on.
+    pub val_windows: usize,
+    pub val_brier: f64,
+    /// Validation Brier with a 2-fold fit across series (even/odd series
+    /// index): each half recalibrated by the map fitted on the other, so
+    /// the figure is out of sample.
+    pub val_brier_isotonic_crossfit: f64,
+    pub test_brier: f64,
+    /// Test Brier with the map fitted on all validation windows.
+    pub test_brier_isotonic: f64,
+    pub test_busy_brier: f64,
+    pub test_busy_brier_isotonic: f64,
+    pub knots: Vec<[f64; 2]>,
+}
+
+/// Fit the isotonic map on `val` (from [`validation_p_active`]) and score
+/// it on validation (cross-fitted) and on the test windows of `e`.
+pub fn recalibrate(val: &[(usize, [f64; L_PRED], [bool; L_PRED])], e: &ProbEval) -> Recalibration {
+    let flat = |it: &mut dyn Iterator<Item = &(usize, [f64; L_PRED], [bool; L_PRED])>| {
+        let (mut p, mut y) = (Vec::new(), Vec::new());
+        for (_, pa, la) in it {
+            p.extend_from_slice(pa);
+            y.extend_from_slice(la);
+        }
+        (p, y)
+    };
+    let (vp, vy) = flat(&mut val.iter());
+    let knots = isotonic_fit(&vp, &vy);
+    let (mut cp, mut cy) = (Vec::new(), Vec::new());
+    for fold in 0..2 {
+        let (fp, fy) = flat(&mut val.iter().filter(|w| w.0 % 2 != fold));
+        let k = isotonic_fit(&fp, &fy);
+        let (hp, hy) = flat(&mut val.iter().filter(|w| w.0 % 2 == fold));
+        cp.extend(hp.iter().map(|&p| isotonic_apply(&k, p)));
+        cy.extend(hy);
+    }
+    let test = |busy_only: bool, recal: bool| {
+        let (mut p, mut y) = (Vec::new(), Vec::new());
+        for w in e.windows.iter().filter(|w| !busy_only || w.busy) {
+            let truth = mask(&active_windows(&w.truth, w.o_star));
+            p.extend(w.dist.p_active.iter().map(
+                |&p| {
+                    if recal { isotonic_apply(&knots, p) } else { p }
+                },
+            ));
+            y.extend_from_slice(&truth);
+        }
+        brier(&p, &y)
+    };
+    Recalibration {
+        val_windows: val.len(),
+        val_brier: brier(&vp, &vy),
+        val_brier_isotonic_crossfit: brier(&cp, &cy),
+        test_brier: test(false, false),
+        test_brier_isotonic: test(false, true),
+        test_busy_brier: test(true, false),
+        test_busy_brier_isotonic: test(true, true),
+        knots: knots.clone(),
     }
 }
