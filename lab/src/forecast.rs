@@ -555,7 +555,7 @@ fn prob_readme(r: &ProbReport) -> String {
             rel(best_busy.busy.brier, sn.busy.brier),
             sn.busy.brier
         );
-        for e in &r.models {
+        for e in r.models.iter().filter(|e| e.forecaster != sn.forecaster) {
             let _ = writeln!(
                 t,
                 "- {}: Brier {} seasonal naive's (all {:.4} vs {:.4}, busy {:.4} vs {:.4}); \
@@ -576,6 +576,22 @@ fn prob_readme(r: &ProbReport) -> String {
                 e.all.point_windows.f1
             );
         }
+        for e in &r.models {
+            if let Some(i) = &e.isotonic {
+                let _ = writeln!(
+                    t,
+                    "- {} isotonic: validation Brier {:.4} → {:.4} (cross-fit), test {:.4} → {:.4}, \
+                     busy {:.4} → {:.4}.",
+                    e.forecaster,
+                    i.val_brier,
+                    i.val_brier_isotonic_crossfit,
+                    i.test_brier,
+                    i.test_brier_isotonic,
+                    i.test_busy_brier,
+                    i.test_busy_brier_isotonic
+                );
+            }
+        }
         let _ = writeln!(
             t,
             "- Default: **{}**, the lowest test Brier score over all series (`default` in \
@@ -585,7 +601,47 @@ fn prob_readme(r: &ProbReport) -> String {
     }
     let _ = writeln!(
         t,
-        "\nFigures: `reliability.png` (all test windows), `fig2-*.png` (the default model on three \
+        "\nNotes:\n\n\
+         - The test split has one window per series (441, 77 busy): Brier differences below \
+         about 0.005 (transformer vs lstm) are likely noise.\n\
+         - The residual pool mixes quiet and busy series in normalised units, so bands are \
+         calibrated on average, not per series; the reliability table shows the learned \
+         models slightly under-confident below P = 0.5 and over-confident above 0.8.\n\
+         - The P ≥ 0.5 mask does not find windows better than the point forecast (lower F1): \
+         the distribution is for planning on expected reward over the sampled realisations, \
+         not for a sharper single window estimate.\n\
+         - ridge is fitted at the mission origins (06:00–09:20) only."
+    );
+    let iso: Vec<&fortune_forecast::score::Recalibration> = r
+        .models
+        .iter()
+        .filter_map(|e| e.isotonic.as_ref())
+        .collect();
+    let helps_val = iso
+        .iter()
+        .all(|i| i.val_brier_isotonic_crossfit < i.val_brier);
+    let hurts_busy = iso
+        .iter()
+        .any(|i| i.test_busy_brier_isotonic > i.test_busy_brier);
+    let _ = writeln!(
+        t,
+        "- The isotonic map {} the validation Brier out of sample for every model{}. \
+         `forecast_distribution` reports the raw sample frequencies all the same: a mapped \
+         P(active) would disagree with the samples the planner plans on.\n",
+        if helps_val {
+            "lowers"
+        } else {
+            "does not lower"
+        },
+        if hurts_busy {
+            ", but raises the test Brier on the busy series (the planner's) for at least one"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        t,
+        "Figures: `reliability.png` (all test windows), `fig2-*.png` (the default model on three \
          busy series: counts with the 5–95 % and 25–75 % bands, o*, and P(active) against the true \
          windows)."
     );

@@ -225,6 +225,16 @@ fn observing_changes_the_forecast() {
     let a = forecast_windows_observed(&sc, f.as_ref(), &Observed::none()).unwrap();
     let b = forecast_windows_observed(&sc, f.as_ref(), &obs).unwrap();
     assert_ne!(a, b);
+    // The input is the 72 steps before 06:00 + k: its last tokens carry the
+    // observed counts, its first the day's counts from k steps after 00:00.
+    let poi = sc.pois.iter().find(|p| p.id == obs.counts[0].0).unwrap();
+    let h = poi.observations.as_ref().unwrap();
+    let inp = fortune_forecast::scenario::poi_input_observed("x", h, &obs.counts[0].1).unwrap();
+    let norm = |c: f64| inp.stats.norm(c);
+    assert_eq!(inp.input.x[71][0], norm(50.0));
+    assert_eq!(inp.input.x[60][0], norm(50.0));
+    assert_eq!(inp.input.x[59][0], norm(h.today.counts[71]));
+    assert_eq!(inp.input.x[0][0], norm(h.today.counts[12]));
     // All 40 steps observed: the windows are those of the counts alone.
     let obs = observed(&sc, 40, |i, h| {
         if i == 0 && (10..20).contains(&h) {
