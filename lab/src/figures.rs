@@ -933,13 +933,15 @@ pub fn forecast(dir: &Path, stem: &str, fig: &ForecastFigure) -> Result<Vec<Path
 
 // ------------------------------------------------------ probabilistic Module A
 
+/// (model, bins as (mean p, observed frequency, forecasts in the bin)).
+pub type ReliabilityCurve = (String, Vec<(f64, f64, usize)>);
+
 /// A reliability diagram: observed frequency of activity against the mean
 /// forecast P(active), per bin, one curve per model.
 #[derive(Clone, Debug)]
 pub struct ReliabilityFigure {
     pub title: String,
-    /// (model, bins as (mean p, observed frequency, forecasts in the bin)).
-    pub curves: Vec<(String, Vec<(f64, f64, usize)>)>,
+    pub curves: Vec<ReliabilityCurve>,
 }
 
 impl Figure for ReliabilityFigure {

@@ -46,13 +46,13 @@ pub enum ChoiceError {
     Ridge {
         file: String,
         #[source]
-        source: RidgeError,
+        source: Box<RidgeError>,
     },
     #[error("cannot load the calibration {file}: {source}")]
     Calibration {
         file: String,
         #[source]
-        source: ForecastError,
+        source: Box<ForecastError>,
     },
 }
 
@@ -131,10 +131,12 @@ impl ForecasterKind {
                 let (file, text) = read_or_embedded(models, "ridge.json", embedded::RIDGE_JSON)
                     .map_err(|(file, source)| ChoiceError::Ridge {
                         file,
-                        source: RidgeError::Data(source),
+                        source: Box::new(RidgeError::Data(source)),
                     })?;
-                let r = Ridge::from_json(&text)
-                    .map_err(|source| ChoiceError::Ridge { file, source })?;
+                let r = Ridge::from_json(&text).map_err(|source| ChoiceError::Ridge {
+                    file,
+                    source: Box::new(source),
+                })?;
                 Ok(Some(Box::new(r)))
             }
             Self::Oracle => Ok(None),
@@ -149,11 +151,17 @@ impl ForecasterKind {
             return Ok(None);
         }
         let (file, text) = read_or_embedded(models, "calibration.json", embedded::CALIBRATION_JSON)
-            .map_err(|(file, source)| ChoiceError::Calibration { file, source })?;
+            .map_err(|(file, source)| ChoiceError::Calibration {
+                file,
+                source: Box::new(source),
+            })?;
         CalibrationFile::parse(&text)
             .and_then(|c| c.get(self.name()))
             .map(Some)
-            .map_err(|source| ChoiceError::Calibration { file, source })
+            .map_err(|source| ChoiceError::Calibration {
+                file,
+                source: Box::new(source),
+            })
     }
 }
 

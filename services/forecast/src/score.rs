@@ -386,6 +386,10 @@ pub fn isotonic_apply(knots: &[[f64; 2]], p: f64) -> f64 {
     a[1] + (b[1] - a[1]) * (p - a[0]) / (b[0] - a[0])
 }
 
+/// One validation window for a recalibration: series index, P(active) and
+/// the true labels per step.
+pub type ValWindow = (usize, [f64; L_PRED], [bool; L_PRED]);
+
 /// P(active) and labels of `f` with `cal` on the validation windows at
 /// 06:00 (origin 72, `o*` from the days before each), with their series
 /// index, for fitting a recalibration.
@@ -395,7 +399,7 @@ pub fn validation_p_active(
     cal: &Calibration,
     k: usize,
     seed: u64,
-) -> Result<Vec<(usize, [f64; L_PRED], [bool; L_PRED])>, ForecastError> {
+) -> Result<Vec<ValWindow>, ForecastError> {
     let ws: Vec<SplitWindow> =
         crate::split::split_windows(data, crate::split::Split::Val, &[crate::PLANNER_ORIGIN])?
             .into_iter()
@@ -459,8 +463,8 @@ pub struct Recalibration {
 
 /// Fit the isotonic map on `val` (from [`validation_p_active`]) and score
 /// it on validation (cross-fitted) and on the test windows of `e`.
-pub fn recalibrate(val: &[(usize, [f64; L_PRED], [bool; L_PRED])], e: &ProbEval) -> Recalibration {
-    let flat = |it: &mut dyn Iterator<Item = &(usize, [f64; L_PRED], [bool; L_PRED])>| {
+pub fn recalibrate(val: &[ValWindow], e: &ProbEval) -> Recalibration {
+    let flat = |it: &mut dyn Iterator<Item = &ValWindow>| {
         let (mut p, mut y) = (Vec::new(), Vec::new());
         for (_, pa, la) in it {
             p.extend_from_slice(pa);

@@ -92,12 +92,8 @@ fn zero_residuals_give_the_point_windows() {
         // Slot windows back to steps (5 slots per step).
         let steps: Vec<[u32; 2]> = w.iter().map(|&[s, e]| [s / 5, e / 5]).collect();
         let m = mask(&steps);
-        for h in 0..L_PRED {
-            assert_eq!(
-                p.p_active[h],
-                f64::from(u8::from(m[h])),
-                "PoI {id} step {h}"
-            );
+        for (h, &mh) in m.iter().enumerate() {
+            assert_eq!(p.p_active[h], f64::from(u8::from(mh)), "PoI {id} step {h}");
             for q in p.quantiles[h] {
                 assert_eq!(q, p.point_counts[h].max(0.0));
             }
