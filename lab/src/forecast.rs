@@ -7,7 +7,9 @@ use crate::inputs::{self, InputError};
 use crate::report::{ForecastEvalReport, ForecasterScore, WindowAgreement};
 use fortune_forecast::choice::ChoiceError;
 use fortune_forecast::prob::{self, CalibrationEntry, CalibrationFile};
-use fortune_forecast::score::{ProbEval, WindowResult, evaluate_prob, mask};
+use fortune_forecast::score::{
+    ProbEval, WindowResult, evaluate_prob, mask, recalibrate, validation_p_active,
+};
 use fortune_forecast::{ForecasterKind, Ridge};
 use fortune_model::flows::{HORIZON_START_STEP, active_windows};
 use fortune_model::{ObservationDay, Observations};
@@ -330,7 +332,10 @@ pub fn eval_prob(
         ) else {
             continue;
         };
-        let e = evaluate_prob(&data, f.as_ref(), &cal, samples, seed).map_err(forecast_err)?;
+        let mut e = evaluate_prob(&data, f.as_ref(), &cal, samples, seed).map_err(forecast_err)?;
+        let val =
+            validation_p_active(&data, f.as_ref(), &cal, samples, seed).map_err(forecast_err)?;
+        e.isotonic = Some(recalibrate(&val, &e));
         done(&e);
         evals.push(e);
     }
@@ -477,7 +482,37 @@ fn prob_readme(r: &ProbReport) -> String {
             e.busy.brier_climatology
         );
     }
-    let _ = writeln!(t, "## Reliability of P(active), all test windows\n");
+    let _ = writeln!(t, "## Isotonic recalibration of P(active)\n");
+    let _ = writeln!(
+        t,
+        "A monotone map of P(active) to the observed frequency, fitted (pool adjacent \
+         violators) on the validation windows at 06:00 with the same samples. Validation \
+         Brier is cross-fitted over two halves of the series (out of sample); the test columns \
+         use the map fitted on all validation windows. The planner's samples are not changed \
+         by it: it only maps the P(active) numbers.\n"
+    );
+    let _ = writeln!(
+        t,
+        "| model | val windows | val Brier | val Brier isotonic (cross-fit) | test Brier | test Brier isotonic | busy Brier | busy Brier isotonic |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
+    for e in &r.models {
+        if let Some(i) = &e.isotonic {
+            let _ = writeln!(
+                t,
+                "| {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} |",
+                e.forecaster,
+                i.val_windows,
+                i.val_brier,
+                i.val_brier_isotonic_crossfit,
+                i.test_brier,
+                i.test_brier_isotonic,
+                i.test_busy_brier,
+                i.test_busy_brier_isotonic
+            );
+        }
+    }
+    let _ = writeln!(t, "\n## Reliability of P(active), all test windows\n");
     let mut head = String::from("| bin |");
     let mut rule = String::from("|---|");
     for e in &r.models {
@@ -521,7 +556,7 @@ fn prob_readme(r: &ProbReport) -> String {
             rel(best_busy.busy.brier, sn.busy.brier),
             sn.busy.brier
         );
-        for e in &r.models {
+        for e in r.models.iter().filter(|e| e.forecaster != sn.forecaster) {
             let _ = writeln!(
                 t,
                 "- {}: Brier {} seasonal naive's (all {:.4} vs {:.4}, busy {:.4} vs {:.4}); \
@@ -542,6 +577,22 @@ fn prob_readme(r: &ProbReport) -> String {
                 e.all.point_windows.f1
             );
         }
+        for e in &r.models {
+            if let Some(i) = &e.isotonic {
+                let _ = writeln!(
+                    t,
+                    "- {} isotonic: validation Brier {:.4} → {:.4} (cross-fit), test {:.4} → {:.4}, \
+                     busy {:.4} → {:.4}.",
+                    e.forecaster,
+                    i.val_brier,
+                    i.val_brier_isotonic_crossfit,
+                    i.test_brier,
+                    i.test_brier_isotonic,
+                    i.test_busy_brier,
+                    i.test_busy_brier_isotonic
+                );
+            }
+        }
         let _ = writeln!(
             t,
             "- Default: **{}**, the lowest test Brier score over all series (`default` in \
@@ -551,7 +602,47 @@ fn prob_readme(r: &ProbReport) -> String {
     }
     let _ = writeln!(
         t,
-        "\nFigures: `reliability.png` (all test windows), `fig2-*.png` (the default model on three \
+        "\nNotes:\n\n\
+         - The test split has one window per series (441, 77 busy): Brier differences below \
+         about 0.005 (transformer vs lstm) are likely noise.\n\
+         - The residual pool mixes quiet and busy series in normalised units, so bands are \
+         calibrated on average, not per series; the reliability table shows the learned \
+         models slightly under-confident below P = 0.5 and over-confident above 0.8.\n\
+         - The P ≥ 0.5 mask does not find windows better than the point forecast (lower F1): \
+         the distribution is for planning on expected reward over the sampled realisations, \
+         not for a sharper single window estimate.\n\
+         - ridge is fitted at the mission origins (06:00–09:20) only."
+    );
+    let iso: Vec<&fortune_forecast::score::Recalibration> = r
+        .models
+        .iter()
+        .filter_map(|e| e.isotonic.as_ref())
+        .collect();
+    let helps_val = iso
+        .iter()
+        .all(|i| i.val_brier_isotonic_crossfit < i.val_brier);
+    let hurts_busy = iso
+        .iter()
+        .any(|i| i.test_busy_brier_isotonic > i.test_busy_brier);
+    let _ = writeln!(
+        t,
+        "- The isotonic map {} the validation Brier out of sample for every model{}. \
+         `forecast_distribution` reports the raw sample frequencies all the same: a mapped \
+         P(active) would disagree with the samples the planner plans on.\n",
+        if helps_val {
+            "lowers"
+        } else {
+            "does not lower"
+        },
+        if hurts_busy {
+            ", but raises the test Brier on the busy series (the planner's) for at least one"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        t,
+        "Figures: `reliability.png` (all test windows), `fig2-*.png` (the default model on three \
          busy series: counts with the 5–95 % and 25–75 % bands, o*, and P(active) against the true \
          windows)."
     );
