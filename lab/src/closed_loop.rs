@@ -145,11 +145,31 @@ pub enum LoopError {
     #[error("{0}")]
     Forecaster(String),
     #[error("forecast failed: {0}")]
-    Forecast(#[from] ForecastError),
+    Forecast(ForecastError),
     #[error("{0}")]
-    Problem(#[from] ProblemError),
+    Problem(ProblemError),
     #[error("mission failed: {0}")]
-    Mission(#[from] MissionError),
+    Mission(MissionError),
+}
+
+// By hand, not `#[from]`: the messages include their causes, which are
+// therefore not also sources (see the crate docs).
+impl From<ForecastError> for LoopError {
+    fn from(e: ForecastError) -> Self {
+        Self::Forecast(e)
+    }
+}
+
+impl From<ProblemError> for LoopError {
+    fn from(e: ProblemError) -> Self {
+        Self::Problem(e)
+    }
+}
+
+impl From<MissionError> for LoopError {
+    fn from(e: MissionError) -> Self {
+        Self::Mission(e)
+    }
 }
 
 impl UserError for LoopError {
@@ -276,7 +296,7 @@ impl Replanner for Loop<'_> {
         let b = m.slot();
         let p = &self.sc.params;
         // Nothing to gain once nothing can be flown any more.
-        if b == 0 || b % self.every != 0 || b + 1 >= p.slots {
+        if b <= p.t0 || b % self.every != 0 || b + 1 >= p.slots {
             return Ok(None);
         }
         let obs = visible(&self.truth, slots_per_step(self.sc), b);
@@ -306,14 +326,15 @@ impl Replanner for Loop<'_> {
 
 /// The take-off planning tasks of `method` and, when it plans on sampled
 /// windows, the realisations (drawn from the `Samples` stream of `seed`):
-/// the forecast from the counts before the horizon, or the true windows
-/// for the oracle and for PureOn.
+/// the forecast from the counts before the horizon and those in `seen`,
+/// or the true windows for the oracle and for PureOn.
 pub fn take_off(
     sc: &Scenario,
     method: Method,
     seed: u64,
     u: &Uncertainty,
     module_a: &ModuleA,
+    seen: &Observed,
 ) -> Result<(Vec<Task>, Option<Realisations>), LoopError> {
     let sees = method.sees_forecast() && u.forecast != ForecasterKind::Oracle;
     if !sees {
@@ -324,7 +345,7 @@ pub fn take_off(
     }
     let mut rng = ChaCha8Rng::seed_from_u64(derive_at(seed, Stream::Samples, 0));
     Ok(module_a
-        .plan_input(sc, &Observed::none(), u.samples, &mut rng)?
+        .plan_input(sc, seen, u.samples, &mut rng)?
         .unwrap_or_else(|| (fortune_plan::planning_tasks(sc, method, None), None)))
 }
 
@@ -351,7 +372,13 @@ pub fn run_mission(
         }
         None => None,
     };
-    let (tasks, real) = take_off(sc, cfg.offline, cfg.seed, u, module_a)?;
+    // The closed loop plans at take-off (slot t0) on the counts seen by
+    // then; planned once, as the paper does, on those before the horizon.
+    let seen = match &truth {
+        Some(t) => visible(t, slots_per_step(sc), sc.params.t0),
+        None => Observed::none(),
+    };
+    let (tasks, real) = take_off(sc, cfg.offline, cfg.seed, u, module_a, &seen)?;
     let base = Problem::for_replanning(sc, tasks)?;
     let ctx = Context {
         realisations: real.as_ref(),

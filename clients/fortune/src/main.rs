@@ -550,8 +550,15 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     .map_err(lab_err)?;
     let module_a = fortune_lab::closed_loop::ModuleA::load(u.forecast, a.models.as_deref())
         .map_err(lab_err)?;
-    let (tasks, real) = fortune_lab::closed_loop::take_off(&sc, a.method, a.seed, &u, &module_a)
-        .map_err(lab_err)?;
+    let (tasks, real) = fortune_lab::closed_loop::take_off(
+        &sc,
+        a.method,
+        a.seed,
+        &u,
+        &module_a,
+        &fortune_forecast::Observed::none(),
+    )
+    .map_err(lab_err)?;
     let windows_from = u.source(a.method);
     let planning = u.describe();
     let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;

@@ -430,7 +430,10 @@ impl<'a> Mission<'a> {
     ) -> Result<(Replanned, PlanOutcome), MissionError> {
         let b = self.slot();
         let mut kept = Kept::at(&self.routes, b);
-        let (tasks, n_planned) = replan::tasks_for(self.sc, planned, &self.routes, &kept);
+        // Tasks for every current visit, so that the current routes stay
+        // expressible on the new problem if the re-plan is not adopted.
+        let whole = Kept::whole(&self.routes, b);
+        let (tasks, n_planned) = replan::tasks_for(self.sc, planned, &self.routes, &whole);
         let pb = base.with_tasks(tasks)?;
         let (start, fixed) = replan::start(&pb, &pb, &self.routes, &mut kept, n_planned)?;
         let ctx = Context {
@@ -439,7 +442,29 @@ impl<'a> Mission<'a> {
             fixed: &fixed,
         };
         let out = fortune_plan::run_in(&pb, method, seed, stop, ctx, &mut |_| {});
-        let routes = replan::merge(&pb, &self.routes, &kept, &out.decoded)?;
+        let mut routes = replan::merge(&pb, &self.routes, &kept, &out.decoded)?;
+        // Keep the current plan unless the re-plan is worth more on the
+        // same windows (module docs of `replan::value`).
+        let point;
+        let scoring = match realisations {
+            Some(r) => r,
+            None => {
+                point = Realisations::new(self.sc, &[replan::windows_of(&pb.tasks[..n_planned])]);
+                &point
+            }
+        };
+        let current = replan::merge_whole(&pb, &self.routes)?;
+        let improves = match (
+            replan::value(&pb, &routes, &kept, scoring),
+            replan::value(&pb, &current, &kept, scoring),
+        ) {
+            (Some(new), Some(old)) => new > old + 1e-9,
+            _ => true,
+        };
+        if !improves {
+            routes = current;
+            kept = whole;
+        }
         let current = self.fleet.segments();
         let segments: Vec<Vec<Segment>> = (routes.iter().zip(&kept.keep))
             .map(|(r, k)| match k {

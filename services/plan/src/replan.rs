@@ -2,10 +2,12 @@
 //! boundary `b`, plan again what is not yet flown, on new Type-II windows,
 //! from the fleet as it is.
 //!
-//! What is kept: every visit whose leg has started (`depart < b`), so a UAV
-//! finishes the visit it is on; and the whole route of a UAV that carries
-//! an accepted Type-III visit, or is flying home, or stands at an alert:
-//! commitments are never traded for a better forecast. Everything else is
+//! What is kept: every visit whose leg has started (`depart < b`), with the
+//! visit a UAV is on cut at `b` (it flies on to its place, and what it
+//! collects from `b` on is for the re-plan to decide, so a collection a new
+//! forecast no longer supports stops); and the whole route of a UAV that
+//! carries an accepted Type-III visit, or is flying home, or stands at an
+//! alert: commitments are never traded for a better forecast. Everything else is
 //! decoded anew from the state the kept visits leave (place, free slot,
 //! energy used), with the data the kept visits collect subtracted from the
 //! tasks they serve. The merged routes fly exactly the current segments up
@@ -24,6 +26,9 @@ pub struct Kept {
     /// Per UAV: the number of leading visits kept, or `None` when the whole
     /// route is kept.
     pub keep: Vec<Option<usize>>,
+    /// Per UAV: the last kept visit cut at the floor, when it collects (or
+    /// would) at or after it: no collecting slot from the floor on.
+    cut: Vec<Option<RouteVisit>>,
 }
 
 impl Kept {
@@ -38,19 +43,59 @@ impl Kept {
                 let at_alert = k > 0 && !matches!(r.visits[k - 1].place, Place::Stop(_));
                 (!(committed || homebound || at_alert)).then_some(k)
             })
+            .collect::<Vec<_>>();
+        let cut = routes
+            .iter()
+            .zip(&keep)
+            .map(|(r, k)| {
+                let v = r.visits[..(*k)?].last()?;
+                (v.last >= b).then(|| {
+                    // Collecting slots first..=last become first..b−1; a
+                    // visit not collecting yet keeps none (last = first − 1),
+                    // its UAV free where it arrives.
+                    let first = v.first.min(v.arrive.max(b));
+                    RouteVisit {
+                        first,
+                        last: b.max(first) - 1,
+                        ..*v
+                    }
+                })
+            })
             .collect();
-        Self { floor: b, keep }
+        Self {
+            floor: b,
+            keep,
+            cut,
+        }
+    }
+
+    /// Keep every route whole (a re-plan that changes nothing).
+    pub fn whole(routes: &[Route], b: u32) -> Self {
+        Self {
+            floor: b,
+            keep: vec![None; routes.len()],
+            cut: vec![None; routes.len()],
+        }
+    }
+
+    /// The kept visits of `r` (its UAV's), cut as [`Kept::at`] says.
+    pub fn prefix(&self, r: &Route) -> Vec<RouteVisit> {
+        let Some(n) = self.keep[r.uav] else {
+            return r.visits.clone();
+        };
+        let mut v = r.visits[..n].to_vec();
+        if let (Some(c), Some(last)) = (self.cut[r.uav], v.last_mut()) {
+            *last = c;
+        }
+        v
     }
 
     /// Every kept visit, with its UAV.
-    pub fn visits<'r>(
-        &'r self,
-        routes: &'r [Route],
-    ) -> impl Iterator<Item = (usize, &'r RouteVisit)> {
-        routes.iter().zip(&self.keep).flat_map(|(r, k)| {
-            let n = k.unwrap_or(r.visits.len());
-            r.visits[..n].iter().map(move |v| (r.uav, v))
-        })
+    pub fn visits(&self, routes: &[Route]) -> Vec<(usize, RouteVisit)> {
+        routes
+            .iter()
+            .flat_map(|r| self.prefix(r).into_iter().map(move |v| (r.uav, v)))
+            .collect()
     }
 }
 
@@ -72,7 +117,7 @@ pub fn tasks_for(
         let TaskRef::Offline(_) = v.task else {
             continue;
         };
-        if covering(&tasks, v).is_some() {
+        if covering(&tasks, &v).is_some() {
             continue;
         }
         let Target::Poi(poi) = v.target else { continue };
@@ -86,8 +131,9 @@ pub fn tasks_for(
                 PoiKind::TypeII => TaskKind::TypeII,
             },
             target: v.target,
-            start: Slot(v.window.0),
-            end: Slot(v.window.1),
+            // A visit cut before collecting may sit past its window.
+            start: Slot(v.window.0.min(v.first)),
+            end: Slot(v.window.1.max(v.first)),
             data: Mbit(p.data_mbit),
             reward: p.reward,
             x: p.x,
@@ -132,7 +178,8 @@ pub fn start(
     let b = kept.floor;
     let hover = pb.hover_slot_j;
     let mut uavs = Vec::with_capacity(routes.len());
-    for (r, k) in routes.iter().zip(kept.keep.iter_mut()) {
+    let prefixes: Vec<Vec<RouteVisit>> = routes.iter().map(|r| kept.prefix(r)).collect();
+    for ((r, k), prefix) in routes.iter().zip(kept.keep.iter_mut()).zip(prefixes) {
         let Some(n) = *k else {
             uavs.push(None);
             continue;
@@ -147,18 +194,23 @@ pub fn start(
             }));
             continue;
         }
-        let v = &r.visits[n - 1];
+        let v = prefix[n - 1];
         let Place::Stop(stop) = v.place else {
             return Err(ReplanError::MissingLeg { uav: r.uav });
         };
         if pb.leg_index(stop, pb.end_stop[r.uav]).is_none() {
             *k = None;
+            kept.cut[r.uav] = None;
             uavs.push(None);
             continue;
         }
-        let cost = r
-            .prefix_cost(legs, n)
-            .ok_or(ReplanError::MissingLeg { uav: r.uav })?;
+        let cost = Route {
+            uav: r.uav,
+            visits: prefix,
+            home: None,
+        }
+        .prefix_cost(legs, n)
+        .ok_or(ReplanError::MissingLeg { uav: r.uav })?;
         let free = (v.last + 1).max(b);
         let wait = (free - (v.last + 1)) as f64;
         uavs.push(Some(UavStart {
@@ -226,14 +278,18 @@ pub fn merge(
     kept: &Kept,
     decoded: &Decoded,
 ) -> Result<Vec<Route>, ReplanError> {
-    let new = Route::from_decoded(pb, decoded);
+    let new = if kept.keep.iter().any(Option::is_some) {
+        Route::from_decoded(pb, decoded)
+    } else {
+        Vec::new()
+    };
     routes
         .iter()
         .zip(&kept.keep)
         .map(|(r, k)| {
-            let n = k.unwrap_or(r.visits.len());
-            let mut visits = Vec::with_capacity(n);
-            for (i, v) in r.visits[..n].iter().enumerate() {
+            let prefix = kept.prefix(r);
+            let mut visits = Vec::with_capacity(prefix.len());
+            for (i, v) in prefix.iter().enumerate() {
                 let task = match v.task {
                     TaskRef::Offline(_) => {
                         TaskRef::Offline(covering(&pb.tasks, v).ok_or(ReplanError::Uncovered {
@@ -259,4 +315,91 @@ pub fn merge(
             })
         })
         .collect()
+}
+
+/// The current routes, their visits re-pointed at `pb`'s tasks (whose set
+/// came from [`tasks_for`] with [`Kept::whole`]).
+pub fn merge_whole(pb: &Problem, routes: &[Route]) -> Result<Vec<Route>, ReplanError> {
+    merge(pb, routes, &Kept::whole(routes, 0), &Decoded::default())
+}
+
+/// The value of `routes` on the windows of `planned` (or, given, the
+/// expected value over `realisations`), as the decoder scores a plan:
+/// completion and quality rewards of the Type-I and Type-II tasks the
+/// routes' collections complete (UAVs in id order within a slot, as the
+/// evaluator counts) minus the eco penalty of the routes `kept` re-plans.
+/// Routes kept whole are the same in any plan a re-plan compares, so only
+/// their collections count. A re-plan is adopted only if its merged routes
+/// are worth more than the current ones: a short re-plan budget must not
+/// throw away a better plan found with a long one.
+pub fn value(
+    pb: &Problem,
+    routes: &[Route],
+    kept: &Kept,
+    realisations: &crate::Realisations,
+) -> Option<f64> {
+    let p = pb.params();
+    let mut collections = Vec::new();
+    let mut type_i: Vec<Vec<(u32, u32, f64, f64)>> = vec![Vec::new(); pb.scenario.pois.len()];
+    let mut eco = 0.0;
+    for (r, k) in routes.iter().zip(&kept.keep) {
+        if k.is_some() {
+            eco += r.cost(pb)?.eco;
+        }
+        for v in &r.visits {
+            let (TaskRef::Offline(_), Target::Poi(poi)) = (v.task, v.target) else {
+                continue;
+            };
+            let rate = pb.scenario.uavs[r.uav].data_rate_mbit;
+            let q = pb.quality[pb.uav_poi(r.uav, poi.idx())];
+            match pb.scenario.pois[poi.idx()].kind {
+                PoiKind::TypeII => collections.push(Collection {
+                    poi: poi.0,
+                    uav: r.uav as u32,
+                    first: v.first,
+                    slots: v.slots(),
+                    rate,
+                    q,
+                }),
+                PoiKind::TypeI => {
+                    type_i[poi.idx()].extend((v.first..=v.last).map(|t| (t, r.uav as u32, rate, q)))
+                }
+            }
+        }
+    }
+    let mut reward = 0.0;
+    for (i, slots) in type_i.iter_mut().enumerate() {
+        if slots.is_empty() {
+            continue;
+        }
+        slots.sort_by_key(|&(t, u, _, _)| (t, u));
+        let need = pb.scenario.pois[i].data_mbit;
+        let (mut have, mut q) = (0.0, 0.0);
+        for &(_, _, rate, qq) in slots.iter() {
+            if have >= need {
+                break;
+            }
+            have += rate;
+            q += qq;
+        }
+        if have >= need {
+            reward += pb.scenario.pois[i].reward + p.delta_r * q;
+        }
+    }
+    let mut buf = Vec::new();
+    reward += realisations.mean_credit(&collections, &[], &mut buf);
+    Some(reward - eco)
+}
+
+/// The Type-II windows of a task set, per PoI (for scoring on them).
+pub fn windows_of(tasks: &[Task]) -> Vec<(fortune_model::PoiId, Vec<[u32; 2]>)> {
+    let mut out: Vec<(fortune_model::PoiId, Vec<[u32; 2]>)> = Vec::new();
+    for t in tasks.iter().filter(|t| t.kind == TaskKind::TypeII) {
+        let Target::Poi(poi) = t.target else { continue };
+        match out.iter_mut().find(|(id, _)| *id == poi) {
+            Some((_, ws)) => ws.push([t.start.0, t.end.0]),
+            None => out.push((poi, vec![[t.start.0, t.end.0]])),
+        }
+    }
+    out
 }
