@@ -434,6 +434,7 @@ impl<'a> Mission<'a> {
         // expressible on the new problem if the re-plan is not adopted.
         let whole = Kept::whole(&self.routes, b);
         let (tasks, n_planned) = replan::tasks_for(self.sc, planned, &self.routes, &whole);
+        let (tasks, _) = replan::tasks_for(self.sc, tasks, &self.routes, &kept);
         let pb = base.with_tasks(tasks)?;
         let (start, fixed) = replan::start(&pb, &pb, &self.routes, &mut kept, n_planned)?;
         let ctx = Context {
