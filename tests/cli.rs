@@ -846,3 +846,164 @@ fn basel_dense_preset_from_the_command_line() {
         assert_eq!(n, Some(40), "{}", p["id"]);
     }
 }
+
+/// `fortune plan --samples K` plans on the expected reward over K sampled
+/// window realisations: it reports the expected fitness and K credit
+/// evaluations per decoder call; `--samples 0` plans on the point windows.
+#[test]
+fn plan_on_sampled_windows_reports_its_evaluations() {
+    let dir = TempDir::new("samples");
+    let f = dir.arg("city.json");
+    ok(&["scenario", "--preset", "city", "--seed", "1", "-o", &f]);
+    let p = dir.arg("plan.json");
+    let (m, _) = plan_json(
+        &f,
+        &p,
+        &["--samples", "8", "--budget", "300", "--seed", "2"],
+    );
+    assert_eq!(m["violations"], json!(0));
+    let calls = m["decoder_calls"].as_u64().unwrap();
+    assert_eq!(m["evaluations"], json!(calls * 8));
+    assert!(m["expected_fitness"].is_number(), "{m:?}");
+    assert_eq!(
+        m["planning"],
+        json!("transformer (8 sampled windows), planned once")
+    );
+    let (point, _) = plan_json(
+        &f,
+        &p,
+        &["--samples", "0", "--budget", "300", "--seed", "2"],
+    );
+    assert_eq!(point["evaluations"], json!(0));
+    assert_eq!(point["expected_fitness"], Value::Null);
+    // Same seed, same samples, same plan.
+    let (again, _) = plan_json(
+        &f,
+        &p,
+        &["--samples", "8", "--budget", "300", "--seed", "2"],
+    );
+    assert_eq!(again["expected_fitness"], m["expected_fitness"]);
+}
+
+/// The closed loop replays the scenario's counts; a file without them is
+/// bad input (exit 2) when it is asked for, and a scenario without
+/// histories plans on the truth with a note.
+#[test]
+fn closed_loop_missions_from_the_command_line() {
+    let dir = TempDir::new("closed-loop");
+    let f = dir.arg("city.json");
+    ok(&["scenario", "--preset", "city", "--seed", "1", "-o", &f]);
+    let out = dir.arg("record.json");
+    let args = |scenario: &str| {
+        vec![
+            "mission".to_string(),
+            "--scenario".into(),
+            scenario.to_string(),
+            "--replan-every".into(),
+            "5".into(),
+            "--replan-budget".into(),
+            "100".into(),
+            "--samples".into(),
+            "4".into(),
+            "--budget".into(),
+            "300".into(),
+            "--json".into(),
+            "-o".into(),
+            out.clone(),
+        ]
+    };
+    let r = fortune(&args(&f));
+    assert_eq!(r.code, 0, "{r:?}");
+    let m = one_json_object(&r);
+    assert_eq!(m["violations"], json!(0));
+    assert_eq!(m["replans"], json!(27), "boundaries 65, 70, …, 195");
+    assert_eq!(
+        m["planning"],
+        json!("transformer (4 sampled windows), re-planned every 5 slots")
+    );
+    assert_eq!(read_json(&out)["replans"].as_array().unwrap().len(), 27);
+
+    let mut sc = read_json(&f);
+    for p in sc["pois"].as_array_mut().unwrap() {
+        if let Some(o) = p.get_mut("observations") {
+            o.as_object_mut().unwrap().remove("horizon_counts");
+        }
+    }
+    let bare = dir.0.join("bare.json");
+    write_json(&bare, &sc);
+    let r = fortune(&args(bare.to_str().unwrap()));
+    assert_eq!(r.code, 2, "{r:?}");
+    assert!(r.stderr.contains("horizon_counts"), "{r:?}");
+    let r = fortune(&[
+        "mission",
+        "--scenario",
+        &f,
+        "--replan-every",
+        "0",
+        "--samples",
+        "0",
+        "--budget",
+        "300",
+    ]);
+    assert_eq!(r.code, 0, "--replan-every 0 plans once: {r:?}");
+
+    let s1 = s1_file(&dir);
+    let r = fortune(&[
+        "mission",
+        "--scenario",
+        &s1,
+        "--replan-every",
+        "5",
+        "--budget",
+        "300",
+    ]);
+    assert_eq!(r.code, 0, "{r:?}");
+    assert!(r.stderr.contains("has no effect"), "{r:?}");
+}
+
+/// The uncertainty suite end to end on a small run: one row per arm and
+/// seed, every mission valid, the table and the figure written.
+#[test]
+fn uncertainty_suite_writes_its_table() {
+    let dir = TempDir::new("uncertainty");
+    let out = dir.arg("out");
+    let r = ok(&[
+        "experiment",
+        "--suite",
+        "uncertainty",
+        "--seeds",
+        "1",
+        "--presets",
+        "city",
+        "--budget",
+        "300",
+        "--replan-budget",
+        "100",
+        "--samples",
+        "4",
+        "--out",
+        &out,
+    ]);
+    let m = one_json_object(&r);
+    assert_eq!(m["runs"], json!(6));
+    let csv = std::fs::read_to_string(format!("{out}/results.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    let arms: Vec<&str> = rows.iter().map(|l| l.split(',').nth(2).unwrap()).collect();
+    assert_eq!(
+        arms,
+        [
+            "oracle",
+            "point",
+            "dist",
+            "closed-point",
+            "closed-dist",
+            "pureon"
+        ]
+    );
+    for l in &rows {
+        assert_eq!(l.split(',').nth(6), Some("0"), "violations: {l}");
+    }
+    let md = std::fs::read_to_string(format!("{out}/results.md")).unwrap();
+    assert!(md.contains("| city | closed-dist |"), "{md}");
+    assert!(Path::new(&format!("{out}/uncertainty.png")).exists());
+}

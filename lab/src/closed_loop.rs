@@ -35,7 +35,10 @@ use std::path::Path;
 
 /// Window realisations a mission plans on by default.
 pub const DEFAULT_SAMPLES: usize = 32;
-/// Re-plan at every new count (one 5-minute step).
+/// The closed-loop arms of the uncertainty suite re-plan at every new
+/// count (one 5-minute step). Missions do not re-plan unless asked: in the
+/// suite, re-planning did not beat planning once on the distribution
+/// (README, results/uncertainty).
 pub const DEFAULT_REPLAN_EVERY: u32 = 5;
 /// Decoder calls per re-plan: a re-plan runs every 5 minutes of mission
 /// time, and lock-step suites run dozens of them per mission.
@@ -61,9 +64,9 @@ pub struct Uncertainty {
 impl Uncertainty {
     /// The command line's choice: `forecast` (default: the default model
     /// where the scenario carries histories, else the true windows),
-    /// `samples`, and re-planning every `replan_every` slots (default
-    /// [`DEFAULT_REPLAN_EVERY`]; a scenario without replay counts then
-    /// plans once, with a note; asked for explicitly it is an error).
+    /// `samples`, and re-planning every `replan_every` slots (default: off,
+    /// the best configuration the uncertainty suite measured; asked for on
+    /// a scenario without replay counts it is an error).
     pub fn for_mission(
         sc: &Scenario,
         method: Method,
@@ -76,21 +79,18 @@ impl Uncertainty {
         let sees = method.sees_forecast() && forecast != ForecasterKind::Oracle;
         let mut note = None;
         let replan_every = match replan_every {
-            Some(0) => None,
+            None | Some(0) => None,
+            Some(_) if sees && replay_counts(sc).is_none() => {
+                return Err(LoopError::NoReplayCounts(sc.name.clone()));
+            }
             Some(e) => {
-                if sees && replay_counts(sc).is_none() {
-                    return Err(LoopError::NoReplayCounts(sc.name.clone()));
+                if !sees {
+                    note = Some(format!(
+                        "--replan-every {e} has no effect: the planner sees the true windows"
+                    ));
                 }
                 Some(e)
             }
-            None if sees && replay_counts(sc).is_none() => {
-                note = Some(format!(
-                    "{} carries no replay counts (observations.horizon_counts): planning once at take-off",
-                    sc.name
-                ));
-                None
-            }
-            None => Some(DEFAULT_REPLAN_EVERY),
         };
         Ok(Self {
             forecast,
@@ -178,6 +178,10 @@ impl UserError for LoopError {
     }
 }
 
+/// What the planner plans on: the tasks, and the realisations to take the
+/// expected reward over (none: on the tasks' windows as they are).
+pub type PlanInput = (Vec<Task>, Option<Realisations>);
+
 /// Module A as a mission uses it: the forecaster and its calibration.
 pub struct ModuleA {
     kind: ForecasterKind,
@@ -212,7 +216,7 @@ impl ModuleA {
         obs: &Observed,
         samples: usize,
         rng: &mut ChaCha8Rng,
-    ) -> Result<Option<(Vec<Task>, Option<Realisations>)>, LoopError> {
+    ) -> Result<Option<PlanInput>, LoopError> {
         let Some(f) = self.forecaster.as_deref() else {
             return Ok(None);
         };
@@ -296,7 +300,7 @@ impl Replanner for Loop<'_> {
         let b = m.slot();
         let p = &self.sc.params;
         // Nothing to gain once nothing can be flown any more.
-        if b <= p.t0 || b % self.every != 0 || b + 1 >= p.slots {
+        if b <= p.t0 || !b.is_multiple_of(self.every) || b + 1 >= p.slots {
             return Ok(None);
         }
         let obs = visible(&self.truth, slots_per_step(self.sc), b);
@@ -335,7 +339,7 @@ pub fn take_off(
     u: &Uncertainty,
     module_a: &ModuleA,
     seen: &Observed,
-) -> Result<(Vec<Task>, Option<Realisations>), LoopError> {
+) -> Result<PlanInput, LoopError> {
     let sees = method.sees_forecast() && u.forecast != ForecasterKind::Oracle;
     if !sees {
         return Ok((fortune_plan::planning_tasks(sc, method, None), None));

@@ -13,7 +13,7 @@
 //! Every arm uses the same planner and take-off budget; each re-plan has a
 //! budget of its own (decoder calls), stated with the results.
 
-use crate::closed_loop::{LoopError, ModuleA, Uncertainty, run_mission};
+use crate::closed_loop::{ModuleA, Uncertainty, run_mission};
 use crate::experiment::ExperimentError;
 use crate::figures::{self, BarChart};
 use crate::inputs::{generate, write_text};
@@ -346,12 +346,12 @@ fn write_outputs(
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "# Uncertainty suite\n\n`{}`\n\nSeeds 0..{} per preset; planner `{}` with {} decoder calls at take-off; \
+        "# Uncertainty suite\n\n`{}`\n\nSeeds 0–{} per preset; planner `{}` with {} decoder calls at take-off; \
          forecaster `{}`; `dist` arms plan on the expected reward over {} sampled window realisations; \
          closed-loop arms re-plan every {} slots from the counts seen so far, {} decoder calls per re-plan; \
          online method greedy (Module C). Every mission scored on the truth. Mean ± std over seeds.\n",
         a.command_line,
-        a.seeds,
+        a.seeds - 1,
         a.planner,
         a.stop.max_calls,
         a.forecast,
@@ -425,8 +425,10 @@ fn write_outputs(
         rate: false,
         legend_heading: "arm".into(),
         note: format!(
-            "mean over seeds 0..{}; error bars ±1 std; planner {}, forecaster {}",
-            a.seeds, a.planner, a.forecast
+            "mean over seeds 0–{}; error bars ±1 std; planner {}, forecaster {}",
+            a.seeds - 1,
+            a.planner,
+            a.forecast
         ),
     };
     figures::bar_chart(&a.out, "uncertainty", &chart)?;

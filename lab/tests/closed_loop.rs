@@ -22,9 +22,9 @@ fn cfg(seed: u64) -> MissionConfig {
     }
 }
 
-fn closed(samples: usize) -> Uncertainty {
+fn closed(forecast: ForecasterKind, samples: usize) -> Uncertainty {
     Uncertainty {
-        forecast: ForecasterKind::SeasonalNaive,
+        forecast,
         samples,
         replan_every: Some(5),
         replan_stop: Stopping::with_limits(Some(150), None).unwrap(),
@@ -33,12 +33,21 @@ fn closed(samples: usize) -> Uncertainty {
 }
 
 fn mission(sc: &Scenario, samples: usize, threads: usize) -> MissionRecord {
-    let ma = ModuleA::load(ForecasterKind::SeasonalNaive, None).unwrap();
+    mission_with(sc, ForecasterKind::SeasonalNaive, samples, threads)
+}
+
+fn mission_with(
+    sc: &Scenario,
+    forecast: ForecasterKind,
+    samples: usize,
+    threads: usize,
+) -> MissionRecord {
+    let ma = ModuleA::load(forecast, None).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    pool.install(|| run_mission(sc, &cfg(7), &closed(samples), &ma, &mut |_| {}))
+    pool.install(|| run_mission(sc, &cfg(7), &closed(forecast, samples), &ma, &mut |_| {}))
         .unwrap()
 }
 
@@ -50,8 +59,8 @@ fn closed_loop_missions_are_deterministic_and_valid() {
         let two = mission(&sc, samples, 2);
         assert_eq!(one.without_timings(), two.without_timings(), "K={samples}");
         assert_eq!(one.metrics.violations, 0, "K={samples}");
-        // A re-plan at every new count before the end: boundaries 5..195.
-        assert_eq!(one.replans.len(), 39, "K={samples}");
+        // A re-plan at every new count after take-off: boundaries 65, 70, …, 195.
+        assert_eq!(one.replans.len(), 27, "K={samples}");
         assert!(one.replans.iter().any(|r| !r.changed.is_empty()));
         if samples > 0 {
             assert!(
@@ -74,25 +83,26 @@ fn closed_loop_missions_are_deterministic_and_valid() {
 }
 
 /// Counts the mission has not seen yet cannot change what it did: perturb
-/// every count from step 20 on; everything decided before boundary 100
-/// (the end of step 19) is the same.
+/// every count from step 13 on; everything decided up to boundary 65 (the
+/// end of step 12, the first re-plan after take-off at 60) is the same, and the Transformer, whose input
+/// window ends with the newest counts, re-plans differently after.
 #[test]
 fn counts_not_yet_seen_change_nothing_before_they_arrive() {
     let sc = presets::generate(Preset::City, 3, None).unwrap();
     let mut other = sc.clone();
     for p in other.pois.iter_mut().filter(|p| p.kind == PoiKind::TypeII) {
         let obs = p.observations.as_mut().unwrap();
-        for c in obs.horizon_counts.as_mut().unwrap().iter_mut().skip(20) {
+        for c in obs.horizon_counts.as_mut().unwrap().iter_mut().skip(13) {
             *c = (*c * 3.0 + 7.0).round();
         }
     }
     for samples in [0, 4] {
-        let a = mission(&sc, samples, 2);
-        let b = mission(&other, samples, 2);
+        let a = mission_with(&sc, ForecasterKind::Transformer, samples, 2);
+        let b = mission_with(&other, ForecasterKind::Transformer, samples, 2);
         let before = |r: &MissionRecord| {
             r.replans
                 .iter()
-                .filter(|x| x.slot <= 100)
+                .filter(|x| x.slot <= 65)
                 .cloned()
                 .collect::<Vec<_>>()
         };
@@ -100,7 +110,7 @@ fn counts_not_yet_seen_change_nothing_before_they_arrive() {
         let later = |r: &MissionRecord| {
             r.replans
                 .iter()
-                .filter(|x| x.slot > 100)
+                .filter(|x| x.slot > 65)
                 .cloned()
                 .collect::<Vec<_>>()
         };
@@ -132,11 +142,10 @@ fn closed_loop_without_replay_counts_is_a_clear_error() {
     assert!(matches!(e, LoopError::NoReplayCounts(_)));
     assert!(e.is_bad_input());
     assert!(e.to_string().contains("horizon_counts"), "{e}");
-    // By default it plans once, and says so.
+    // By default it plans once.
     let u =
         Uncertainty::for_mission(&sc, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
-    assert_eq!(u.replan_every, None);
-    assert!(u.note.is_some());
+    assert_eq!((u.replan_every, u.note), (None, None));
     // Scenarios without histories plan on the truth: no loop, no note.
     let s1 = presets::generate(Preset::S1, 1, None).unwrap();
     let u =

@@ -4,21 +4,9 @@
 use crate::lab_err;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use fortune_forecast::ForecasterKind;
 use fortune_lab::forecast::Progress;
-use fortune_model::{Scenario, Task};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// The tasks `method` plans on; see [`fortune_lab::planning::method_tasks`].
-pub fn method_tasks(
-    sc: &Scenario,
-    method: fortune_plan::Method,
-    choice: Option<ForecasterKind>,
-    models: Option<&Path>,
-) -> Result<(Vec<Task>, String)> {
-    fortune_lab::planning::method_tasks(sc, method, choice, models).map_err(lab_err)
-}
 
 #[derive(Args)]
 pub struct ForecastArgs {

@@ -141,10 +141,10 @@ struct MissionArgs {
     /// forecast (0: on the point forecast's windows).
     #[arg(long, value_name = "K", default_value_t = fortune_lab::closed_loop::DEFAULT_SAMPLES)]
     samples: usize,
-    /// Closed loop: re-plan what is not yet flown every SLOTS slots from the vehicle counts
-    /// seen so far (the scenario's observations.horizon_counts, replayed: the count of a
-    /// 5-minute step is seen at its end). 0: plan once at take-off. Default 5, i.e. at each
-    /// new count; a scenario without replay counts then plans once, with a note.
+    /// Closed loop: re-plan what is not yet flown every SLOTS slots (5 = at each new count)
+    /// from the vehicle counts seen so far (the scenario's observations.horizon_counts,
+    /// replayed: the count of a 5-minute step is seen at its end). Default: plan once at
+    /// take-off, which measured better (README, results/uncertainty).
     #[arg(long, value_name = "SLOTS")]
     replan_every: Option<u32>,
     /// Decoder-call budget of each re-plan.

@@ -128,7 +128,7 @@ struct Trial {
 }
 
 /// Legs known to the adjuster: the precomputed ones plus legs to alerts.
-struct View<'a> {
+pub struct View<'a> {
     pb: &'a Problem,
     legs: &'a HashMap<(Place, Place), Leg>,
     stops: &'a HashMap<Place, Stop>,
@@ -210,6 +210,12 @@ impl<'a> Adjuster<'a> {
 
     pub fn method(&self) -> OnlineMethod {
         self.method
+    }
+
+    /// Every leg the routes fly: the problem's and those to accepted
+    /// alerts (a re-plan prices and flies kept visits with them).
+    pub fn legs(&self) -> View<'_> {
+        self.view()
     }
 
     fn view(&self) -> View<'_> {

@@ -24,7 +24,7 @@ use fortune_model::state::FleetState;
 use fortune_model::{Alert, AlertId, Scenario, UavId};
 use fortune_plan::opt::Stopping;
 use fortune_plan::replan::{self, Kept};
-use fortune_plan::route::Route;
+use fortune_plan::route::{LegSource, Route};
 use fortune_plan::{Context, Method, PlanOutcome, Problem, Realisations};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -436,7 +436,14 @@ impl<'a> Mission<'a> {
         let (tasks, n_planned) = replan::tasks_for(self.sc, planned, &self.routes, &whole);
         let (tasks, _) = replan::tasks_for(self.sc, tasks, &self.routes, &kept);
         let pb = base.with_tasks(tasks)?;
-        let (start, fixed) = replan::start(&pb, &pb, &self.routes, &mut kept, n_planned)?;
+        // Kept visits may include flown alert visits: price and fly them
+        // with the adjuster's legs to alerts.
+        let view = self.decider.as_ref().map(|(_, adj)| adj.legs());
+        let legs: &dyn LegSource = match &view {
+            Some(v) => v,
+            None => &pb,
+        };
+        let (start, fixed) = replan::start(&pb, legs, &self.routes, &mut kept, n_planned)?;
         let ctx = Context {
             start: Some(&start),
             realisations,
@@ -456,8 +463,8 @@ impl<'a> Mission<'a> {
         };
         let current = replan::merge_whole(&pb, &self.routes)?;
         let improves = match (
-            replan::value(&pb, &routes, &kept, scoring),
-            replan::value(&pb, &current, &kept, scoring),
+            replan::value(&pb, legs, &routes, &kept, scoring),
+            replan::value(&pb, legs, &current, &kept, scoring),
         ) {
             (Some(new), Some(old)) => new > old + 1e-9,
             _ => true,
@@ -470,7 +477,7 @@ impl<'a> Mission<'a> {
         let segments: Vec<Vec<Segment>> = (routes.iter().zip(&kept.keep))
             .map(|(r, k)| match k {
                 None => current[r.uav].clone(),
-                Some(_) => r.segments(&pb),
+                Some(_) => r.segments(legs),
             })
             .collect();
         let changed = (0..routes.len())

@@ -18,6 +18,10 @@ use fortune_plan::route::TaskRef;
 use fortune_plan::{Method, Problem};
 use std::collections::BTreeSet;
 
+/// An adoption to check: its boundary, the segments and the commitments
+/// before it.
+type Adopted = (u32, Vec<Vec<Segment>>, BTreeSet<(usize, AlertId)>);
+
 /// Re-plans every `every` slots on windows shifted by `shift` slots from the
 /// true ones (so the plan really changes), checking each adoption against
 /// the mission it is adopted into.
@@ -27,7 +31,7 @@ struct Checked<'a> {
     shift: i64,
     adopted: usize,
     changed: usize,
-    last: Option<(u32, Vec<Vec<Segment>>, BTreeSet<(usize, AlertId)>)>,
+    last: Option<Adopted>,
 }
 
 fn shifted(sc: &Scenario, shift: i64) -> Vec<fortune_model::Task> {
@@ -66,7 +70,7 @@ impl Replanner for Checked<'_> {
     fn replan(&mut self, m: &Mission<'_>) -> Result<Option<Replanned>, MissionError> {
         self.check_previous(m);
         let b = m.slot();
-        if b == 0 || b % self.every != 0 {
+        if b == 0 || !b.is_multiple_of(self.every) {
             return Ok(None);
         }
         let sc = &self.base.scenario;

@@ -16,7 +16,7 @@
 
 use crate::decoder::{Collection, Decoder, Scratch};
 use crate::opt::Fitness;
-use fortune_model::{PoiId, PoiKind, Scenario};
+use fortune_model::{PoiKind, Scenario};
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -35,7 +35,7 @@ pub struct Realisations {
 impl Realisations {
     /// `samples[s]` lists the windows of each Type-II PoI in sample `s` (a
     /// PoI not listed has no window in that sample).
-    pub fn new(sc: &Scenario, samples: &[Vec<(PoiId, Vec<[u32; 2]>)>]) -> Self {
+    pub fn new(sc: &Scenario, samples: &[Vec<crate::PoiWindows>]) -> Self {
         let p = &sc.params;
         let last = p.slots.saturating_sub(1);
         let n = sc.pois.len();

@@ -127,9 +127,12 @@ impl FromStr for Method {
     }
 }
 
+/// One PoI's windows (inclusive slots).
+pub type PoiWindows = (PoiId, Vec<[u32; 2]>);
+
 /// The Type-II windows of a forecast, per PoI (as
 /// [`Scenario::tasks_with_windows`] takes them).
-pub type Windows = [(PoiId, Vec<[u32; 2]>)];
+pub type Windows = [PoiWindows];
 
 /// The tasks `method` plans on: the forecast windows when a forecast is
 /// given and the method sees forecasts ([`Method::sees_forecast`]), else the

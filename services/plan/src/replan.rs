@@ -6,8 +6,8 @@
 //! visit a UAV is on cut at `b` (it flies on to its place, and what it
 //! collects from `b` on is for the re-plan to decide, so a collection a new
 //! forecast no longer supports stops); and the whole route of a UAV that
-//! carries an accepted Type-III visit, or is flying home, or stands at an
-//! alert: commitments are never traded for a better forecast. Everything else is
+//! carries an accepted Type-III visit still to fly, or is flying home, or
+//! stands at an alert: commitments are never traded for a better forecast. Everything else is
 //! decoded anew from the state the kept visits leave (place, free slot,
 //! energy used), with the data the kept visits collect subtracted from the
 //! tasks they serve. The merged routes fly exactly the current segments up
@@ -38,7 +38,10 @@ impl Kept {
             .iter()
             .map(|r| {
                 let k = r.visits.iter().take_while(|v| v.depart < b).count();
-                let committed = r.visits.iter().any(|v| matches!(v.task, TaskRef::Alert(_)));
+                // Alert visits already flown are part of the kept prefix.
+                let committed = r.visits[k..]
+                    .iter()
+                    .any(|v| matches!(v.task, TaskRef::Alert(_)));
                 let homebound = k == r.visits.len() && r.home.is_some_and(|(_, d)| d < b);
                 let at_alert = k > 0 && !matches!(r.visits[k - 1].place, Place::Stop(_));
                 (!(committed || homebound || at_alert)).then_some(k)
@@ -334,6 +337,7 @@ pub fn merge_whole(pb: &Problem, routes: &[Route]) -> Result<Vec<Route>, ReplanE
 /// throw away a better plan found with a long one.
 pub fn value(
     pb: &Problem,
+    legs: &dyn LegSource,
     routes: &[Route],
     kept: &Kept,
     realisations: &crate::Realisations,
@@ -344,7 +348,7 @@ pub fn value(
     let mut eco = 0.0;
     for (r, k) in routes.iter().zip(&kept.keep) {
         if k.is_some() {
-            eco += r.cost(pb)?.eco;
+            eco += r.cost(legs)?.eco;
         }
         for v in &r.visits {
             let (TaskRef::Offline(_), Target::Poi(poi)) = (v.task, v.target) else {
@@ -392,8 +396,8 @@ pub fn value(
 }
 
 /// The Type-II windows of a task set, per PoI (for scoring on them).
-pub fn windows_of(tasks: &[Task]) -> Vec<(fortune_model::PoiId, Vec<[u32; 2]>)> {
-    let mut out: Vec<(fortune_model::PoiId, Vec<[u32; 2]>)> = Vec::new();
+pub fn windows_of(tasks: &[Task]) -> Vec<crate::PoiWindows> {
+    let mut out: Vec<crate::PoiWindows> = Vec::new();
     for t in tasks.iter().filter(|t| t.kind == TaskKind::TypeII) {
         let Target::Poi(poi) = t.target else { continue };
         match out.iter_mut().find(|(id, _)| *id == poi) {
