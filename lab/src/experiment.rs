@@ -145,7 +145,8 @@ fn plan_scored(
     (out, ev, violations)
 }
 
-fn mean_std(xs: &[f64]) -> (f64, f64) {
+/// Mean and sample standard deviation (NaN for no values, std 0 for one).
+pub(crate) fn mean_std(xs: &[f64]) -> (f64, f64) {
     let n = xs.len() as f64;
     if xs.is_empty() {
         return (f64::NAN, f64::NAN);

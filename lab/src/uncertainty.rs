@@ -14,7 +14,7 @@
 //! budget of its own (decoder calls), stated with the results.
 
 use crate::closed_loop::{ModuleA, Uncertainty, run_mission};
-use crate::experiment::ExperimentError;
+use crate::experiment::{ExperimentError, mean_std};
 use crate::figures::{self, BarChart};
 use crate::inputs::{generate, write_text};
 use crate::seed::{Stream, derive_seed};
@@ -169,20 +169,6 @@ fn row(preset: Preset, seed: u64, arm: Arm, rec: &MissionRecord) -> UncertaintyR
             t.replans_s.iter().sum::<f64>() / t.replans_s.len() as f64
         },
     }
-}
-
-fn mean_std(xs: &[f64]) -> (f64, f64) {
-    if xs.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let n = xs.len() as f64;
-    let m = xs.iter().sum::<f64>() / n;
-    let var = if xs.len() > 1 {
-        xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    (m, var.sqrt())
 }
 
 /// Run the suite; writes results.csv, results.md and the figure into
