@@ -111,8 +111,11 @@ impl Uncertainty {
         }
     }
 
-    /// How the planner uses the forecast, for reports.
-    pub fn describe(&self) -> String {
+    /// How `method` uses the forecast, for reports.
+    pub fn describe(&self, method: Method) -> String {
+        if !method.sees_forecast() {
+            return "true windows, revealed at activation".into();
+        }
         if self.forecast == ForecasterKind::Oracle {
             return "true windows".into();
         }

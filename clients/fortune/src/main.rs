@@ -560,7 +560,7 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     )
     .map_err(lab_err)?;
     let windows_from = u.source(a.method);
-    let planning = u.describe();
+    let planning = u.describe(a.method);
     let problem = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let pb = progress_bar(stop.max_calls, a.method.name());
     let ctx = fortune_plan::Context {
@@ -725,7 +725,7 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
     let module_a = fortune_lab::closed_loop::ModuleA::load(u.forecast, a.models.as_deref())
         .map_err(lab_err)?;
     let windows_from = u.source(a.offline);
-    let planning = u.describe();
+    let planning = u.describe(a.offline);
     let rec = pool
         .install(|| {
             fortune_lab::closed_loop::run_mission(&sc, &cfg, &u, &module_a, &mut |g| {
