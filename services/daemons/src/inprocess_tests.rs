@@ -9,7 +9,7 @@ use crate::plan::PlanConfig;
 use crate::wire::alert_to_msg;
 use fortune_interfaces::iceoryx2::prelude::local;
 use fortune_interfaces::{
-    ClockMsg, ControlMsg, Deployment, Ports, Transport, clock, command, phase, role,
+    ClockMsg, ControlMsg, Deployment, Ports, Transport, clock, command, phase, role, state,
 };
 use fortune_model::presets::{Preset, generate};
 use std::time::{Duration, Instant};
@@ -95,8 +95,26 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
     let mut alerts_out = ports.alerts_out().unwrap();
     let mut clock_out = ports.clock_out().unwrap();
     let fleet_in = ports.fleet_in().unwrap();
-    let mut next = sc.params.t0;
+    // Drive the clock only once the adjuster and the fleet are up, as
+    // fortune-inject waits for its peers: a close sent before the
+    // adjuster's subscriber exists is never delivered to it.
+    let heartbeats = ports.heartbeat_in().unwrap();
     let t = Instant::now();
+    let mut ready = std::collections::HashSet::new();
+    while !(ready.contains(&role::ADJUST) && ready.contains(&role::FLEET)) {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "services not ready: {ready:?}"
+        );
+        match heartbeats.receive().unwrap() {
+            Some(h) if h.state == state::READY => {
+                ready.insert(h.header.sender);
+            }
+            Some(_) => {}
+            None => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+    let mut next = sc.params.t0;
     loop {
         assert!(
             t.elapsed() < Duration::from_secs(120),
