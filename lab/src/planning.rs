@@ -67,26 +67,6 @@ pub fn planning_tasks(
     Ok((tasks, from))
 }
 
-/// The tasks `method` plans on ([`fortune_plan::planning_tasks`]: PureOn
-/// always on the true windows) and what produced their windows. A forecast
-/// the method would not look at is neither computed nor required.
-pub fn method_tasks(
-    sc: &Scenario,
-    method: Method,
-    choice: Option<ForecasterKind>,
-    models: Option<&Path>,
-) -> Result<(Vec<Task>, String), PlanningError> {
-    if !method.sees_forecast() {
-        let tasks = fortune_plan::planning_tasks(sc, method, None);
-        return Ok((tasks, "true windows, revealed at activation".into()));
-    }
-    let (windows, from) = planning_windows(sc, choice, models)?;
-    Ok((
-        fortune_plan::planning_tasks(sc, method, windows.as_deref()),
-        from,
-    ))
-}
-
 /// The problem the offline planners see (forecast windows where the
 /// scenario carries observation histories and a forecaster was chosen, else
 /// the true windows) and, only when that differs, the one on the true

@@ -243,23 +243,7 @@ fn cases(sc: &Scenario, obs: &Observed) -> Result<Vec<Case>, ForecastError> {
         if poi.kind != PoiKind::TypeII {
             continue;
         }
-        let at = format!("pois[{i}].observations");
-        let h = poi
-            .observations
-            .as_ref()
-            .ok_or_else(|| ForecastError::BadObservations {
-                at: at.clone(),
-                msg: "a Type-II PoI needs an observation history to be forecast".into(),
-            })?;
-        if !h.o_star.is_finite() || h.slots_per_step == 0 {
-            return Err(ForecastError::BadObservations {
-                at,
-                msg: format!(
-                    "o_star {} / slots_per_step {} invalid",
-                    h.o_star, h.slots_per_step
-                ),
-            });
-        }
+        let (at, h) = crate::scenario::history(i, poi)?;
         let prefix: &[f64] = match by_poi.get(&poi.id) {
             Some(c) => c,
             None if obs.steps == 0 => &[],
@@ -289,14 +273,7 @@ fn cases(sc: &Scenario, obs: &Observed) -> Result<Vec<Case>, ForecastError> {
 /// One batched call, checked for its length.
 fn predict_all(f: &dyn Forecaster, cases: &[Case]) -> Result<Vec<Prediction>, ForecastError> {
     let inputs: Vec<ForecastInput> = cases.iter().map(|c| c.input.clone()).collect();
-    let preds = f.predict(&inputs)?;
-    if preds.len() != inputs.len() {
-        return Err(ForecastError::ShapeMismatch {
-            name: f.name().to_string(),
-            msg: format!("{} predictions for {} inputs", preds.len(), inputs.len()),
-        });
-    }
-    Ok(preds)
+    crate::scenario::predict_checked(f, &inputs)
 }
 
 /// The horizon flow of a point forecast: the observed prefix, then the
@@ -487,13 +464,7 @@ pub fn calibrate(
     let origins: Vec<usize> = CALIBRATION_ORIGINS.collect();
     let ws = crate::split::split_windows(data, crate::split::Split::Val, &origins)?;
     let inputs: Vec<ForecastInput> = ws.iter().map(|w| w.input.clone()).collect();
-    let preds = f.predict(&inputs)?;
-    if preds.len() != inputs.len() {
-        return Err(ForecastError::ShapeMismatch {
-            name: f.name().to_string(),
-            msg: format!("{} predictions for {} inputs", preds.len(), inputs.len()),
-        });
-    }
+    let preds = crate::scenario::predict_checked(f, &inputs)?;
     let n = ws.len();
     let keep = n.min(max);
     let scale = 10f64.powi(CALIBRATION_DECIMALS);

@@ -137,6 +137,48 @@ pub fn predicted_windows(y: &Prediction, stats: &SeriesStats, o_star: f64) -> Ve
     active_windows(&counts, o_star)
 }
 
+/// The observation history of Type-II PoI `pois[i]`, checked for what
+/// every forecast needs (a finite `o*`, whole steps), and its path for
+/// error messages.
+pub(crate) fn history(
+    i: usize,
+    poi: &fortune_model::scenario::Poi,
+) -> Result<(String, &Observations), ForecastError> {
+    let at = format!("pois[{i}].observations");
+    let obs = poi
+        .observations
+        .as_ref()
+        .ok_or_else(|| ForecastError::BadObservations {
+            at: at.clone(),
+            msg: "a Type-II PoI needs an observation history to be forecast".into(),
+        })?;
+    if !obs.o_star.is_finite() || obs.slots_per_step == 0 {
+        return Err(ForecastError::BadObservations {
+            at,
+            msg: format!(
+                "o_star {} / slots_per_step {} invalid",
+                obs.o_star, obs.slots_per_step
+            ),
+        });
+    }
+    Ok((at, obs))
+}
+
+/// One batched `predict` call, checked to give one prediction per input.
+pub(crate) fn predict_checked<F: Forecaster + ?Sized>(
+    f: &F,
+    inputs: &[ForecastInput],
+) -> Result<Vec<Prediction>, ForecastError> {
+    let preds = f.predict(inputs)?;
+    if preds.len() != inputs.len() {
+        return Err(ForecastError::ShapeMismatch {
+            name: f.name().to_string(),
+            msg: format!("{} predictions for {} inputs", preds.len(), inputs.len()),
+        });
+    }
+    Ok(preds)
+}
+
 /// Predicted slot windows (inclusive, sorted, disjoint) of one PoI.
 pub type PoiWindows = (PoiId, Vec<[u32; 2]>);
 
@@ -154,35 +196,13 @@ pub fn forecast_windows<F: Forecaster + ?Sized>(
         if poi.kind != PoiKind::TypeII {
             continue;
         }
-        let at = format!("pois[{i}].observations");
-        let obs = poi
-            .observations
-            .as_ref()
-            .ok_or_else(|| ForecastError::BadObservations {
-                at: at.clone(),
-                msg: "a Type-II PoI needs an observation history to be forecast".into(),
-            })?;
-        if !obs.o_star.is_finite() || obs.slots_per_step == 0 {
-            return Err(ForecastError::BadObservations {
-                at,
-                msg: format!(
-                    "o_star {} / slots_per_step {} invalid",
-                    obs.o_star, obs.slots_per_step
-                ),
-            });
-        }
+        let (at, obs) = history(i, poi)?;
         let p = poi_input(&at, obs)?;
         ids.push(poi.id);
         inputs.push(p.input);
         meta.push((p.stats, obs.o_star, obs.slots_per_step));
     }
-    let preds = forecaster.predict(&inputs)?;
-    if preds.len() != inputs.len() {
-        return Err(ForecastError::ShapeMismatch {
-            name: forecaster.name().to_string(),
-            msg: format!("{} predictions for {} inputs", preds.len(), inputs.len()),
-        });
-    }
+    let preds = predict_checked(forecaster, &inputs)?;
     Ok(ids
         .into_iter()
         .zip(preds.iter().zip(meta))
