@@ -277,6 +277,10 @@ pub fn serve<S: Transport>(
                 loop {
                     drain(&mut heard)?;
                     if heard.done.contains(&b) {
+                        // The adjuster sends a boundary's decisions and
+                        // paths before its done, but this pass read their
+                        // topics before the done's: read them once more.
+                        drain(&mut heard)?;
                         break;
                     }
                     match fortune_interfaces::wait(&ws, Duration::from_millis(200))? {
@@ -335,6 +339,10 @@ pub fn serve<S: Transport>(
                 loop {
                     drain(&mut heard)?;
                     if heard.done.contains(&b) {
+                        // The adjuster sends a boundary's decisions and
+                        // paths before its done, but this pass read their
+                        // topics before the done's: read them once more.
+                        drain(&mut heard)?;
                         break;
                     }
                     let now = Instant::now();
