@@ -109,6 +109,9 @@ struct PlanArgs {
     /// Leave out the s3 preset row.
     #[arg(long)]
     no_s3: bool,
+    /// Offline method timed (a searching one: fortune, es2a, ssa, ga, pso).
+    #[arg(long, default_value = "fortune")]
+    method: fortune_plan::Method,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -141,6 +144,8 @@ struct PlanCaseArgs {
     threads: usize,
     #[arg(long)]
     seed: u64,
+    #[arg(long)]
+    method: fortune_plan::Method,
 }
 
 fn dedup(v: &mut Vec<usize>) {
@@ -168,6 +173,7 @@ fn main() -> ExitCode {
                 seed: a.seed,
                 repeats: a.repeats,
                 s3: !a.no_s3,
+                method: a.method,
             })
             .and_then(|v| print_json(&v, a.json))
         }
@@ -182,7 +188,7 @@ fn main() -> ExitCode {
             })
             .and_then(|v| print_json(&v, a.json))
         }
-        Cmd::PlanCase(a) => plan::run_case(a.case, a.threads, a.seed),
+        Cmd::PlanCase(a) => plan::run_case(a.case, a.threads, a.seed, a.method),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

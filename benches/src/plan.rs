@@ -1,4 +1,4 @@
-//! `fortune-bench plan`: ES²A wall time, decoder calls per second and peak
+//! `fortune-bench plan`: a planner's (default `fortune`) wall time, decoder calls per second and peak
 //! memory for growing fleets, and for the `s3` preset.
 //!
 //! Every (case, threads, repeat) runs in its own child process (this binary
@@ -18,8 +18,10 @@ use serde_json::{Value, json};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-/// The s3 target: a default ES²A run with 2 threads, s.
+/// The s3 target: a default planning run with 2 threads, s.
 pub const S3_TARGET_S: f64 = 1.5;
+/// The fleet-scale target: 200 UAVs × 200 tasks with 2 threads, s.
+pub const LARGE_TARGET_S: f64 = 10.0;
 /// Growth check: normalised time may exceed the smallest size's by this
 /// factor (noise allowance) and still count as "no worse than linear".
 pub const GROWTH_TOLERANCE: f64 = 1.2;
@@ -88,7 +90,7 @@ pub struct CaseRun {
     pub generate_s: f64,
     /// `Problem::new`: stops, legs, obstacle-free paths, slot layouts, s.
     pub precompute_s: f64,
-    /// `fortune_plan::run` (ES²A, default stopping, final decode and plan), s.
+    /// `fortune_plan::run` (default stopping, final decode and plan), s.
     pub optimize_s: f64,
     /// `Problem::new` + `fortune_plan::run`, measured around both, s.
     pub wall_s: f64,
@@ -113,7 +115,7 @@ pub struct CaseRun {
 }
 
 /// The hidden child: run one case once and print a [`CaseRun`] as JSON.
-pub fn run_case(case: Case, threads: usize, seed: u64) -> Result<()> {
+pub fn run_case(case: Case, threads: usize, seed: u64, method: Method) -> Result<()> {
     let t = Instant::now();
     let sc = case.scenario(seed)?;
     let generate_s = t.elapsed().as_secs_f64();
@@ -131,7 +133,7 @@ pub fn run_case(case: Case, threads: usize, seed: u64) -> Result<()> {
     let problem = Problem::new(&sc, tasks).context("precomputing the problem")?;
     let precompute_s = t_wall.elapsed().as_secs_f64();
     let t_opt = Instant::now();
-    let out = pool.install(|| fortune_plan::run(&problem, Method::Es2a, seed, &stop, &mut |_| {}));
+    let out = pool.install(|| fortune_plan::run(&problem, method, seed, &stop, &mut |_| {}));
     let optimize_s = t_opt.elapsed().as_secs_f64();
     let wall_s = t_wall.elapsed().as_secs_f64();
     let (cpu_s, other_cpu_s) = contention.stop();
@@ -173,7 +175,7 @@ fn decoder_tables_mib(pb: &Problem) -> f64 {
 }
 
 /// Run one case once in a child process.
-fn spawn_case(case: Case, threads: usize, seed: u64) -> Result<CaseRun> {
+fn spawn_case(case: Case, threads: usize, seed: u64, method: Method) -> Result<CaseRun> {
     let exe = std::env::current_exe().context("locating this executable")?;
     let out = Command::new(&exe)
         .args([
@@ -184,6 +186,8 @@ fn spawn_case(case: Case, threads: usize, seed: u64) -> Result<CaseRun> {
             &threads.to_string(),
             "--seed",
             &seed.to_string(),
+            "--method",
+            method.name(),
         ])
         .stdin(Stdio::null())
         .stderr(Stdio::inherit())
@@ -283,6 +287,7 @@ pub struct PlanOptions {
     pub seed: u64,
     pub repeats: Option<usize>,
     pub s3: bool,
+    pub method: Method,
 }
 
 /// Growth check of one scaled case: time per (decoder call × task × UAV).
@@ -381,8 +386,26 @@ fn targets(rows: &[CaseRow], growth: &[GrowthRow]) -> Value {
                 o.fitness.to_bits() == r.fitness.to_bits() && o.decoder_calls == r.decoder_calls;
         }
     }
+    let large = rows
+        .iter()
+        .find(|r| r.case == format!("uavs{LARGE_UAVS}") && r.threads == 2);
+    let large_target = match large {
+        Some(r) => json!({
+            "target_s": LARGE_TARGET_S,
+            "measured": "wall_s (Problem::new + fortune_plan::run), median",
+            "wall_s": r.wall_s,
+            "optimize_s": r.optimize_s,
+            "met": r.wall_s <= LARGE_TARGET_S,
+        }),
+        None => json!({
+            "target_s": LARGE_TARGET_S,
+            "met": null,
+            "message": format!("not measured: run with size {LARGE_UAVS} and --threads including 2"),
+        }),
+    };
     json!({
-        "s3_es2a_2_threads_le_1_5_s": s3_target,
+        "s3_2_threads_le_1_5_s": s3_target,
+        "uavs200_2_threads_le_10_s": large_target,
         "growth_no_worse_than_linear": growth_target,
         "same_result_for_every_thread_count_and_repeat": same && rows.iter().all(|r| r.deterministic),
     })
@@ -390,7 +413,7 @@ fn targets(rows: &[CaseRow], growth: &[GrowthRow]) -> Value {
 
 fn print_table(rows: &[CaseRow], growth: &[GrowthRow]) {
     eprintln!();
-    eprintln!("ES²A (default stopping: 15 050 decoder calls), medians over repeats");
+    eprintln!("default stopping (15 050 decoder calls), medians over repeats");
     eprintln!(
         "{:<8} {:>5} {:>5} {:>8} {:>3} {:>4} {:>10} {:>10} {:>9} {:>7} {:>9} {:>10} {:>9} {:>10} {:>8} {:>8}",
         "case",
@@ -503,7 +526,7 @@ pub fn run(opts: &PlanOptions) -> Result<Value> {
         for &t in &opts.threads {
             let mut runs = Vec::with_capacity(repeats);
             for k in 0..repeats {
-                let r = spawn_case(case, t, opts.seed)?;
+                let r = spawn_case(case, t, opts.seed, opts.method)?;
                 eprintln!(
                     "plan {:<8} threads {t} run {}/{repeats}: precompute {:.3} s, optimize {:.3} s, {} calls, peak {:.1} MiB, cpu {:.2} s, others {:.2} cpu-s",
                     r.case,
@@ -528,7 +551,7 @@ pub fn run(opts: &PlanOptions) -> Result<Value> {
     Ok(json!({
         "machine": machine_info,
         "seed": opts.seed,
-        "method": "es2a",
+        "method": opts.method.name(),
         "stopping": Stopping::default(),
         "scaling": {
             "tasks_per_uav": 1.0,

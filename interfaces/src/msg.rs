@@ -371,6 +371,7 @@ pub mod method {
     pub const PSO: u32 = 4;
     pub const DISG: u32 = 5;
     pub const PUREON: u32 = 6;
+    pub const FORTUNE: u32 = 7;
 }
 
 /// `RouteStepMsg::kind`.

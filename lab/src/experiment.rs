@@ -52,6 +52,9 @@ pub struct SuiteConfig {
     /// Folder with the Basel data (series.csv, flows_5min.csv).
     pub observations: Option<PathBuf>,
     pub stop: Stopping,
+    /// Offline suite: also run every searching method at the wall time the
+    /// `fortune` planner took on the same scenario (see [`equal_time_budget`]).
+    pub equal_time: bool,
     /// Output folder for results.csv, results.md and the figures.
     pub out: PathBuf,
     /// The command that ran the suite, quoted in the paper suite's
@@ -108,15 +111,56 @@ impl UserError for ExperimentError {
     }
 }
 
+#[derive(Clone)]
 struct Row {
     preset: Preset,
     seed: u64,
     method: Method,
+    budget: Budget,
     off_f2: f64,
     off_tcr: f64,
     violations: usize,
     calls: u64,
     runtime_s: f64,
+}
+
+impl Row {
+    fn clone_at_time(&self) -> Row {
+        Row {
+            budget: Budget::Time,
+            ..self.clone()
+        }
+    }
+}
+
+/// How the offline suite shares out search effort.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Budget {
+    /// The same decoder-call budget for every searching method.
+    Calls,
+    /// The wall time `fortune` took on the scenario at that budget.
+    Time,
+}
+
+impl Budget {
+    fn name(self) -> &'static str {
+        match self {
+            Budget::Calls => "equal calls",
+            Budget::Time => "equal time",
+        }
+    }
+}
+
+/// The call budget that gives a method the wall time `wall_s`, from its
+/// run of `calls` calls in `runtime_s`: its own calls per second on that
+/// scenario times `wall_s` (at least one call). The run stays
+/// deterministic, unlike a wall-clock stop, and each method is timed on
+/// the scenario it is compared on.
+pub fn equal_time_budget(calls: u64, runtime_s: f64, wall_s: f64) -> u64 {
+    if calls == 0 || !(runtime_s > 0.0) || !wall_s.is_finite() {
+        return calls.max(1);
+    }
+    ((calls as f64 * wall_s / runtime_s).round() as u64).max(1)
 }
 
 /// One suite run's offline plan: `method` on the problem it sees, its
@@ -184,6 +228,7 @@ pub fn run_offline(
         for seed in 0..a.seeds {
             let sc = generate(preset, seed, a.observations.as_deref())?;
             let problems = Problems::new(&sc, a.forecast)?;
+            let first = rows.len();
             for &method in &a.methods {
                 let (out, ev, violations) = plan_scored(pool, &sc, &problems, method, seed, stop);
                 done += 1;
@@ -197,6 +242,7 @@ pub fn run_offline(
                     preset,
                     seed,
                     method,
+                    budget: Budget::Calls,
                     off_f2: ev.off_f2,
                     off_tcr: ev.off_tcr.unwrap_or(f64::NAN),
                     violations,
@@ -204,59 +250,117 @@ pub fn run_offline(
                     runtime_s: out.runtime.as_secs_f64(),
                 });
             }
+            let wall = rows[first..]
+                .iter()
+                .find(|r| r.method == Method::Fortune)
+                .map(|r| r.runtime_s);
+            let Some(wall) = wall.filter(|_| a.equal_time) else {
+                continue;
+            };
+            let timed: Vec<Row> = rows[first..].iter().map(Row::clone_at_time).collect();
+            for mut r in timed {
+                if r.method.searches() && r.method != Method::Fortune {
+                    let budget = equal_time_budget(r.calls, r.runtime_s, wall);
+                    let stop_t = Stopping {
+                        max_calls: budget,
+                        ..stop.clone()
+                    };
+                    let (out, ev, violations) =
+                        plan_scored(pool, &sc, &problems, r.method, seed, &stop_t);
+                    progress(&format!(
+                        "{preset} seed {seed} {} at fortune's {wall:.2} s: {budget} calls, OffF2 {:.3} ({:.2} s)",
+                        r.method,
+                        ev.off_f2,
+                        out.runtime.as_secs_f64()
+                    ));
+                    r.off_f2 = ev.off_f2;
+                    r.off_tcr = ev.off_tcr.unwrap_or(f64::NAN);
+                    r.violations = violations;
+                    r.calls = out.decoder_calls;
+                    r.runtime_s = out.runtime.as_secs_f64();
+                }
+                rows.push(r);
+            }
         }
     }
-    let mut csv =
-        String::from("preset,seed,method,off_f2,off_tcr,violations,decoder_calls,runtime_s\n");
+    let mut csv = String::from(
+        "preset,seed,method,budget,off_f2,off_tcr,violations,decoder_calls,runtime_s\n",
+    );
     for r in &rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{:.6},{:.6},{},{},{:.4}",
-            r.preset, r.seed, r.method, r.off_f2, r.off_tcr, r.violations, r.calls, r.runtime_s
+            "{},{},{},{},{:.6},{:.6},{},{},{:.4}",
+            r.preset,
+            r.seed,
+            r.method,
+            r.budget.name(),
+            r.off_f2,
+            r.off_tcr,
+            r.violations,
+            r.calls,
+            r.runtime_s
         );
     }
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "# Offline comparison\n\nSeeds 0..{} per preset; every population method gets the same decoder-call budget \
-         ({} calls); all plans scored against the true windows. Mean ± std over seeds.\n",
+        "# Offline comparison\n\nSeeds 0..{} per preset; all plans scored against the true windows. \
+         Mean ± std over seeds.\n\n\
+         - **equal calls**: every searching method (the population methods and `fortune`) gets the same \
+         budget of {} decoder calls (a local-search move evaluated from a snapshot counts as one call, \
+         like a full decode).\n\
+         - **equal time** (if run): on each scenario every searching method gets the wall time \
+         `fortune` took there, as a call budget of its own calls per second on that scenario times that \
+         time (`equal_time_budget`), so the runs stay deterministic.\n",
         a.seeds, stop.max_calls
     );
     let _ = writeln!(
         md,
-        "| preset | method | OffF2 | OffTCR | violations | decoder calls | runtime s |"
+        "| preset | budget | method | OffF2 | OffTCR | violations | decoder calls | runtime s |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     let mut summary = Vec::new();
+    let budgets: &[Budget] = if a.equal_time {
+        &[Budget::Calls, Budget::Time]
+    } else {
+        &[Budget::Calls]
+    };
     for &preset in &presets {
-        for &method in &a.methods {
-            let sel: Vec<&Row> = rows
-                .iter()
-                .filter(|r| r.preset == preset && r.method == method)
-                .collect();
-            let f2: Vec<f64> = sel.iter().map(|r| r.off_f2).collect();
-            let tcr: Vec<f64> = sel.iter().map(|r| r.off_tcr).collect();
-            let rt: Vec<f64> = sel.iter().map(|r| r.runtime_s).collect();
-            let viol: usize = sel.iter().map(|r| r.violations).sum();
-            let calls = sel.iter().map(|r| r.calls).sum::<u64>() / sel.len().max(1) as u64;
-            let (f2m, f2s) = mean_std(&f2);
-            let (tm, ts) = mean_std(&tcr);
-            let (rm, _) = mean_std(&rt);
-            let _ = writeln!(
-                md,
-                "| {preset} | {method} | {f2m:.3} ± {f2s:.3} | {tm:.3} ± {ts:.3} | {viol} | {calls} | {rm:.2} |"
-            );
-            summary.push(OfflineSummary {
-                preset: preset.to_string(),
-                method: method.name(),
-                off_f2_mean: f2m,
-                off_f2_std: f2s,
-                off_tcr_mean: tm,
-                off_tcr_std: ts,
-                violations: viol,
-                decoder_calls: calls,
-                runtime_s_mean: rm,
-            });
+        for &budget in budgets {
+            for &method in &a.methods {
+                let sel: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| r.preset == preset && r.method == method && r.budget == budget)
+                    .collect();
+                if sel.is_empty() {
+                    continue;
+                }
+                let f2: Vec<f64> = sel.iter().map(|r| r.off_f2).collect();
+                let tcr: Vec<f64> = sel.iter().map(|r| r.off_tcr).collect();
+                let rt: Vec<f64> = sel.iter().map(|r| r.runtime_s).collect();
+                let viol: usize = sel.iter().map(|r| r.violations).sum();
+                let calls = sel.iter().map(|r| r.calls).sum::<u64>() / sel.len().max(1) as u64;
+                let (f2m, f2s) = mean_std(&f2);
+                let (tm, ts) = mean_std(&tcr);
+                let (rm, _) = mean_std(&rt);
+                let _ = writeln!(
+                    md,
+                    "| {preset} | {} | {method} | {f2m:.3} ± {f2s:.3} | {tm:.3} ± {ts:.3} | {viol} | {calls} | {rm:.2} |",
+                    budget.name()
+                );
+                summary.push(OfflineSummary {
+                    preset: preset.to_string(),
+                    budget: budget.name(),
+                    method: method.name(),
+                    off_f2_mean: f2m,
+                    off_f2_std: f2s,
+                    off_tcr_mean: tm,
+                    off_tcr_std: ts,
+                    violations: viol,
+                    decoder_calls: calls,
+                    runtime_s_mean: rm,
+                });
+            }
         }
     }
     let _ = writeln!(
@@ -311,6 +415,7 @@ struct PaperRow {
 /// The paper's name of an offline method (legend of Figs. 3–4).
 fn paper_offline_name(m: Method) -> &'static str {
     match m {
+        Method::Fortune => "FORTUNE planner",
         Method::Es2a => "ES²A",
         Method::Ssa => "Pre-CS²A",
         Method::Ga => "Pre-GA",

@@ -257,6 +257,8 @@ pub struct OfflineSuiteReport {
 #[derive(Clone, Debug, Serialize)]
 pub struct OfflineSummary {
     pub preset: String,
+    /// "equal calls" or "equal time".
+    pub budget: &'static str,
     pub method: &'static str,
     pub off_f2_mean: f64,
     pub off_f2_std: f64,

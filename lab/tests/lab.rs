@@ -44,6 +44,7 @@ fn config(out: PathBuf, methods: Vec<Method>) -> SuiteConfig {
         forecast: None,
         observations: None,
         stop: Stopping::with_limits(Some(400), None).expect("a budget"),
+        equal_time: false,
         out,
         command_line: "test".into(),
     }

@@ -40,9 +40,13 @@ pub struct ExperimentArgs {
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "es2a,ssa,ga,pso,disg,pureon"
+        default_value = "fortune,es2a,ssa,ga,pso,disg,pureon"
     )]
     methods: Vec<Method>,
+    /// Offline suite: also give every searching method the wall time `fortune` took on each
+    /// scenario (as a call budget from its own calls per second there) and report both tables.
+    #[arg(long)]
+    equal_time: bool,
     /// Online methods of the paper suite (missions on the ES²A plan), comma-separated.
     #[arg(
         long,
@@ -60,7 +64,7 @@ pub struct ExperimentArgs {
     #[arg(long)]
     observations: Option<PathBuf>,
     /// Uncertainty suite: the planner of every arm but PureOn.
-    #[arg(long, default_value = "es2a")]
+    #[arg(long, default_value = "fortune")]
     planner: Method,
     /// Uncertainty suite: window realisations of the sampled arms.
     #[arg(long, value_name = "K", default_value_t = fortune_lab::closed_loop::DEFAULT_SAMPLES)]
@@ -74,7 +78,7 @@ pub struct ExperimentArgs {
     /// Folder with transformer.onnx / lstm.onnx (default: the embedded models).
     #[arg(long)]
     models: Option<PathBuf>,
-    /// Decoder-call budget per population run (default 15050).
+    /// Decoder-call budget per searching run (population methods and fortune; default 15050).
     #[arg(long)]
     budget: Option<u64>,
     /// Worker threads (default: all cores). Results do not depend on it.
@@ -95,6 +99,7 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
         forecast: a.forecast,
         observations: a.observations,
         stop: stopping(a.budget, None)?,
+        equal_time: a.equal_time,
         out: a.out,
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
     };

@@ -71,7 +71,8 @@ enum Cmd {
     /// (listed); 2: bad input.
     #[command(after_help = UNITS)]
     Validate(EvalArgs),
-    /// Plan all UAVs offline with ES²A or a baseline (same decoder, same decoder-call budget).
+    /// Plan all UAVs offline with the fortune planner, ES²A or a baseline (same decoder, same
+    /// decoder-call budget).
     #[command(after_help = UNITS)]
     Plan(PlanArgs),
     /// Run an experiment suite: `offline` (every offline method on several presets and seeds)
@@ -113,8 +114,9 @@ enum Cmd {
 struct MissionArgs {
     #[arg(long)]
     scenario: PathBuf,
-    /// Offline method (Module B): es2a | ssa | ga | pso | disg | pureon.
-    #[arg(long, default_value = "es2a")]
+    /// Offline method (Module B): fortune (the product's planner) | es2a (the paper's) | ssa | ga
+    /// | pso | disg | pureon.
+    #[arg(long, default_value = "fortune")]
     offline: Method,
     /// Online method (Module C): greedy | dist | reward | random | none.
     #[arg(long, default_value = "greedy")]
@@ -223,9 +225,10 @@ struct EvalArgs {
 struct PlanArgs {
     #[arg(long)]
     scenario: PathBuf,
-    /// es2a | ssa | ga | pso (population search over task priorities) | disg (nearest UAV, time
-    /// order) | pureon (Type-I/II unknown until active, nearest UAV).
-    #[arg(long, default_value = "es2a")]
+    /// fortune (the product's planner: local search over the decoder's task order) | es2a (the
+    /// paper's) | ssa | ga | pso (population search over task priorities) | disg (nearest UAV,
+    /// time order) | pureon (Type-I/II unknown until active, nearest UAV).
+    #[arg(long, default_value = "fortune")]
     method: Method,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -648,7 +651,7 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
     );
     up::run(up::UpArgs {
         scenario: scenario_path,
-        offline: Method::Es2a,
+        offline: Method::DEFAULT,
         online: fortune_adjust::OnlineMethod::Greedy,
         forecast: None,
         models: None,

@@ -25,8 +25,8 @@ pub struct UpArgs {
     /// Scenario file (JSON).
     #[arg(long, value_name = "FILE")]
     pub scenario: PathBuf,
-    /// Offline method: es2a, ssa, ga, pso, disg, pureon.
-    #[arg(long, default_value = "es2a")]
+    /// Offline method: fortune, es2a, ssa, ga, pso, disg, pureon.
+    #[arg(long, default_value = "fortune")]
     pub offline: fortune_plan::Method,
     /// Online method: greedy, dist, reward, random, none.
     #[arg(long, default_value = "greedy")]

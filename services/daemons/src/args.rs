@@ -89,8 +89,8 @@ impl ForecastArgs {
 pub struct PlanArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Offline method: es2a, ssa, ga, pso, disg, pureon.
-    #[arg(long, default_value = "es2a")]
+    /// Offline method: fortune, es2a, ssa, ga, pso, disg, pureon.
+    #[arg(long, default_value = "fortune")]
     pub method: Method,
     /// Seed of the optimizer (same seed ⇒ same plan, on any thread count).
     #[arg(long, default_value_t = 1)]

@@ -39,6 +39,7 @@ pub enum RouteWireError {
 /// The wire code of an offline method.
 pub fn method_code(m: Method) -> u32 {
     match m {
+        Method::Fortune => method::FORTUNE,
         Method::Es2a => method::ES2A,
         Method::Ssa => method::SSA,
         Method::Ga => method::GA,

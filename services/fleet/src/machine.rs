@@ -444,10 +444,12 @@ impl<'a> Mission<'a> {
             None => &pb,
         };
         let (start, fixed) = replan::start(&pb, legs, &self.routes, &mut kept, n_planned)?;
+        let warm = replan::warm_priority(&pb.tasks, n_planned, &self.routes, &kept);
         let ctx = Context {
             start: Some(&start),
             realisations,
             fixed: &fixed,
+            warm: Some(&warm),
         };
         let out = fortune_plan::run_in(&pb, method, seed, stop, ctx, &mut |_| {});
         let mut routes = replan::merge(&pb, &self.routes, &kept, &out.decoded)?;

@@ -51,6 +51,38 @@ pub struct DecoderConfig {
     pub order: Order,
     pub rank: Rank,
     pub depart: Depart,
+    pub choice: Choice,
+}
+
+/// Which feasible UAV leads a task's group.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Choice {
+    /// The first in rank order (the paper's decoder).
+    First,
+    /// The one a per-task hint names: rank 0, 1, … up to
+    /// [`HINT_LEVELS`]` − 1` (the last feasible one if fewer), the others
+    /// following in rank order. The hints are the second half of a
+    /// priority vector of twice the task count (a shorter vector: all 0,
+    /// the paper's choice). Lets a search over orders also move a task to
+    /// another UAV than the cheapest at its turn, which no order can do.
+    Hinted,
+}
+
+/// Hint values of [`Choice::Hinted`]: a weight `w ∈ [0, 1]` names rank
+/// `⌊w · HINT_LEVELS⌋` (capped).
+pub const HINT_LEVELS: u8 = 3;
+
+/// The hint a weight names.
+pub fn hint_of(w: f64) -> u8 {
+    if w.is_nan() {
+        return 0;
+    }
+    ((w * f64::from(HINT_LEVELS)).floor().max(0.0) as u8).min(HINT_LEVELS - 1)
+}
+
+/// The weight in the middle of a hint's range.
+pub fn weight_of_hint(h: u8) -> f64 {
+    (f64::from(h.min(HINT_LEVELS - 1)) + 0.5) / f64::from(HINT_LEVELS)
 }
 
 impl DecoderConfig {
@@ -58,6 +90,12 @@ impl DecoderConfig {
         order: Order::Priority,
         rank: Rank::Cost,
         depart: Depart::Planned,
+        choice: Choice::First,
+    };
+    /// The `fortune` planner's: ES²A's with hinted choices.
+    pub const FORTUNE: Self = Self {
+        choice: Choice::Hinted,
+        ..Self::ES2A
     };
 }
 
@@ -172,12 +210,51 @@ pub struct Scratch {
     cands: Vec<Cand>,
     group: Vec<Cand>,
     by_id: Vec<usize>,
+    hints: Vec<u8>,
     /// The last decode's Type-II collections.
     pub collections: Vec<Collection>,
     /// The last decode's reward from tasks other than Type II.
     pub reward_not_ii: f64,
     /// The last decode's eco penalty.
     pub eco: f64,
+}
+
+/// The decoder's state before one position of a task order.
+#[derive(Clone, Debug, Default)]
+struct Snap {
+    st: Vec<UavState>,
+    reward: f64,
+    reward_not_ii: f64,
+    /// Collections decoded before this position.
+    n_collections: usize,
+}
+
+/// Snapshots of one decode of a task order every `every` positions, so that
+/// an order that agrees with it on a prefix is decoded from the last
+/// snapshot inside that prefix instead of from the first task (the local
+/// search's incremental evaluation: a move changes the order from some
+/// position on, and everything before it decodes the same).
+#[derive(Clone, Debug, Default)]
+pub struct Checkpoints {
+    every: usize,
+    /// `snaps[i]`: the state before position `i · every`.
+    snaps: Vec<Snap>,
+    collections: Vec<Collection>,
+    /// Per task: did the decode complete it?
+    pub assigned: Vec<bool>,
+    /// Fitness (`R_net`) of the decode.
+    pub fitness: f64,
+}
+
+impl Checkpoints {
+    /// The first position a decode resumed from these snapshots starts at,
+    /// for an order unchanged before `changed`.
+    pub fn resume_at(&self, changed: usize) -> usize {
+        if self.snaps.is_empty() {
+            return 0;
+        }
+        (changed / self.every).min(self.snaps.len() - 1) * self.every
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -229,20 +306,34 @@ impl<'a> Decoder<'a> {
         &self,
         priority: &[f64],
         scratch: &mut Scratch,
-        mut rec: Option<&mut Decoded>,
+        rec: Option<&mut Decoded>,
     ) -> f64 {
-        let pb = self.problem;
-        let sc = &pb.scenario;
-        let p = &sc.params;
-        let n_uav = pb.n_uav();
-        let n_task = pb.tasks.len();
-        let last_slot = p.slots - 1;
-        let g2 = p.gamma2_per_j();
-        let hover_j = pb.hover_slot_j;
+        let mut order = std::mem::take(&mut scratch.order);
+        self.order_into(priority, &mut order);
+        let mut hints = std::mem::take(&mut scratch.hints);
+        self.hints_into(priority, &mut hints);
+        let f = self.run_order(&order, &hints, None, scratch, rec, None);
+        scratch.order = order;
+        scratch.hints = hints;
+        f
+    }
 
-        let order = &mut scratch.order;
+    /// The per-task hints of `priority` under [`Choice::Hinted`] (empty:
+    /// every task's first choice).
+    pub fn hints_into(&self, priority: &[f64], hints: &mut Vec<u8>) {
+        hints.clear();
+        let n = self.problem.tasks.len();
+        if self.config.choice == Choice::Hinted && priority.len() >= 2 * n {
+            hints.extend(priority[n..2 * n].iter().map(|&w| hint_of(w)));
+        }
+    }
+
+    /// The order in which [`Decoder::decode`] considers the tasks for
+    /// `priority`.
+    pub fn order_into(&self, priority: &[f64], order: &mut Vec<usize>) {
+        let pb = self.problem;
         order.clear();
-        order.extend(0..n_task);
+        order.extend(0..pb.tasks.len());
         match self.config.order {
             Order::Priority => {
                 order.sort_by(|&a, &b| {
@@ -255,6 +346,59 @@ impl<'a> Decoder<'a> {
             }
             Order::Activation => order.sort_by_key(|&t| (pb.tasks[t].start, t)),
         }
+    }
+
+    /// Fitness of the task order `order` (a permutation of the tasks),
+    /// decoded in that order whatever the configured [`Order`].
+    /// `hints`: per task, as [`Decoder::hints_into`] gives them (read only
+    /// under [`Choice::Hinted`]; empty: all 0).
+    pub fn fitness_of_order(&self, order: &[usize], hints: &[u8], scratch: &mut Scratch) -> f64 {
+        self.run_order(order, hints, None, scratch, None, None)
+    }
+
+    /// Decode `order` and keep snapshots every `every` positions in `out`.
+    pub fn checkpoint(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        every: usize,
+        scratch: &mut Scratch,
+        out: &mut Checkpoints,
+    ) -> f64 {
+        out.every = every.max(1);
+        self.run_order(order, hints, None, scratch, None, Some(out))
+    }
+
+    /// Fitness of `order` with `hints`, which agree with the ones `base`
+    /// was taken of for every position before `changed`: decoded from the
+    /// last snapshot before it.
+    pub fn fitness_from(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        base: &Checkpoints,
+        changed: usize,
+        scratch: &mut Scratch,
+    ) -> f64 {
+        self.run_order(order, hints, Some((base, changed)), scratch, None, None)
+    }
+
+    fn run_order(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        resume: Option<(&Checkpoints, usize)>,
+        scratch: &mut Scratch,
+        mut rec: Option<&mut Decoded>,
+        mut ckpt: Option<&mut Checkpoints>,
+    ) -> f64 {
+        let pb = self.problem;
+        let sc = &pb.scenario;
+        let p = &sc.params;
+        let n_uav = pb.n_uav();
+        let last_slot = p.slots - 1;
+        let g2 = p.gamma2_per_j();
+        let hover_j = pb.hover_slot_j;
 
         let floor = self.start.map_or(p.t0, |s| s.floor.max(p.t0));
         let st = &mut scratch.st;
@@ -303,11 +447,38 @@ impl<'a> Decoder<'a> {
         let mut reward = 0.0;
         let mut reward_not_ii = 0.0;
         scratch.collections.clear();
+        let mut from = 0;
+        if let Some((base, changed)) = resume.filter(|(b, _)| !b.snaps.is_empty()) {
+            from = base.resume_at(changed);
+            let snap = &base.snaps[from / base.every];
+            st.clear();
+            st.extend_from_slice(&snap.st);
+            reward = snap.reward;
+            reward_not_ii = snap.reward_not_ii;
+            scratch
+                .collections
+                .extend_from_slice(&base.collections[..snap.n_collections]);
+        }
+        if let Some(c) = ckpt.as_deref_mut() {
+            c.snaps.clear();
+            c.assigned.clear();
+            c.assigned.resize(pb.tasks.len(), false);
+        }
 
         // Index loops: the per-UAV state, energies and tables are parallel
         // arrays indexed by the same UAV (and task) number.
         #[allow(clippy::needless_range_loop)]
-        for oi in 0..order.len() {
+        for oi in from..order.len() {
+            if let Some(c) = ckpt.as_deref_mut()
+                && oi % c.every == 0
+            {
+                c.snaps.push(Snap {
+                    st: st.clone(),
+                    reward,
+                    reward_not_ii,
+                    n_collections: scratch.collections.len(),
+                });
+            }
             let ti = order[oi];
             let task = &pb.tasks[ti];
             let Target::Poi(poi) = task.target else {
@@ -433,18 +604,30 @@ impl<'a> Decoder<'a> {
             if scratch.cands.is_empty() {
                 continue;
             }
-            scratch
-                .cands
-                .sort_by(|a, b| a.cost.total_cmp(&b.cost).then(a.uav.cmp(&b.uav)));
-            // Sequential selection: add UAVs in rank order until the group
-            // completes the task.
+            // Sequential selection: add UAVs in rank order (cost, then id)
+            // until the group completes the task.
             scratch.group.clear();
             let mut done = false;
-            for ci in 0..scratch.cands.len() {
+            let cands = &mut scratch.cands;
+            // A hinted lead: rank the first `lead + 1`, then move the
+            // lead's to the front (the others follow in rank order).
+            let lead = match self.config.choice {
+                Choice::First => 0,
+                Choice::Hinted => usize::from(hints.get(ti).copied().unwrap_or(0)),
+            }
+            .min(cands.len() - 1);
+            for ci in 0..=lead {
+                select_min(cands, ci);
+            }
+            cands[..=lead].rotate_right(1);
+            for ci in 0..cands.len() {
                 if scratch.group.len() as u32 >= pb.max_collectors {
                     break;
                 }
-                scratch.group.push(scratch.cands[ci]);
+                if ci > lead {
+                    select_min(cands, ci);
+                }
+                scratch.group.push(cands[ci]);
                 if simulate(&mut scratch.group, &mut scratch.by_id, s, e, need) {
                     done = true;
                     break;
@@ -455,6 +638,9 @@ impl<'a> Decoder<'a> {
             }
             if let Some(o) = rec.as_deref_mut() {
                 o.assigned[ti] = true;
+            }
+            if let Some(c) = ckpt.as_deref_mut() {
+                c.assigned[ti] = true;
             }
             let mut q_sum = 0.0;
             for c in scratch.group.iter().filter(|c| c.counted > 0) {
@@ -516,6 +702,10 @@ impl<'a> Decoder<'a> {
         }
         let fitness = reward - eco;
         scratch.eco = eco;
+        if let Some(c) = ckpt {
+            c.collections.clone_from(&scratch.collections);
+            c.fitness = fitness;
+        }
         if let Some(o) = rec {
             for (m, s) in st.iter().enumerate() {
                 o.energy_j[m] = s.energy;
@@ -532,6 +722,21 @@ impl<'a> Decoder<'a> {
         }
         fitness
     }
+}
+
+/// Put the least of `cands[ci..]` by (cost, UAV id) at `ci`. Ranks are
+/// found one at a time rather than by sorting every candidate: a group
+/// rarely needs more than the first two or three, and the sort made a
+/// decode grow as n log n in the fleet size.
+fn select_min(cands: &mut [Cand], ci: usize) {
+    let mut bi = ci;
+    for cj in ci + 1..cands.len() {
+        let (a, b) = (&cands[cj], &cands[bi]);
+        if a.cost.total_cmp(&b.cost).then(a.uav.cmp(&b.uav)).is_lt() {
+            bi = cj;
+        }
+    }
+    cands.swap(ci, bi);
 }
 
 /// Simulate the group collecting slot by slot (UAVs present counted in id

@@ -193,6 +193,12 @@ impl<'a> ExpectedFitness<'a> {
     /// Expected fitness of `priority` with caller-owned buffers.
     pub fn expected(&self, priority: &[f64], scratch: &mut Scratch, slots: &mut Vec<Slot>) -> f64 {
         self.decoder.decode_impl(priority, scratch, None);
+        self.score_last(scratch, slots)
+    }
+
+    /// Expected fitness of the decode `scratch` holds (the last one run
+    /// with it, whichever way it was run).
+    pub fn score_last(&self, scratch: &Scratch, slots: &mut Vec<Slot>) -> f64 {
         self.evaluations
             .fetch_add(self.realisations.len() as u64, Ordering::Relaxed);
         let credit = self

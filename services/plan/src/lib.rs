@@ -25,8 +25,11 @@ pub mod opt;
 pub mod problem;
 pub mod replan;
 pub mod route;
+pub mod search;
 
-use decoder::{Collection, Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch, Start};
+use decoder::{
+    Choice, Collection, Decoded, Decoder, DecoderConfig, Depart, Order, Rank, Scratch, Start,
+};
 pub use expected::{ExpectedFitness, Realisations};
 use fortune_model::plan::Plan;
 use fortune_model::{PoiId, Scenario, Task};
@@ -42,6 +45,8 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
+    /// The product's planner ([`search::Fortune`]).
+    Fortune,
     Es2a,
     Ssa,
     Ga,
@@ -51,7 +56,8 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
+        Method::Fortune,
         Method::Es2a,
         Method::Ssa,
         Method::Ga,
@@ -62,6 +68,7 @@ impl Method {
 
     pub fn name(self) -> &'static str {
         match self {
+            Method::Fortune => "fortune",
             Method::Es2a => "es2a",
             Method::Ssa => "ssa",
             Method::Ga => "ga",
@@ -71,9 +78,18 @@ impl Method {
         }
     }
 
+    /// The default offline method of every command and service.
+    pub const DEFAULT: Method = Method::Fortune;
+
     /// Population methods search priorities under the shared call budget.
     pub fn is_population(self) -> bool {
         matches!(self, Method::Es2a | Method::Ssa | Method::Ga | Method::Pso)
+    }
+
+    /// Methods that search (population methods and `fortune`) spend the
+    /// call budget; the others decode once.
+    pub fn searches(self) -> bool {
+        self.is_population() || self == Method::Fortune
     }
 
     /// The optimizer of a population method with its default parameters
@@ -93,7 +109,7 @@ impl Method {
             }
             Method::Ga => Some(Box::new(Ga::default())),
             Method::Pso => Some(Box::new(Pso::default())),
-            Method::Disg | Method::Pureon => None,
+            Method::Fortune | Method::Disg | Method::Pureon => None,
         }
     }
 
@@ -205,6 +221,9 @@ pub struct Context<'a> {
     pub realisations: Option<&'a Realisations>,
     /// Type-II collections a re-plan keeps, credited with the new ones.
     pub fixed: &'a [Collection],
+    /// A priority vector to start from (`fortune` only; e.g. a previous
+    /// plan's), if it has one weight per task.
+    pub warm: Option<&'a [f64]>,
 }
 
 /// The decoder configuration of a method.
@@ -214,12 +233,15 @@ pub fn decoder_config(method: Method) -> DecoderConfig {
             order: Order::Activation,
             rank: Rank::Distance,
             depart: Depart::Planned,
+            choice: Choice::First,
         },
         Method::Pureon => DecoderConfig {
             order: Order::Activation,
             rank: Rank::Distance,
             depart: Depart::OnActivation,
+            choice: Choice::First,
         },
+        Method::Fortune => DecoderConfig::FORTUNE,
         _ => DecoderConfig::ES2A,
     }
 }
@@ -263,13 +285,21 @@ pub fn run_in(
     let expected = ctx
         .realisations
         .map(|r| ExpectedFitness::new(decoder, r, ctx.fixed));
-    let searched = method
-        .optimizer(stop)
-        .filter(|_| !problem.tasks.is_empty())
-        .map(|opt| match &expected {
-            Some(f) => opt.run(f, stop, seed, on_generation),
-            None => opt.run(&DecoderFitness { decoder }, stop, seed, on_generation),
-        });
+    let searched = if method == Method::Fortune {
+        let obj = match &expected {
+            Some(f) => search::Objective::Expected(f),
+            None => search::Objective::Plain(decoder),
+        };
+        Some(search::Fortune::default().run(&obj, stop, seed, ctx.warm, on_generation))
+    } else {
+        method
+            .optimizer(stop)
+            .filter(|_| !problem.tasks.is_empty())
+            .map(|opt| match &expected {
+                Some(f) => opt.run(f, stop, seed, on_generation),
+                None => opt.run(&DecoderFitness { decoder }, stop, seed, on_generation),
+            })
+    };
     let (priority, calls, generations, trace) = match searched {
         Some(r) => (r.best, r.calls, r.generations, r.trace),
         // Fixed order: one decode (the task order does not depend on it).
@@ -332,7 +362,7 @@ mod tests {
                 Method::Ssa => Box::new(Ssa::default()),
                 Method::Ga => Box::new(Ga::default()),
                 Method::Pso => Box::new(Pso::default()),
-                Method::Disg | Method::Pureon => unreachable!("no optimizer"),
+                Method::Fortune | Method::Disg | Method::Pureon => unreachable!("no optimizer"),
             };
             let got = testkit::run(opt.as_ref(), &f, &stop, 3);
             let want = testkit::run(own.as_ref(), &f, &stop, 3);

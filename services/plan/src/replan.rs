@@ -147,6 +147,39 @@ pub fn tasks_for(
     (tasks, n_planned)
 }
 
+/// A warm start for a re-plan on `tasks` (the first `n_planned` of them the
+/// planned ones, as [`tasks_for`] returns them): the priority vector of the
+/// order in which the current routes would fly the planned tasks after
+/// what `kept` keeps (by first collecting slot, then UAV), the other tasks
+/// after them by window start. The decoder then starts from about the
+/// current plan instead of from nothing.
+pub fn warm_priority(tasks: &[Task], n_planned: usize, routes: &[Route], kept: &Kept) -> Vec<f64> {
+    let planned = &tasks[..n_planned.min(tasks.len())];
+    let mut flown: Vec<(u32, usize, usize)> = Vec::new();
+    for r in routes {
+        let Some(k) = kept.keep.get(r.uav).copied().flatten() else {
+            continue;
+        };
+        for v in &r.visits[k.min(r.visits.len())..] {
+            if let (TaskRef::Offline(_), Some(t)) = (v.task, covering(planned, v)) {
+                flown.push((v.first, r.uav, t));
+            }
+        }
+    }
+    flown.sort_unstable();
+    let mut seen = vec![false; tasks.len()];
+    let mut order = Vec::with_capacity(tasks.len());
+    for (_, _, t) in flown {
+        if !std::mem::replace(&mut seen[t], true) {
+            order.push(t);
+        }
+    }
+    let mut rest: Vec<usize> = (0..tasks.len()).filter(|&t| !seen[t]).collect();
+    rest.sort_by_key(|&t| (tasks[t].start.0, t));
+    order.extend(rest);
+    crate::search::priority_of(&order, &[])
+}
+
 /// The task a kept visit collects for: same target, window containing its
 /// first collecting slot.
 fn covering(tasks: &[Task], v: &RouteVisit) -> Option<usize> {

@@ -1,0 +1,236 @@
+//! The `fortune` planner's search (fortune_plan::search): incremental
+//! evaluation equals a full decode for every operator's moves, on the
+//! plain and the expected objective; its plans pass the validator; same
+//! seed ⇒ same plan on 1 and 2 threads; a budget stops it exactly.
+
+use fortune_model::evaluate::evaluate;
+use fortune_model::presets::{self, Preset};
+use fortune_model::validate::validate;
+use fortune_model::{PoiKind, Scenario};
+use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, HINT_LEVELS, Scratch};
+use fortune_plan::opt::Stopping;
+use fortune_plan::search::operator::{OperatorKind, View};
+use fortune_plan::search::{Objective, priority_of};
+use fortune_plan::{ExpectedFitness, Method, PoiWindows, Problem, Realisations};
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn scenario(preset: Preset, seed: u64) -> Scenario {
+    presets::generate(preset, seed, None).expect("preset generates")
+}
+
+fn preset_strategy() -> impl Strategy<Value = Preset> {
+    prop_oneof![Just(Preset::S1), Just(Preset::City), Just(Preset::Stress)]
+}
+
+/// Random window realisations of every Type-II PoI.
+fn realisations(sc: &Scenario, k: usize, rng: &mut ChaCha8Rng) -> Realisations {
+    let t = sc.params.slots;
+    let samples: Vec<Vec<PoiWindows>> = (0..k)
+        .map(|_| {
+            sc.pois
+                .iter()
+                .filter(|p| p.kind == PoiKind::TypeII)
+                .map(|p| {
+                    let s = rng.random_range(0..t);
+                    let e = (s + rng.random_range(0..30)).min(t - 1);
+                    (p.id, vec![[s, e]])
+                })
+                .collect()
+        })
+        .collect();
+    Realisations::new(sc, &samples)
+}
+
+fn shuffled(n: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let mut o: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        o.swap(i, rng.random_range(0..=i));
+    }
+    o
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    /// For every operator, the fitness of a move evaluated from the
+    /// current order's snapshots is the full decode's, to the bit, on the
+    /// plain and the expected objective; the snapshots' decode is the
+    /// decoder's on the order's priority vector (fitness and assignment).
+    #[test]
+    fn incremental_evaluation_equals_the_full_decode(
+        preset in preset_strategy(),
+        seed in 0u64..10_000,
+        every in 1usize..12,
+    ) {
+        let sc = scenario(preset, seed);
+        let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+        let n = pb.tasks.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let dec = Decoder::new(&pb, DecoderConfig::FORTUNE);
+        let real = realisations(&sc, 4, &mut rng);
+        let expected = ExpectedFitness::new(dec, &real, &[]);
+        let starts: Vec<u32> = pb.tasks.iter().map(|t| t.start.0).collect();
+        for obj in [Objective::Plain(dec), Objective::Expected(&expected)] {
+            let order = shuffled(n, &mut rng);
+            let hints: Vec<u8> = (0..n).map(|_| rng.random_range(0..HINT_LEVELS)).collect();
+            let mut ck = Checkpoints::default();
+            let base = obj.checkpoint(&order, &hints, every, &mut ck);
+            prop_assert_eq!(base.to_bits(), obj.full(&order, &hints).to_bits());
+            let decoded = dec.decode(&priority_of(&order, &hints), &mut Scratch::default());
+            prop_assert_eq!(&ck.assigned, &decoded.assigned);
+            if matches!(obj, Objective::Plain(_)) {
+                prop_assert_eq!(base.to_bits(), decoded.fitness.to_bits());
+            }
+            let mut pos = vec![0; n];
+            for (p, &t) in order.iter().enumerate() {
+                pos[t] = p;
+            }
+            let left_out: Vec<usize> = (0..n).filter(|&t| !ck.assigned[t]).collect();
+            let view = View {
+                order: &order,
+                pos: &pos,
+                assigned: &ck.assigned,
+                left_out: &left_out,
+                hints: &hints,
+                start: &starts,
+            };
+            for kind in OperatorKind::ALL {
+                for _ in 0..6 {
+                    let Some(e) = kind.operator().propose(&view, &mut rng) else {
+                        continue;
+                    };
+                    let (mut moved, mut moved_hints) = (order.clone(), hints.clone());
+                    e.apply(&mut moved, &mut moved_hints);
+                    let inc = obj.from(&moved, &moved_hints, &ck, e.first_changed());
+                    let full = obj.full(&moved, &moved_hints);
+                    prop_assert_eq!(inc.to_bits(), full.to_bits(), "{} {:?}", kind.name(), e);
+                }
+            }
+        }
+    }
+
+    /// `fortune`'s plans pass the validator and its fitness is the
+    /// evaluator's `R_net`, over random scenarios (batteries and take-off
+    /// slots varied) at a small budget.
+    #[test]
+    fn fortune_plans_are_valid_and_scored_exactly(
+        preset in preset_strategy(),
+        seed in 0u64..10_000,
+        battery_kj in 60.0f64..400.0,
+        t0 in 0u32..40,
+    ) {
+        let mut sc = scenario(preset, seed);
+        for u in &mut sc.uavs {
+            u.battery_j = battery_kj * 1000.0;
+        }
+        sc.params.t0 = sc.params.t0.max(t0);
+        sc.validate().expect("still a valid scenario");
+        let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+        let stop = Stopping::with_limits(Some(400), None).unwrap();
+        let out = fortune_plan::run(&pb, Method::Fortune, seed, &stop, &mut |_| {});
+        let v = validate(&sc, &out.plan);
+        prop_assert!(v.is_empty(), "{}", v[0]);
+        let ev = evaluate(&sc, &out.plan);
+        prop_assert!((ev.r_net - out.fitness).abs() < 1e-6, "{} vs {}", ev.r_net, out.fitness);
+        prop_assert!(out.decoder_calls <= 400);
+    }
+}
+
+#[test]
+fn same_seed_same_plan_on_one_and_two_threads() {
+    let sc = scenario(Preset::Stress, 3);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let stop = Stopping::with_limits(Some(2000), None).unwrap();
+    let run_with = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| fortune_plan::run(&pb, Method::Fortune, 42, &stop, &mut |_| {}))
+    };
+    let a = run_with(1);
+    let b = run_with(2);
+    assert_eq!(a.plan.to_json(), b.plan.to_json());
+    assert_eq!(a.trace, b.trace);
+    assert_eq!(a.priority, b.priority);
+    let c = fortune_plan::run(&pb, Method::Fortune, 43, &stop, &mut |_| {});
+    assert_ne!(a.trace, c.trace, "another seed searches differently");
+}
+
+#[test]
+fn a_budget_stops_fortune_exactly_and_generations_follow_it() {
+    let sc = scenario(Preset::S2, 3);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    for budget in [15_050, 1250, 1001, 50, 7, 1] {
+        let stop = Stopping::with_limits(Some(budget), None).unwrap();
+        let out = fortune_plan::run(&pb, Method::Fortune, 2, &stop, &mut |_| {});
+        assert_eq!(out.decoder_calls, budget, "--budget {budget}");
+        assert_eq!(u64::from(out.generations), budget.div_ceil(50) - 1);
+        assert_eq!(out.trace.last().map(|g| g.calls), Some(budget));
+        assert!(out.trace.windows(2).all(|w| w[0].best <= w[1].best));
+    }
+    // `--generations 10`: 11 generations' worth of 50 calls.
+    let stop = Stopping::with_limits(None, Some(10)).unwrap();
+    let out = fortune_plan::run(&pb, Method::Fortune, 2, &stop, &mut |_| {});
+    assert_eq!((out.decoder_calls, out.generations), (550, 10));
+}
+
+/// The search improves on its seeds (the orders by window start, window
+/// end and reward density, and random orders): it finds more than the best
+/// of them and more than a random search over priorities with the same
+/// calls.
+#[test]
+fn fortune_improves_on_its_seeds_and_on_random_search() {
+    let sc = scenario(Preset::Stress, 5);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let stop = Stopping::with_limits(Some(3000), None).unwrap();
+    let out = fortune_plan::run(&pb, Method::Fortune, 1, &stop, &mut |_| {});
+    let seeds = out.trace[0].best;
+    assert!(
+        out.fitness > seeds + 1.0,
+        "{} vs seeds {}",
+        out.fitness,
+        seeds
+    );
+    let dec = Decoder::new(&pb, DecoderConfig::ES2A);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut scratch = Scratch::default();
+    let random = (0..3000)
+        .map(|_| {
+            let p: Vec<f64> = (0..pb.tasks.len()).map(|_| rng.random()).collect();
+            dec.fitness(&p, &mut scratch)
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(out.fitness > random, "{} vs random {}", out.fitness, random);
+}
+
+/// Under hints of 0 the hinted decoder is the paper's; other hints give
+/// other plans, every one of them valid and scored exactly.
+#[test]
+fn hinted_decodes_are_the_papers_at_zero_and_valid_otherwise() {
+    let sc = scenario(Preset::Stress, 2);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let n = pb.tasks.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let paper = Decoder::new(&pb, DecoderConfig::ES2A);
+    let hinted = Decoder::new(&pb, DecoderConfig::FORTUNE);
+    let mut scratch = Scratch::default();
+    let mut differ = 0;
+    for _ in 0..20 {
+        let order = shuffled(n, &mut rng);
+        let zero = priority_of(&order, &vec![0; n]);
+        let a = paper.decode(&zero[..n], &mut scratch);
+        let b = hinted.decode(&zero, &mut scratch);
+        assert_eq!(a, b);
+        let hints: Vec<u8> = (0..n).map(|_| rng.random_range(0..HINT_LEVELS)).collect();
+        let d = hinted.decode(&priority_of(&order, &hints), &mut scratch);
+        differ += usize::from(d.visits != a.visits);
+        let plan = fortune_plan::route::build_plan(&pb, &d, "test", None);
+        let v = validate(&sc, &plan);
+        assert!(v.is_empty(), "{}", v[0]);
+        assert!((evaluate(&sc, &plan).r_net - d.fitness).abs() < 1e-6);
+    }
+    assert!(differ >= 15, "hints changed only {differ} of 20 plans");
+}
