@@ -1,14 +1,17 @@
 //! Planner benchmarks (issue: Module B targets on the 2-core CI machine):
 //! one decoder call on s1 and s3 (target ≥ 20 000 calls/s per core on s1),
-//! and a full default ES²A run (15 050 decoder calls) on s1 and s3 with 1 and
-//! 2 threads (target ≤ 1.5 s wall on s3 with 2 threads).
+//! one incremental `fortune` move evaluation (from the current order's
+//! decoder snapshots) on s1 and s3, and a full default run (15 050 decoder
+//! calls) of ES²A and of `fortune` on s1 and s3 with 1 and 2 threads
+//! (target ≤ 1.5 s wall on s3 with 2 threads).
 //!
 //! Run: `cargo bench -p fortune-benches --bench planner`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fortune_model::presets::{self, Preset};
-use fortune_plan::decoder::{Decoder, DecoderConfig, Scratch};
+use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, Scratch};
 use fortune_plan::opt::Stopping;
+use fortune_plan::search::Objective;
 use fortune_plan::{Method, Problem};
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
@@ -40,36 +43,75 @@ fn decoder_call(c: &mut Criterion) {
     g.finish();
 }
 
-fn es2a_run(c: &mut Criterion) {
-    let mut g = c.benchmark_group("es2a_default_run");
-    g.sample_size(10).measurement_time(Duration::from_secs(20));
+/// A relocation evaluated from snapshots, as the `fortune` search does it:
+/// random moves on a random order of the hinted decoder.
+fn incremental_move(c: &mut Criterion) {
+    let mut g = c.benchmark_group("fortune_move");
     for preset in [Preset::S1, Preset::S3] {
         let pb = problem(preset);
-        for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
-            g.bench_function(format!("{preset}/{threads}t"), |b| {
-                b.iter(|| {
-                    pool.install(|| {
-                        black_box(
-                            fortune_plan::run(
-                                &pb,
-                                Method::Es2a,
-                                1,
-                                &Stopping::default(),
-                                &mut |_| {},
-                            )
-                            .fitness,
-                        )
-                    })
-                })
-            });
+        let n = pb.tasks.len();
+        let obj = Objective::Plain(Decoder::new(&pb, DecoderConfig::FORTUNE));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut order: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            order.swap(i, rng.random_range(0..=i));
         }
+        let hints = vec![0u8; n];
+        let mut ck = Checkpoints::default();
+        obj.checkpoint(&order, &hints, 8, &mut ck);
+        let moves: Vec<(Vec<usize>, usize)> = (0..64)
+            .map(|_| {
+                let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
+                let mut o = order.clone();
+                let t = o.remove(from);
+                o.insert(to, t);
+                (o, from.min(to))
+            })
+            .collect();
+        let mut i = 0;
+        g.bench_function(preset.to_string(), |b| {
+            b.iter(|| {
+                i = (i + 1) % moves.len();
+                let (o, p) = &moves[i];
+                black_box(obj.from(black_box(o), &hints, &ck, *p))
+            })
+        });
     }
     g.finish();
 }
 
-criterion_group!(benches, decoder_call, es2a_run);
+fn default_run(c: &mut Criterion) {
+    for method in [Method::Es2a, Method::Fortune] {
+        let mut g = c.benchmark_group(format!("{method}_default_run"));
+        g.sample_size(10).measurement_time(Duration::from_secs(20));
+        for preset in [Preset::S1, Preset::S3] {
+            let pb = problem(preset);
+            for threads in [1usize, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("pool");
+                g.bench_function(format!("{preset}/{threads}t"), |b| {
+                    b.iter(|| {
+                        pool.install(|| {
+                            black_box(
+                                fortune_plan::run(
+                                    &pb,
+                                    method,
+                                    1,
+                                    &Stopping::default(),
+                                    &mut |_| {},
+                                )
+                                .fitness,
+                            )
+                        })
+                    })
+                });
+            }
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, decoder_call, incremental_move, default_run);
 criterion_main!(benches);

@@ -81,20 +81,89 @@ fn the_offline_suite_writes_one_row_per_run_reproducibly() {
             .collect();
         assert_eq!(
             rows[0].join(","),
-            "preset,seed,method,off_f2,off_tcr,violations,decoder_calls,runtime_s"
+            "preset,seed,method,budget,off_f2,off_tcr,violations,decoder_calls,runtime_s"
         );
-        let ids: Vec<String> = rows[1..].iter().map(|r| r[..3].join(",")).collect();
-        assert_eq!(ids, ["s1,0,disg", "s1,0,es2a", "s1,1,disg", "s1,1,es2a"]);
+        let ids: Vec<String> = rows[1..].iter().map(|r| r[..4].join(",")).collect();
+        assert_eq!(
+            ids,
+            [
+                "s1,0,disg,equal calls",
+                "s1,0,es2a,equal calls",
+                "s1,1,disg,equal calls",
+                "s1,1,es2a,equal calls"
+            ]
+        );
         for r in &rows[1..] {
-            assert_eq!(r[5], "0", "violations in {r:?}");
+            assert_eq!(r[6], "0", "violations in {r:?}");
         }
         // Scores without the runtime column.
-        csvs.push(rows.iter().map(|r| r[..7].join(",")).collect::<Vec<_>>());
+        csvs.push(rows.iter().map(|r| r[..8].join(",")).collect::<Vec<_>>());
         let md = std::fs::read_to_string(out.join("results.md")).expect("results.md");
-        assert!(md.contains("| s1 | es2a |"), "{md}");
+        assert!(md.contains("| s1 | equal calls | es2a |"), "{md}");
     }
     assert_eq!(csvs[0], csvs[1]);
     assert_eq!(lines.len(), 8);
+}
+
+/// `--equal-time`: every searching method runs again at the wall time
+/// `fortune` took on the same scenario, as a call budget from its own
+/// speed there; `fortune`'s and the fixed-order methods' rows repeat their
+/// equal-calls rows.
+#[test]
+fn the_equal_time_pass_gives_each_method_fortunes_wall_time() {
+    let dir = TempDir::new("equal-time");
+    let mut cfg = config(
+        dir.0.clone(),
+        vec![Method::Fortune, Method::Es2a, Method::Disg],
+    );
+    cfg.equal_time = true;
+    let mut lines = Vec::new();
+    let report = experiment::run_offline(&cfg, &pool(), &mut |l| lines.push(l.to_string()))
+        .expect("the suite runs");
+    assert_eq!(report.runs, 12);
+    assert_eq!(report.summary.len(), 6);
+    let csv = std::fs::read_to_string(dir.0.join("results.csv")).expect("results.csv");
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    for seed in ["0", "1"] {
+        let row = |m: &str, b: &str| {
+            rows.iter()
+                .find(|r| r[1] == seed && r[2] == m && r[3] == b)
+                .unwrap_or_else(|| panic!("no {m} {b} row for seed {seed}"))
+        };
+        let scores = |r: &Vec<String>| [&r[..3], &r[4..8]].concat();
+        for m in ["fortune", "disg"] {
+            assert_eq!(
+                scores(row(m, "equal calls")),
+                scores(row(m, "equal time")),
+                "{m}"
+            );
+        }
+        let runtime = |r: &Vec<String>| r[8].parse::<f64>().unwrap();
+        let calls = |r: &Vec<String>| r[7].parse::<u64>().unwrap();
+        let (es, f) = (row("es2a", "equal calls"), row("fortune", "equal calls"));
+        let want = experiment::equal_time_budget(calls(es), runtime(es), runtime(f));
+        // The csv rounds runtimes to 0.1 ms: allow the budget that rounding
+        // moves; ES²A spends whole generations of 50 calls within it.
+        let got = calls(row("es2a", "equal time"));
+        let slack = want / 50 + 1;
+        assert!(
+            got <= want + slack && want < got + 50 + slack,
+            "seed {seed}: es2a at fortune's time ran {got} calls, budget ≈ {want}"
+        );
+    }
+    assert_eq!(lines.len(), 8, "{lines:?}");
+}
+
+#[test]
+fn an_equal_time_budget_scales_a_methods_own_speed() {
+    assert_eq!(experiment::equal_time_budget(15_050, 2.0, 1.0), 7_525);
+    assert_eq!(experiment::equal_time_budget(15_050, 1.0, 1.5), 22_575);
+    assert_eq!(experiment::equal_time_budget(100, 1.0, 0.0), 1);
+    assert_eq!(experiment::equal_time_budget(100, 0.0, 1.0), 100);
 }
 
 #[test]

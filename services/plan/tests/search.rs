@@ -234,3 +234,52 @@ fn hinted_decodes_are_the_papers_at_zero_and_valid_otherwise() {
     }
     assert!(differ >= 15, "hints changed only {differ} of 20 plans");
 }
+
+/// A re-plan's warm start lists the planned tasks the current routes fly
+/// after what the re-plan keeps, by first collecting slot, then every
+/// other task by window start: a permutation the decoder reads back.
+#[test]
+fn the_warm_start_of_a_replan_is_the_current_routes_order() {
+    use fortune_plan::replan::{Kept, warm_priority};
+    use fortune_plan::route::{Route, TaskRef};
+    let sc = scenario(Preset::S2, 4);
+    let pb = Problem::for_replanning(&sc, sc.offline_tasks()).unwrap();
+    let stop = Stopping::with_limits(Some(300), None).unwrap();
+    let out = fortune_plan::run(&pb, Method::Ga, 1, &stop, &mut |_| {});
+    let routes = Route::from_decoded(&pb, &out.decoded);
+    let n = pb.tasks.len();
+    for b in [0, 40, 90] {
+        let kept = Kept::at(&routes, b);
+        let warm = warm_priority(&pb.tasks, n, &routes, &kept);
+        assert_eq!(warm.len(), n);
+        let mut order = Vec::new();
+        Decoder::new(&pb, DecoderConfig::ES2A).order_into(&warm, &mut order);
+        let mut sorted = order.clone();
+        sorted.sort();
+        assert_eq!(sorted, (0..n).collect::<Vec<_>>());
+        let mut ahead: Vec<(u32, usize, usize)> = Vec::new();
+        for r in &routes {
+            let Some(k) = kept.keep[r.uav] else { continue };
+            for v in &r.visits[k..] {
+                if let TaskRef::Offline(t) = v.task {
+                    ahead.push((v.first, r.uav, t));
+                }
+            }
+        }
+        ahead.sort_unstable();
+        let mut want: Vec<usize> = Vec::new();
+        for (_, _, t) in ahead {
+            if !want.contains(&t) {
+                want.push(t);
+            }
+        }
+        assert!(b > 0 || !want.is_empty(), "a take-off plan flies something");
+        assert_eq!(&order[..want.len()], &want[..], "boundary {b}");
+        let rest = &order[want.len()..];
+        assert!(
+            rest.windows(2)
+                .all(|w| (pb.tasks[w[0]].start, w[0]) < (pb.tasks[w[1]].start, w[1])),
+            "boundary {b}: the rest by window start"
+        );
+    }
+}
