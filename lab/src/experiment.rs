@@ -157,7 +157,7 @@ impl Budget {
 /// deterministic, unlike a wall-clock stop, and each method is timed on
 /// the scenario it is compared on.
 pub fn equal_time_budget(calls: u64, runtime_s: f64, wall_s: f64) -> u64 {
-    if calls == 0 || !(runtime_s > 0.0) || !wall_s.is_finite() {
+    if calls == 0 || runtime_s.is_nan() || runtime_s <= 0.0 || !wall_s.is_finite() {
         return calls.max(1);
     }
     ((calls as f64 * wall_s / runtime_s).round() as u64).max(1)
