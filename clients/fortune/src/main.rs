@@ -12,6 +12,7 @@ mod experiment;
 mod forecast;
 mod plot;
 mod up;
+mod vrp;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -107,6 +108,11 @@ enum Cmd {
     /// Module A: evaluate the forecasters on the Basel test split (`forecast eval`).
     #[command(after_help = UNITS)]
     Forecast(forecast::ForecastArgs),
+    /// Bridge to a VRP solver (tools/pyvrp): `reduce` a scenario to what a prize-collecting
+    /// VRP with time windows expresses, `export` that VRP, `import` a solver's routes as a
+    /// checked plan, `decode` a task order with the ES²A decoder.
+    #[command(after_help = UNITS)]
+    Vrp(vrp::VrpArgs),
 }
 
 #[derive(Args)]
@@ -324,6 +330,7 @@ fn main() -> ExitCode {
         Cmd::Mission(a) => cmd_mission(a),
         Cmd::Forecast(a) => forecast::run(a),
         Cmd::Plot(a) => plot::run(a),
+        Cmd::Vrp(a) => vrp::run(a),
     };
     match r {
         Ok(code) => code,
