@@ -192,23 +192,64 @@ def run_instance(fx, args, spec, d):
     # Decoder check: the best route set's tasks in collection-start order.
     src = max(solutions, key=lambda k: solutions[k][0])
     best_r, routes = solutions[src]
-    starts = vrp_instance.start_slots(inst, routes)
-    order = [inst["clients"][c]["task"] for c in sorted(starts, key=lambda c: (starts[c], c))]
-    op = os.path.join(d, f"{name}.order.json")
-    with open(op, "w") as f:
-        json.dump({"tasks": order}, f)
-    dec = fx.json("vrp", "decode", "--scenario", sc, "--order", op, "--json")
-    res["decoder_check"] = {
-        "source": src,
-        "optimum_r_net": best_r,
-        "decoded_r_net": dec["r_net"],
-        "ratio": dec["r_net"] / best_r if best_r > 0 else 1.0,
-        "listed": dec["listed"],
-        "listed_completed": dec["listed_completed"],
-        "violations": dec["violations"],
-    }
-    log(f"decoder check: {dec['r_net']:.2f} of {best_r:.2f} ({src})")
+    res["decoder_check"] = decoder_check(fx, d, name, inst, sc, routes, best_r, src)
+    dec = res["decoder_check"]
+    log(f"decoder check: {dec['decoded_r_net']:.2f} of {best_r:.2f} ({src})")
     return res
+
+
+def decoder_check(fx, d, name, inst, sc, routes, best_r, src):
+    """Decode the best known plan's task order: by collection start (the
+    issue's check), and route by route (each UAV's tasks in its order, the
+    UAVs one after another); the better of the two is the headline."""
+    starts = vrp_instance.start_slots(inst, routes)
+    uav = {c: inst["vehicles"][v]["uav"] for v, cs in routes for c in cs}
+    orders = {
+        "by_start": sorted(starts, key=lambda c: (starts[c], c)),
+        "by_route": [c for _, cs in routes for c in cs],
+    }
+    out = {"source": src, "optimum_r_net": best_r}
+    for label, served in orders.items():
+        op = os.path.join(d, f"{name}.order-{label}.json")
+        with open(op, "w") as f:
+            json.dump(
+                {"tasks": [inst["clients"][c]["task"] for c in served], "uavs": [uav[c] for c in served]},
+                f,
+            )
+        dec = fx.json("vrp", "decode", "--scenario", sc, "--order", op, "--json")
+        out[label] = {
+            "decoded_r_net": dec["r_net"],
+            "ratio": dec["r_net"] / best_r if best_r > 0 else 1.0,
+            "listed": dec["listed"],
+            "listed_completed": dec["listed_completed"],
+            # UAVs that share depots are interchangeable: a low count need
+            # not mean a different plan.
+            "same_uav": dec.get("same_uav"),
+            "violations": dec["violations"],
+        }
+    out.update(out["by_start"])
+    out["best_of_both"] = max(out["by_start"]["decoded_r_net"], out["by_route"]["decoded_r_net"])
+    return out
+
+
+def recheck_decoder(fx, raw, work):
+    """Re-run the decoder check of a finished run from its work folder."""
+    with open(raw) as f:
+        data = json.load(f)
+    for res in data["instances"]:
+        name = res["name"]
+        src = res["decoder_check"]["source"]
+        ip = os.path.join(work, f"{name}.instance.json")
+        inst = vrp_instance.load(ip)
+        with open(os.path.join(work, f"{name}.{src}.solution.json")) as f:
+            routes = [(r["vehicle"], r["clients"]) for r in json.load(f)["routes"]]
+        sc = os.path.join(work, f"{name}.scenario.json")
+        res["decoder_check"] = decoder_check(
+            fx, work, name, inst, sc, routes, res["decoder_check"]["optimum_r_net"], src
+        )
+    with open(raw, "w") as f:
+        json.dump(data, f, indent=1)
+        f.write("\n")
 
 
 def ratio(x, ref):
@@ -222,10 +263,14 @@ def summarise(results, methods):
             ratio(statistics.mean(r["r_net"] for r in res["methods"][meth]), res["best_known"])
             for res in results
         ]
+        # PyVRP given a few milliseconds may find no feasible solution at all:
+        # such instances are left out of the equal-time ratio and counted.
         r_eq = [
             ratio(res["methods"][meth][0]["r_net"], res["pyvrp_equal_time"][meth]["r_net"])
             for res in results
-        ]
+            if res["pyvrp_equal_time"][meth]["feasible"]
+        ] or [float("nan")]
+        no_pyvrp = sum(1 for res in results if not res["pyvrp_equal_time"][meth]["feasible"])
         t = [res["methods"][meth][0]["runtime_s"] for res in results]
         rows.append(
             {
@@ -234,6 +279,7 @@ def summarise(results, methods):
                 "vs_best_worst": min(r_def),
                 "vs_pyvrp_equal_time_mean": statistics.mean(r_eq),
                 "vs_pyvrp_equal_time_worst": min(r_eq),
+                "pyvrp_infeasible_at_equal_time": no_pyvrp,
                 "mean_runtime_s": statistics.mean(t),
             }
         )
@@ -283,30 +329,48 @@ def write_readme(path, meta, results, methods):
             continue
         L.append(f"\n## {label} ({len(sub)} instances)\n")
         L.append(
-            "| method | default budget: mean | worst | equal wall time vs PyVRP: mean | worst | mean runtime s |"
+            "| method | default budget: mean | worst | equal wall time vs PyVRP: mean | worst | PyVRP infeasible | mean runtime s |"
         )
-        L.append("|---|---|---|---|---|---|")
+        L.append("|---|---|---|---|---|---|---|")
         for r in summarise(sub, methods):
             if "vs_pyvrp_equal_time_mean" in r:
                 L.append(
                     f"| {r['method']} | {100*r['vs_best_mean']:.1f} % | {100*r['vs_best_worst']:.1f} % | "
                     f"{100*r['vs_pyvrp_equal_time_mean']:.1f} % | {100*r['vs_pyvrp_equal_time_worst']:.1f} % | "
-                    f"{r['mean_runtime_s']:.3f} |"
+                    f"{r['pyvrp_infeasible_at_equal_time']} | {r['mean_runtime_s']:.3f} |"
                 )
             else:
                 L.append(
-                    f"| {r['method']} | {100*r['vs_best_mean']:.1f} % | {100*r['vs_best_worst']:.1f} % | | | |"
+                    f"| {r['method']} | {100*r['vs_best_mean']:.1f} % | {100*r['vs_best_worst']:.1f} % | | | | |"
                 )
     dc = [r["decoder_check"] for r in results]
-    exact = sum(1 for c in dc if c["decoded_r_net"] >= c["optimum_r_net"] - 1e-6)
+    reached = sum(
+        1
+        for r in results
+        if max(x["r_net"] for runs in r["methods"].values() for x in runs) >= r["best_known"] - 1e-6
+    )
     L.append("\n## Decoder check: does the ES²A decoder reach the best known plan?\n")
     L.append(
-        "The best known route set's tasks, ordered by the slot their collection starts, fed to "
-        "the ES²A decoder as a priority vector (`fortune vrp decode`; unlisted tasks after them "
-        f"by index). It decodes to the best known R_net on {exact} of {len(dc)} instances; "
-        f"mean {100*statistics.mean(c['ratio'] for c in dc):.1f} %, worst "
-        f"{100*min(c['ratio'] for c in dc):.1f} % of it; of the listed tasks the decoded plan "
-        f"completes {sum(c['listed_completed'] for c in dc)} of {sum(c['listed'] for c in dc)}.\n"
+        "The best known route set's tasks fed to the ES²A decoder as a priority vector (`fortune "
+        "vrp decode`; unlisted tasks after them by index), in two orders: by the slot their "
+        "collection starts (the issue's check) and route by route (each UAV's tasks in its order, "
+        "one UAV after the other).\n"
+    )
+    L.append("| order | decodes to the best known | mean | worst | listed tasks completed |")
+    L.append("|---|---|---|---|---|")
+    for label in ("by_start", "by_route"):
+        xs = [c[label] for c in dc if label in c]
+        if not xs:
+            continue
+        exact = sum(1 for c, x in zip(dc, xs) if x["decoded_r_net"] >= c["optimum_r_net"] - 1e-6)
+        L.append(
+            f"| {label.replace('_', ' ')} | {exact} of {len(xs)} | {100*statistics.mean(x['ratio'] for x in xs):.1f} % | "
+            f"{100*min(x['ratio'] for x in xs):.1f} % | {sum(x['listed_completed'] for x in xs)} of "
+            f"{sum(x['listed'] for x in xs)} |"
+        )
+    L.append(
+        f"\nFor comparison, some method's plan (some seed) reaches the best known R_net on {reached} "
+        f"of {len(results)} instances: other priority vectors do decode to it there.\n"
     )
     L.append("\n## Per instance\n")
     head = "| instance | clients (unservable) | binds | best known | MIP | PyVRP 1 s | PyVRP long | decoder |"
@@ -353,9 +417,12 @@ def main():
     ap.add_argument("--only", help="comma-separated instance names (preset-nN-mM-sS)")
     ap.add_argument("--out", default=os.path.join(ROOT, "results", "pyvrp"))
     ap.add_argument("--work", help="folder for scenarios, instances and plans (default: a temp dir)")
+    ap.add_argument("--recheck-decoder", metavar="WORK", help="re-run the decoder check of OUT/results.json from its work folder")
     ap.add_argument("--report", action="store_true", help="only rewrite README.md and the summary from OUT/results.json")
     args = ap.parse_args()
-    if args.report:
+    if args.recheck_decoder:
+        recheck_decoder(Fortune(args.fortune), os.path.join(args.out, "results.json"), args.recheck_decoder)
+    if args.report or args.recheck_decoder:
         report(os.path.join(args.out, "results.json"), args.out)
         return
     args.methods = [m for m in args.methods.split(",") if m]

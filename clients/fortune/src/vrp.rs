@@ -745,6 +745,10 @@ fn cmd_import(
 #[serde(deny_unknown_fields)]
 struct Order {
     tasks: Vec<usize>,
+    /// The UAV the known plan gives each listed task (optional): the report
+    /// then says how many the decoder gives the same UAV.
+    #[serde(default)]
+    uavs: Option<Vec<usize>>,
 }
 
 #[derive(Serialize)]
@@ -755,6 +759,9 @@ struct DecodeReport {
     /// Listed tasks the decoded plan completes.
     listed_completed: usize,
     listed: usize,
+    /// Listed tasks the decoder gives the UAV the order names.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    same_uav: Option<usize>,
     violations: usize,
 }
 
@@ -776,6 +783,16 @@ fn cmd_decode(scenario: &Path, order: &Path, out: Option<&Path>, json: bool) -> 
         }
         priority[t] = (2 * n - r) as f64;
     }
+    if let Some(u) = &ord.uavs {
+        if u.len() != ord.tasks.len() {
+            return Err(bad(format!(
+                "{}: {} uavs for {} tasks",
+                order.display(),
+                u.len(),
+                ord.tasks.len()
+            )));
+        }
+    }
     let pb = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let dec = Decoder::new(&pb, DecoderConfig::ES2A);
     let d = dec.decode(&priority, &mut Scratch::default());
@@ -785,7 +802,21 @@ fn cmd_decode(scenario: &Path, order: &Path, out: Option<&Path>, json: bool) -> 
     if let Some(path) = out {
         write_text(path, &plan.to_json(), "plan")?;
     }
+    let mut uav_of = vec![None; n];
+    for (m, visits) in d.visits.iter().enumerate() {
+        for v in visits {
+            uav_of[v.task] = Some(m);
+        }
+    }
+    let same_uav = ord.uavs.as_ref().map(|u| {
+        ord.tasks
+            .iter()
+            .zip(u)
+            .filter(|&(&t, &m)| uav_of[t] == Some(m))
+            .count()
+    });
     let report = DecodeReport {
+        same_uav,
         fitness: d.fitness,
         r_net: ev.r_net,
         completed: d.assigned.iter().filter(|&&a| a).count(),
