@@ -187,6 +187,8 @@ def run_instance(fx, args, spec, d):
     cands += [r["r_net"] for runs in res["methods"].values() for r in runs]
     res["best_known"] = max(cands)
     res["best_known_proven"] = bool(res["mip"] and res["mip"]["optimal"])
+    # Left out for lack of UAVs or because windows conflict: the two are not
+    # told apart here.
     res["capacity_binds"] = res["best_known"] < res["servable_reward"] - 1e-9
 
     # Decoder check: the best route set's tasks in collection-start order.
@@ -298,8 +300,10 @@ def summarise(results, methods):
 def subsets(results):
     return {
         "all": results,
-        "capacity binds": [r for r in results if r["capacity_binds"]],
-        "capacity does not bind": [r for r in results if not r["capacity_binds"]],
+        "the best known plan leaves tasks out (capacity or window conflicts)": [
+            r for r in results if r["capacity_binds"]
+        ],
+        "the best known plan serves every task": [r for r in results if not r["capacity_binds"]],
     }
 
 
@@ -399,7 +403,8 @@ def write_readme(path, meta, results, methods):
         L.append("| " + " | ".join(cells) + " |")
     L.append(
         "\nMethod cells: R_net (seed 0 search time; PyVRP's R_net at that time limit). "
-        "`binds`: the best known plan leaves servable reward uncollected.\n"
+        "`binds`: the best known plan leaves tasks out (too few UAVs, or windows that no set "
+        "of routes can all meet).\n"
     )
     with open(path, "w") as f:
         f.write("\n".join(L) + "\n")

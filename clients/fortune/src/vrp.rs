@@ -783,15 +783,13 @@ fn cmd_decode(scenario: &Path, order: &Path, out: Option<&Path>, json: bool) -> 
         }
         priority[t] = (2 * n - r) as f64;
     }
-    if let Some(u) = &ord.uavs {
-        if u.len() != ord.tasks.len() {
-            return Err(bad(format!(
-                "{}: {} uavs for {} tasks",
-                order.display(),
-                u.len(),
-                ord.tasks.len()
-            )));
-        }
+    if let Some(u) = ord.uavs.as_ref().filter(|u| u.len() != ord.tasks.len()) {
+        return Err(bad(format!(
+            "{}: {} uavs for {} tasks",
+            order.display(),
+            u.len(),
+            ord.tasks.len()
+        )));
     }
     let pb = Problem::new(&sc, tasks).map_err(|e| bad(e.to_string()))?;
     let dec = Decoder::new(&pb, DecoderConfig::ES2A);

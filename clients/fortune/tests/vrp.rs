@@ -93,13 +93,13 @@ fn u(v: &Value) -> u64 {
     v.as_u64().unwrap()
 }
 
+/// A vehicle and the clients it visits, in order.
+type Route = (usize, Vec<usize>);
+
 /// Greedy routes on the instance's own terms: each vehicle in turn takes
 /// the earliest-starting client it can still serve after its last one and
 /// land in time. Returns the routes and each served client's start, ticks.
-fn greedy_routes(
-    inst: &Value,
-    per_vehicle: usize,
-) -> (Vec<(usize, Vec<usize>)>, Vec<(usize, u64)>) {
+fn greedy_routes(inst: &Value, per_vehicle: usize) -> (Vec<Route>, Vec<(usize, u64)>) {
     let nd = inst["depots"].as_array().unwrap().len();
     let clients = inst["clients"].as_array().unwrap();
     let dur = |a: usize, b: usize| u(&inst["duration"][a][b]);
@@ -140,7 +140,7 @@ fn greedy_routes(
     (routes, starts)
 }
 
-fn solution(routes: &[(usize, Vec<usize>)]) -> Value {
+fn solution(routes: &[Route]) -> Value {
     json!({ "routes": routes.iter().map(|(v, cs)| json!({"vehicle": v, "clients": cs})).collect::<Vec<_>>() })
 }
 
@@ -374,6 +374,45 @@ fn decode_runs_the_es2a_decoder_on_a_task_order() {
     assert_eq!(rep["violations"], 0);
     assert_eq!(rep["listed"], order.len());
     assert!(rep["r_net"].as_f64().unwrap() > 0.0);
+    assert!(rep.get("same_uav").is_none(), "{rep}");
+    // With the known plan's UAVs the report counts the agreeing ones.
+    let uavs = vec![0; order.len()];
+    std::fs::write(
+        d.arg("order.json"),
+        json!({ "tasks": order, "uavs": uavs }).to_string(),
+    )
+    .unwrap();
+    let rep: Value = serde_json::from_str(
+        &ok(&[
+            "vrp",
+            "decode",
+            "--scenario",
+            &d.arg("sc.json"),
+            "--order",
+            &d.arg("order.json"),
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    assert!(
+        rep["same_uav"].as_u64().unwrap() <= order.len() as u64,
+        "{rep}"
+    );
+    std::fs::write(
+        d.arg("order.json"),
+        json!({ "tasks": order, "uavs": [0] }).to_string(),
+    )
+    .unwrap();
+    let r = fortune(&[
+        "vrp",
+        "decode",
+        "--scenario",
+        &d.arg("sc.json"),
+        "--order",
+        &d.arg("order.json"),
+    ]);
+    assert_eq!(r.code, 2, "{r:?}");
     std::fs::write(d.arg("order.json"), json!({ "tasks": [0, 0] }).to_string()).unwrap();
     let r = fortune(&[
         "vrp",
