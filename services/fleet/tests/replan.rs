@@ -27,6 +27,7 @@ type Adopted = (u32, Vec<Vec<Segment>>, BTreeSet<(usize, AlertId)>);
 /// the mission it is adopted into.
 struct Checked<'a> {
     base: &'a Problem,
+    method: Method,
     every: u32,
     shift: i64,
     adopted: usize,
@@ -79,7 +80,7 @@ impl Replanner for Checked<'_> {
             self.base,
             shifted(sc, self.shift),
             None,
-            Method::Ga,
+            self.method,
             b as u64,
             &stop,
         )?;
@@ -117,9 +118,9 @@ impl Checked<'_> {
     }
 }
 
-fn config(seed: u64) -> MissionConfig {
+fn config(seed: u64, offline: Method) -> MissionConfig {
     MissionConfig {
-        offline: Method::Ga,
+        offline,
         online: OnlineMethod::Greedy,
         seed,
         stop: Stopping::with_limits(Some(400), None).unwrap(),
@@ -129,17 +130,21 @@ fn config(seed: u64) -> MissionConfig {
 
 #[test]
 fn replanned_missions_keep_the_past_and_commitments_and_stay_valid() {
-    for (preset, seed, shift) in [
-        (Preset::S1, 1, 6),
-        (Preset::City, 2, -8),
-        (Preset::S1, 3, 0),
+    // The GA and the `fortune` planner (whose plans use hinted UAV
+    // choices and whose re-plans start from the current routes' order).
+    for (preset, seed, shift, method) in [
+        (Preset::S1, 1, 6, Method::Ga),
+        (Preset::City, 2, -8, Method::Ga),
+        (Preset::S1, 3, 0, Method::Ga),
+        (Preset::City, 4, 7, Method::Fortune),
     ] {
         let sc = generate(preset, seed, None).unwrap();
         let base = Problem::for_replanning(&sc, shifted(&sc, -shift)).unwrap();
-        let cfg = config(seed);
+        let cfg = config(seed, method);
         let off = fortune_plan::run(&base, cfg.offline, seed, &cfg.stop, &mut |_| {});
         let mut rp = Checked {
             base: &base,
+            method,
             every: 5,
             shift,
             adopted: 0,
@@ -164,7 +169,7 @@ fn replanned_missions_keep_the_past_and_commitments_and_stay_valid() {
 fn an_adoption_that_rewrites_the_past_or_misses_its_boundary_is_refused() {
     let sc = generate(Preset::S1, 4, None).unwrap();
     let base = Problem::for_replanning(&sc, sc.offline_tasks()).unwrap();
-    let cfg = config(4);
+    let cfg = config(4, Method::Ga);
     let off = fortune_plan::run(&base, cfg.offline, 4, &cfg.stop, &mut |_| {});
     let rev = PlanRevision::from_outcome(&base, &off, 1);
     let labels = fortune_fleet::mission::RecordLabels {
