@@ -563,8 +563,12 @@ impl<'a> Decoder<'a> {
                 if spare < hover_j {
                     continue;
                 }
-                let n_energy = (spare / hover_j).floor() as u32;
-                let n_need = (need / u.data_rate_mbit).ceil() as u32;
+                // Integer casts instead of `floor`/`ceil`, which compile to
+                // library calls on the baseline x86-64 target (5 % of a
+                // decode); both quotients are positive here (spare ≥ one
+                // hover slot, need > 0), where the casts round the same way.
+                let n_energy = (spare / hover_j) as u32;
+                let n_need = ceil_u32(need / u.data_rate_mbit);
                 let n_max = n_time.min(n_energy).min(n_need.max(1));
                 let cost = match self.config.rank {
                     Rank::Cost => {
@@ -724,6 +728,16 @@ impl<'a> Decoder<'a> {
     }
 }
 
+/// `x.ceil() as u32` for `x > 0` (saturating like the cast).
+fn ceil_u32(x: f64) -> u32 {
+    let t = x as u32;
+    if f64::from(t) < x {
+        t.saturating_add(1)
+    } else {
+        t
+    }
+}
+
 /// Put the least of `cands[ci..]` by (cost, UAV id) at `ci`. Ranks are
 /// found one at a time rather than by sorting every candidate: a group
 /// rarely needs more than the first two or three, and the sort made a
@@ -768,4 +782,28 @@ fn simulate(group: &mut [Cand], by_id: &mut Vec<usize>, s: u32, e: u32, need: f6
         }
     }
     have >= need
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The casts round positive quotients as `floor`/`ceil` do, up to
+        /// and past `u32::MAX` (where both saturate).
+        #[test]
+        fn casts_round_like_floor_and_ceil(x in 1e-9f64..1e11) {
+            prop_assert_eq!(ceil_u32(x), x.ceil() as u32);
+            prop_assert_eq!(x as u32, x.floor() as u32);
+        }
+    }
+
+    #[test]
+    fn casts_round_whole_numbers_and_infinity_like_floor_and_ceil() {
+        for x in [1.0, 2.0, 3.0, 4294967295.0, 4294967296.0, f64::INFINITY] {
+            assert_eq!(ceil_u32(x), x.ceil() as u32, "{x}");
+            assert_eq!(x as u32, x.floor() as u32, "{x}");
+        }
+    }
 }
