@@ -299,6 +299,240 @@ impl VisibilityGraph {
     }
 }
 
+/// Two paths whose lengths differ by no more than this tie: which of them
+/// A* returns rests on round-off, so [`VisibilityGraph::path_via`] leaves
+/// such cases to A*. Far above the round-off of a sum of a few dozen legs of
+/// some kilometres (~1e-10 m), far below any length that matters.
+const TIE_M: f64 = 1e-6;
+
+/// Which end of every path a [`PathTree`] holds fixed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TreeEnd {
+    /// The root is where the paths start.
+    Start,
+    /// The root is where the paths end.
+    End,
+}
+
+/// Shortest paths between one fixed point (a stop) and every corner of a
+/// [`VisibilityGraph`], so that a path between the root and a new point
+/// needs only the new point's visibility to a few corners instead of an A*
+/// search (Type-III alerts: legs from and to the stops of the plan).
+#[derive(Clone, Debug)]
+pub struct PathTree {
+    root: Point2<f64>,
+    end: TreeEnd,
+    /// Shortest distance between the root and each corner, summed from the
+    /// root outwards; `f64::INFINITY` where no path exists.
+    dist: Vec<f64>,
+    /// The next corner towards the root, `usize::MAX` for the root itself.
+    link: Vec<usize>,
+    /// The tree's path between the root and this corner is shorter than
+    /// every other one by more than [`TIE_M`].
+    unique: Vec<bool>,
+}
+
+impl PathTree {
+    pub fn root(&self) -> Point2<f64> {
+        self.root
+    }
+
+    pub fn end(&self) -> TreeEnd {
+        self.end
+    }
+}
+
+/// What a [`PathTree`] knows about one path.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TreePath {
+    /// Exactly what [`VisibilityGraph::shortest_path`] returns.
+    Found(Option<Path2>),
+    /// Two paths tie within [`TIE_M`]: ask [`VisibilityGraph::shortest_path`].
+    Tie,
+}
+
+impl VisibilityGraph {
+    /// Is the corner `c` visible from the root, tested in the direction A*
+    /// tests it (from the path's start to its end)?
+    fn sees(&self, root: Point2<f64>, end: TreeEnd, c: Point2<f64>) -> bool {
+        match end {
+            TreeEnd::Start => self.is_free(root, c),
+            TreeEnd::End => self.is_free(c, root),
+        }
+    }
+
+    /// The shortest-path tree between `root` and every corner (Dijkstra),
+    /// with the corners whose path is unique beyond round-off marked.
+    pub fn tree(&self, root: Point2<f64>, end: TreeEnd) -> PathTree {
+        let n = self.nodes.len();
+        // The same expressions A* evaluates, so that equal paths give
+        // bit-equal sums.
+        let direct: Vec<f64> = self
+            .nodes
+            .iter()
+            .map(|&c| {
+                if !self.sees(root, end, c) {
+                    f64::INFINITY
+                } else {
+                    match end {
+                        TreeEnd::Start => (c - root).norm(),
+                        TreeEnd::End => (root - c).norm(),
+                    }
+                }
+            })
+            .collect();
+        let mut dist = direct.clone();
+        let mut link = vec![usize::MAX; n];
+        let mut done = vec![false; n];
+        let mut order = Vec::with_capacity(n);
+        loop {
+            let mut u = usize::MAX;
+            let mut du = f64::INFINITY;
+            for j in 0..n {
+                if !done[j] && dist[j] < du {
+                    du = dist[j];
+                    u = j;
+                }
+            }
+            if u == usize::MAX {
+                break;
+            }
+            done[u] = true;
+            order.push(u);
+            let row = &self.dist[u * n..(u + 1) * n];
+            for j in 0..n {
+                if !done[j] {
+                    let nd = du + row[j];
+                    if nd < dist[j] {
+                        dist[j] = nd;
+                        link[j] = u;
+                    }
+                }
+            }
+        }
+        // A corner's path is unique when no other last hop (the root itself
+        // or another corner) comes within TIE_M and the path of its next
+        // corner towards the root is unique too; `order` lists every
+        // corner after the ones on its path.
+        let mut unique = vec![false; n];
+        for &x in &order {
+            let limit = dist[x] + TIE_M;
+            let mut close = usize::from(direct[x] <= limit);
+            for (p, &dp) in dist.iter().enumerate() {
+                if p != x && dp + self.dist[p * n + x] <= limit {
+                    close += 1;
+                }
+            }
+            unique[x] = close == 1 && (link[x] == usize::MAX || unique[link[x]]);
+        }
+        PathTree {
+            root,
+            end,
+            dist,
+            link,
+            unique,
+        }
+    }
+
+    /// The shortest free path between the tree's root and `other` (from the
+    /// root if the tree's paths start there, else to it): the same path and
+    /// the same length, bit for bit, as [`VisibilityGraph::shortest_path`],
+    /// or [`TreePath::Tie`] where A*'s choice would rest on round-off.
+    /// Costs `other`'s visibility to the few corners that could be on the
+    /// path instead of a search.
+    pub fn path_via(&self, tree: &PathTree, other: Point2<f64>) -> TreePath {
+        let (a, b) = match tree.end {
+            TreeEnd::Start => (tree.root, other),
+            TreeEnd::End => (other, tree.root),
+        };
+        // The checks of `shortest_path`, in its order.
+        if !self.bounds.contains_closed(a, 1e-9) || !self.bounds.contains_closed(b, 1e-9) {
+            return TreePath::Found(None);
+        }
+        if self
+            .rects
+            .iter()
+            .any(|r| r.contains_open(a, 0.0) || r.contains_open(b, 0.0))
+        {
+            return TreePath::Found(None);
+        }
+        if self.is_free(a, b) {
+            return TreePath::Found(Some(Path2::straight(a, b)));
+        }
+        // The length through each corner next to `other`; the corners are
+        // tested for visibility from `other` in increasing order of it,
+        // until one is visible and none other within TIE_M can be.
+        let mut through: Vec<f64> = self
+            .nodes
+            .iter()
+            .zip(&tree.dist)
+            .map(|(&c, &d)| match tree.end {
+                TreeEnd::Start => d + (b - c).norm(),
+                TreeEnd::End => (c - a).norm() + d,
+            })
+            .collect();
+        let mut found: Option<(f64, usize)> = None;
+        loop {
+            let Some((j, &len)) = through.iter().enumerate().min_by(|x, y| x.1.total_cmp(y.1))
+            else {
+                break;
+            };
+            if !len.is_finite() || found.is_some_and(|(best, _)| len > best + TIE_M) {
+                break;
+            }
+            through[j] = f64::INFINITY;
+            let visible = match tree.end {
+                TreeEnd::Start => self.is_free(self.nodes[j], b),
+                TreeEnd::End => self.is_free(a, self.nodes[j]),
+            };
+            if visible {
+                if found.is_some() {
+                    return TreePath::Tie;
+                }
+                found = Some((len, j));
+            }
+        }
+        let Some((_, u)) = found else {
+            return TreePath::Found(None);
+        };
+        if !tree.unique[u] {
+            return TreePath::Tie;
+        }
+        let mut corners = Vec::new();
+        let mut k = u;
+        while k != usize::MAX {
+            corners.push(k);
+            k = tree.link[k];
+        }
+        if tree.end == TreeEnd::Start {
+            corners.reverse();
+        }
+        TreePath::Found(Some(self.polyline(a, &corners, b)))
+    }
+
+    /// The path `a → corners → b` with its length summed as A* sums it:
+    /// from `a`, edge by edge, with the graph's own edge lengths.
+    fn polyline(&self, a: Point2<f64>, corners: &[usize], b: Point2<f64>) -> Path2 {
+        let n = self.nodes.len();
+        let mut points = Vec::with_capacity(corners.len() + 2);
+        points.push(a);
+        let mut length = 0.0;
+        let mut prev = usize::MAX;
+        for &c in corners {
+            length = if prev == usize::MAX {
+                (self.nodes[c] - a).norm()
+            } else {
+                length + self.dist[prev * n + c]
+            };
+            points.push(self.nodes[c]);
+            prev = c;
+        }
+        length += (b - self.nodes[prev]).norm();
+        points.push(b);
+        Path2 { points, length }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,5 +660,95 @@ mod tests {
             }
         }
         assert!(path.length > 60.0);
+    }
+
+    /// A random layout: boxes (overlapping ones too) on a map, on a 10 m
+    /// grid when `grid` is set so that corners line up and paths tie.
+    fn layout(seed: u64, boxes: usize, grid: bool) -> (Vec<Rect>, Rect) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut snap = |lo: f64, hi: f64| {
+            let v: f64 = rng.random_range(lo..hi);
+            if grid { (v / 10.0).round() * 10.0 } else { v }
+        };
+        let rects = (0..boxes)
+            .map(|_| {
+                let (x, y) = (snap(0.0, 900.0), snap(0.0, 900.0));
+                Rect::new(x, y, x + snap(10.0, 200.0), y + snap(10.0, 200.0))
+            })
+            .collect();
+        (rects, Rect::new(0.0, 0.0, 1000.0, 1000.0))
+    }
+
+    /// Both trees of `root` against A* for a path to and from `other`;
+    /// the number of ties (answers left to A*).
+    fn check_trees(g: &VisibilityGraph, root: Point2<f64>, others: &[Point2<f64>]) -> usize {
+        let mut ties = 0;
+        let start = g.tree(root, TreeEnd::Start);
+        let end = g.tree(root, TreeEnd::End);
+        for &o in others {
+            for (tree, a, b) in [(&start, root, o), (&end, o, root)] {
+                match g.path_via(tree, o) {
+                    TreePath::Found(p) => assert_eq!(p, g.shortest_path(a, b), "{a} → {b}"),
+                    TreePath::Tie => ties += 1,
+                }
+            }
+        }
+        ties
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// The tree gives A*'s path, points and length bit for bit, on
+        /// random layouts (on a grid too, where corners are collinear and
+        /// paths tie), from points anywhere on the map or off it.
+        #[test]
+        fn tree_paths_equal_a_star(
+            seed in proptest::prelude::any::<u64>(),
+            boxes in 1usize..14,
+            grid in proptest::prelude::any::<bool>(),
+            margin in proptest::prop_oneof![proptest::strategy::Just(0.0), proptest::strategy::Just(1.0), 0.0f64..5.0],
+            pts in proptest::collection::vec((-20.0f64..1020.0, -20.0f64..1020.0), 2..10),
+        ) {
+            let (rects, bounds) = layout(seed, boxes, grid);
+            let g = VisibilityGraph::new(rects, bounds, margin);
+            let pts: Vec<Point2<f64>> = pts.iter().map(|&(x, y)| p(x, y)).collect();
+            // Roots at stops and at corners (the points ties come from).
+            for &root in pts.iter().take(3).chain(g.nodes.iter().take(2)) {
+                check_trees(&g, root, &pts);
+                check_trees(&g, root, &g.nodes[..g.nodes.len().min(6)]);
+            }
+        }
+    }
+
+    /// Off a grid ties are rare: the trees answer nearly every query
+    /// themselves (else the test above would pass with nothing to check).
+    #[test]
+    fn trees_rarely_defer_to_a_star() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut queries, mut ties, mut detours) = (0, 0, 0);
+        for seed in 0..20 {
+            let (rects, bounds) = layout(seed, 12, false);
+            let g = VisibilityGraph::new(rects, bounds, 1.0);
+            let pts: Vec<Point2<f64>> = (0..30)
+                .map(|_| p(rng.random_range(0.0..1000.0), rng.random_range(0.0..1000.0)))
+                .collect();
+            for &root in &pts[..4] {
+                ties += check_trees(&g, root, &pts);
+                queries += 2 * pts.len();
+                detours += pts
+                    .iter()
+                    .filter(|&&o| g.shortest_path(root, o).is_some_and(|q| q.points.len() > 2))
+                    .count();
+            }
+        }
+        eprintln!("{detours} detours, {ties} ties in {queries} queries");
+        assert!(
+            detours * 10 >= queries / 2,
+            "{detours} detours in {queries} queries"
+        );
+        assert!(ties * 100 <= queries, "{ties} ties in {queries} queries");
     }
 }

@@ -16,9 +16,9 @@
 //! chosen level and hovers for the remainder (the paper neglects
 //! acceleration energy; SPEC defines C5 on slot averages).
 
-use fortune_model::Params;
 use fortune_model::plan::{Segment, SegmentKind};
-use fortune_model::timeline;
+use fortune_model::timeline::{self, TIME_EPS};
+use fortune_model::{Params, physics};
 use nalgebra::Point2;
 
 /// Where a leg ends.
@@ -78,55 +78,18 @@ fn envelope(caps: &[f64], step: f64, out: &mut Vec<f64>) {
 /// Lay out a leg at speed `v`, or `None` if it cannot be flown (e.g. the
 /// vertical changes do not fit).
 pub fn layout(p: &Params, g: &LegGeometry, v: f64) -> Option<LegProfile> {
-    let dt = p.dt_s;
-    let tv0 = (g.h_cruise - g.h_from).abs() / p.v_vertical;
-    let tv1 = (g.h_cruise - g.h_to).abs() / p.v_vertical;
-    let step = p.max_dv_xy * dt * C5_SAFETY;
-    let d = g.length;
-    let mut dists = Vec::new();
-    let k: u32;
-    if d <= 1e-9 {
-        // Pure altitude change (or nothing at all).
-        if tv0 + tv1 <= 1e-12 {
-            return Some(LegProfile {
-                slots: 0,
-                energy_j: 0.0,
-                eco: 0.0,
-                segments: Vec::new(),
-            });
-        }
-        k = ((tv0 + tv1) / dt).ceil().max(1.0) as u32;
-        dists.resize(k as usize, 0.0);
-    } else {
-        let mut found = None;
-        let mut caps = Vec::new();
-        for kk in 1..=MAX_LEG_SLOTS {
-            caps.clear();
-            let n = kk as usize;
-            for s in 0..n {
-                let mut avail = dt;
-                if s == 0 {
-                    avail -= tv0;
-                }
-                if s == n - 1 {
-                    avail -= tv1;
-                }
-                caps.push((v * avail).max(0.0));
-            }
-            envelope(&caps, step, &mut dists);
-            let total: f64 = dists.iter().sum();
-            if total >= d {
-                let scale = d / total;
-                for x in &mut dists {
-                    *x *= scale;
-                }
-                found = Some(kk);
-                break;
-            }
-        }
-        k = found?;
+    let (mut caps, mut dists) = (Vec::new(), Vec::new());
+    let k = slot_distances(p, g, v, &mut caps, &mut dists)?;
+    if k == 0 {
+        return Some(LegProfile {
+            slots: 0,
+            energy_j: 0.0,
+            eco: 0.0,
+            segments: Vec::new(),
+        });
     }
-    let segments = build_segments(p, g, v, &dists);
+    let mut segments = Vec::new();
+    build_segments(p, g, v, &dists, &mut Vec::new(), &mut segments);
     // Per-slot energy and eco through the same accounting the evaluator uses.
     let stats = timeline::slot_stats_n(p, &segments, k as usize + 1);
     let energy_j = timeline::total_energy(p, &segments);
@@ -137,6 +100,138 @@ pub fn layout(p: &Params, g: &LegGeometry, v: f64) -> Option<LegProfile> {
         eco,
         segments,
     })
+}
+
+/// Buffers [`layout_cost`] reuses from call to call.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    caps: Vec<f64>,
+    dists: Vec<f64>,
+    corners: Vec<Point2<f64>>,
+    segments: Vec<Segment>,
+    /// Per slot: airborne seconds and ∫ h dt.
+    slots: Vec<(f64, f64)>,
+}
+
+/// What a leg costs at speed `v`, without its segments: `(slots,
+/// energy_j, eco)`, bit for bit those of [`layout`], or `None` where
+/// [`layout`] gives `None`. Planners compare many candidate legs and keep
+/// one; this prices the others without allocating.
+pub fn layout_cost(
+    p: &Params,
+    g: &LegGeometry,
+    v: f64,
+    scratch: &mut Scratch,
+) -> Option<(u32, f64, f64)> {
+    let Scratch {
+        caps,
+        dists,
+        corners,
+        segments,
+        slots,
+    } = scratch;
+    let k = slot_distances(p, g, v, caps, dists)?;
+    if k == 0 {
+        return Some((0, 0.0, 0.0));
+    }
+    build_segments(p, g, v, dists, corners, segments);
+    let energy_j = timeline::total_energy(p, segments);
+    // `timeline::slot_stats_n` and `SlotStats::eco_penalty` reduced to the
+    // two sums the eco penalty reads, in the same order.
+    let dt = p.dt_s;
+    let n = k as usize + 1;
+    slots.clear();
+    slots.resize(n, (0.0, 0.0));
+    for s in segments.iter() {
+        let dur = s.duration();
+        if dur <= 0.0 {
+            continue;
+        }
+        let dh = s.dh();
+        let first = ((s.t0 / dt).floor().max(0.0)) as usize;
+        let last_excl = (((s.t1 / dt).ceil()).max(0.0) as usize).min(n);
+        for (k, st) in slots.iter_mut().enumerate().take(last_excl).skip(first) {
+            let a = s.t0.max(k as f64 * dt);
+            let b = s.t1.min((k + 1) as f64 * dt);
+            if b <= a {
+                continue;
+            }
+            let fa = (a - s.t0) / dur;
+            let fb = (b - s.t0) / dur;
+            let ha = s.from[2] + dh * fa;
+            let hb = s.from[2] + dh * fb;
+            st.0 += b - a;
+            st.1 += (b - a) * 0.5 * (ha + hb);
+        }
+    }
+    let eco = slots
+        .iter()
+        .map(|&(airborne_s, h_integral)| {
+            if airborne_s > TIME_EPS {
+                physics::eco_penalty(p, h_integral / airborne_s) * (airborne_s / p.dt_s).min(1.0)
+            } else {
+                0.0
+            }
+        })
+        .sum();
+    Some((k, energy_j, eco))
+}
+
+/// The distance flown in each slot of the leg (into `dists`) and the number
+/// of slots; `Some(0)` for a leg with nothing to fly, `None` if it cannot
+/// be flown.
+fn slot_distances(
+    p: &Params,
+    g: &LegGeometry,
+    v: f64,
+    caps: &mut Vec<f64>,
+    dists: &mut Vec<f64>,
+) -> Option<u32> {
+    let dt = p.dt_s;
+    let tv0 = (g.h_cruise - g.h_from).abs() / p.v_vertical;
+    let tv1 = (g.h_cruise - g.h_to).abs() / p.v_vertical;
+    let step = p.max_dv_xy * dt * C5_SAFETY;
+    let d = g.length;
+    dists.clear();
+    if d <= 1e-9 {
+        // Pure altitude change (or nothing at all).
+        if tv0 + tv1 <= 1e-12 {
+            return Some(0);
+        }
+        let k = ((tv0 + tv1) / dt).ceil().max(1.0) as u32;
+        dists.resize(k as usize, 0.0);
+        return Some(k);
+    }
+    for kk in 1..=MAX_LEG_SLOTS {
+        // No slot flies more than `v·dt` (its capacity, which the envelope
+        // never exceeds): fewer slots than `d / (v·dt)` cannot cover the
+        // leg, whatever the round-off of their sum.
+        if kk as f64 * (v * dt) * (1.0 + 1e-9) < d {
+            continue;
+        }
+        caps.clear();
+        let n = kk as usize;
+        for s in 0..n {
+            let mut avail = dt;
+            if s == 0 {
+                avail -= tv0;
+            }
+            if s == n - 1 {
+                avail -= tv1;
+            }
+            caps.push((v * avail).max(0.0));
+        }
+        envelope(caps, step, dists);
+        let total: f64 = dists.iter().sum();
+        if total >= d {
+            let scale = d / total;
+            for x in dists.iter_mut() {
+                *x *= scale;
+            }
+            return Some(kk);
+        }
+    }
+    None
 }
 
 /// Walks a polyline by arc length.
@@ -198,10 +293,18 @@ fn p3(p: Point2<f64>, h: f64) -> [f64; 3] {
     [p.x, p.y, h]
 }
 
-fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Segment> {
+/// The segments of a leg with the given per-slot distances, into `segs`.
+fn build_segments(
+    p: &Params,
+    g: &LegGeometry,
+    v: f64,
+    dists: &[f64],
+    corners: &mut Vec<Point2<f64>>,
+    segs: &mut Vec<Segment>,
+) {
     let dt = p.dt_s;
     let start = g.path[0];
-    let mut segs: Vec<Segment> = Vec::new();
+    segs.clear();
     let mut t = 0.0;
     let mut pos = start;
     let mut h = g.h_from;
@@ -242,21 +345,20 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
             }
             *t = until.max(*t);
         };
-    vertical(&mut segs, &mut t, pos, &mut h, g.h_cruise);
+    vertical(segs, &mut t, pos, &mut h, g.h_cruise);
     let mut walker = Walker::new(g.path);
-    let mut corners = Vec::new();
     let n = dists.len();
     for (s, &x) in dists.iter().enumerate() {
         let slot_end = (s + 1) as f64 * dt;
         if x > 1e-9 {
-            walker.advance(x, &mut corners);
+            walker.advance(x, corners);
             // The final corner of the last slot is the destination itself.
             if s == n - 1
                 && let Some(last) = corners.last_mut()
             {
                 *last = *g.path.last().expect("non-empty path");
             }
-            for &c in &corners {
+            for &c in corners.iter() {
                 let len = (c - pos).norm();
                 if len <= 1e-9 {
                     continue;
@@ -277,12 +379,12 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
         }
         if s == n - 1 {
             pos = *g.path.last().expect("non-empty path");
-            vertical(&mut segs, &mut t, pos, &mut h, g.h_to);
+            vertical(segs, &mut t, pos, &mut h, g.h_to);
             if g.end == LegEnd::Hover {
-                hover_until(&mut segs, &mut t, pos, h, slot_end);
+                hover_until(segs, &mut t, pos, h, slot_end);
             }
         } else {
-            hover_until(&mut segs, &mut t, pos, h, slot_end);
+            hover_until(segs, &mut t, pos, h, slot_end);
         }
     }
     // Snap the final time onto the slot boundary for hover legs so the next
@@ -292,7 +394,6 @@ fn build_segments(p: &Params, g: &LegGeometry, v: f64, dists: &[f64]) -> Vec<Seg
     {
         last.t1 = n as f64 * dt;
     }
-    segs
 }
 
 #[cfg(test)]
@@ -403,5 +504,77 @@ mod tests {
         let prof = layout(&p, &g, 8.0).unwrap();
         assert_eq!(prof.slots, 0);
         assert!(prof.segments.is_empty());
+    }
+
+    /// Envelope total of `k` slots for the leg (what `slot_distances` tests).
+    fn covered(p: &Params, g: &LegGeometry, v: f64, k: u32) -> f64 {
+        let dt = p.dt_s;
+        let tv0 = (g.h_cruise - g.h_from).abs() / p.v_vertical;
+        let tv1 = (g.h_cruise - g.h_to).abs() / p.v_vertical;
+        let n = k as usize;
+        let caps: Vec<f64> = (0..n)
+            .map(|s| {
+                let mut avail = dt;
+                if s == 0 {
+                    avail -= tv0;
+                }
+                if s == n - 1 {
+                    avail -= tv1;
+                }
+                (v * avail).max(0.0)
+            })
+            .collect();
+        let mut out = Vec::new();
+        envelope(&caps, p.max_dv_xy * dt * C5_SAFETY, &mut out);
+        out.iter().sum()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// `layout_cost` prices a leg exactly as `layout` does (bit for
+        /// bit), and the slot count is the least that covers the leg (the
+        /// slot counts skipped without trying them could not have).
+        #[test]
+        fn layout_cost_equals_layout(
+            pts in proptest::collection::vec((0.0f64..5000.0, 0.0f64..5000.0), 1..5),
+            short in proptest::prelude::any::<bool>(),
+            h_from in proptest::prop_oneof![proptest::strategy::Just(0.0), 0.0f64..150.0],
+            h_cruise in 30.0f64..150.0,
+            h_to in proptest::prop_oneof![proptest::strategy::Just(0.0), 0.0f64..150.0],
+            land in proptest::prelude::any::<bool>(),
+            level in 0usize..3,
+        ) {
+            let p = Params::default();
+            // Short legs too (a few metres, or none), where slots are few.
+            let mut path: Vec<Point2<f64>> = pts
+                .iter()
+                .map(|&(x, y)| if short { Point2::new(x / 1000.0, y / 1000.0) } else { Point2::new(x, y) })
+                .collect();
+            if short && path.len() == 1 {
+                path.push(path[0]);
+            }
+            let end = if land { LegEnd::Land } else { LegEnd::Hover };
+            let g = geom(&path, h_from, h_cruise, h_to, end);
+            let v = p.speeds[level];
+            let mut scratch = Scratch::default();
+            // Twice through the same scratch: nothing carries over.
+            for _ in 0..2 {
+                let full = layout(&p, &g, v);
+                let cost = layout_cost(&p, &g, v, &mut scratch);
+                match (&full, cost) {
+                    (None, None) => {}
+                    (Some(f), Some((k, e, eco))) => {
+                        proptest::prop_assert_eq!(f.slots, k);
+                        proptest::prop_assert_eq!(f.energy_j.to_bits(), e.to_bits());
+                        proptest::prop_assert_eq!(f.eco.to_bits(), eco.to_bits());
+                        if g.length > 1e-9 && k > 1 {
+                            proptest::prop_assert!(covered(&p, &g, v, k - 1) < g.length);
+                        }
+                    }
+                    _ => proptest::prop_assert!(false, "layout {:?} vs cost {:?}", full.map(|f| f.slots), cost),
+                }
+            }
+        }
     }
 }

@@ -5,11 +5,13 @@
 //! priority vector, so the decoder only looks numbers up.
 
 use crate::leg::{self, LegEnd, LegGeometry, LegProfile};
-use fortune_model::geometry::{Obstacle, Path2, Rect, VisibilityGraph, segment_hits_rect};
+use fortune_model::geometry::{
+    Obstacle, Path2, PathTree, Rect, TreeEnd, TreePath, VisibilityGraph, segment_hits_rect,
+};
 use fortune_model::physics;
 use fortune_model::{Params, PoiId, Scenario, Target, Task};
 use nalgebra::Point2;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex};
 use thiserror::Error;
 
@@ -223,7 +225,7 @@ impl Problem {
             }
         }
         let n_stops = stops.len();
-        let mut geo = GeometryCache::new(sc);
+        let mut geo = GeometryCache::new(sc, &stops);
         let mut leg_of = vec![u32::MAX; n_stops * n_stops];
         let mut legs = Vec::new();
         let mut want =
@@ -232,7 +234,7 @@ impl Problem {
                 if *slot != u32::MAX {
                     return;
                 }
-                if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo) {
+                if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo, Search::AStar) {
                     legs.push(l);
                     *slot = (legs.len() - 1) as u32;
                 } else {
@@ -352,10 +354,21 @@ impl Problem {
     }
 
     /// Strategy 1 between two arbitrary places (same rules as the
-    /// precomputed legs); `None` if no free path exists.
+    /// precomputed legs, and the same leg, bit for bit); `None` if no free
+    /// path exists. A detour between a new place and a stop of the problem
+    /// comes from the stop's shortest-path tree in that altitude band, built
+    /// on first use and kept.
     pub fn adhoc_leg(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<Leg> {
         let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
-        best_leg(self.params(), from, to, end, &mut geo)
+        best_leg(self.params(), from, to, end, &mut geo, Search::Trees)
+    }
+
+    /// [`Problem::adhoc_leg`] by A* alone, without the stops' trees: the
+    /// reference the trees are tested against.
+    #[doc(hidden)]
+    pub fn adhoc_leg_a_star(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<Leg> {
+        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        best_leg(self.params(), from, to, end, &mut geo, Search::AStar)
     }
 }
 
@@ -382,6 +395,18 @@ fn collection_altitude(p: &Params, rho: f64, h_low: f64, h_eco: f64) -> f64 {
     best
 }
 
+/// How [`GeometryCache::path`] finds a detour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Search {
+    /// A* on the band's visibility graph (the precomputed legs: every
+    /// stop-to-stop pair once, where a tree per stop would not pay off).
+    AStar,
+    /// Through the shortest-path tree of the end that is a stop of the
+    /// problem, if one is (legs to online places); A* where the tree
+    /// leaves the choice to round-off.
+    Trees,
+}
+
 /// Planner-side obstacles and visibility graphs, per altitude band.
 struct GeometryCache {
     obstacles: Vec<Obstacle>,
@@ -389,10 +414,20 @@ struct GeometryCache {
     tops: Vec<f64>,
     bounds: Rect,
     graphs: HashMap<usize, VisibilityGraph>,
+    scratch: leg::Scratch,
+    /// Horizontal positions (bit patterns) of the problem's stops: the
+    /// places that get shortest-path trees.
+    fixed: HashSet<(u64, u64)>,
+    /// Per (band, stop position, end held fixed).
+    trees: HashMap<(usize, (u64, u64), TreeEnd), PathTree>,
+}
+
+fn pos_key(p: Point2<f64>) -> (u64, u64) {
+    (p.x.to_bits(), p.y.to_bits())
 }
 
 impl GeometryCache {
-    fn new(sc: &Scenario) -> Self {
+    fn new(sc: &Scenario, stops: &[Stop]) -> Self {
         let d = sc.params.delta_safe + PLAN_EXTRA_INFLATE;
         let obstacles: Vec<Obstacle> = sc
             .buildings
@@ -410,6 +445,9 @@ impl GeometryCache {
             tops,
             bounds: Rect::new(0.0, 0.0, sc.map.width_m, sc.map.height_m),
             graphs: HashMap::new(),
+            scratch: leg::Scratch::default(),
+            fixed: stops.iter().map(|s| pos_key(s.pos)).collect(),
+            trees: HashMap::new(),
         }
     }
 
@@ -418,7 +456,7 @@ impl GeometryCache {
         self.tops.partition_point(|&t| t <= h)
     }
 
-    fn path(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64) -> Option<Path2> {
+    fn path(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
         let blocked = self
             .obstacles
             .iter()
@@ -436,6 +474,26 @@ impl GeometryCache {
                 .collect();
             VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
         });
+        if search == Search::Trees {
+            // Online legs join an alert and a stop (the visit before or
+            // after it, the depot); a leg between two stops is rare here.
+            let root = if self.fixed.contains(&pos_key(b)) {
+                Some((b, a, TreeEnd::End))
+            } else if self.fixed.contains(&pos_key(a)) {
+                Some((a, b, TreeEnd::Start))
+            } else {
+                None
+            };
+            if let Some((root, other, end)) = root {
+                let tree = self
+                    .trees
+                    .entry((band, pos_key(root), end))
+                    .or_insert_with(|| g.tree(root, end));
+                if let TreePath::Found(path) = g.path_via(tree, other) {
+                    return path;
+                }
+            }
+        }
         g.shortest_path(a, b)
     }
 
@@ -458,6 +516,7 @@ fn best_leg(
     to: &Stop,
     end: LegEnd,
     geo: &mut GeometryCache,
+    search: Search,
 ) -> Option<Leg> {
     let straight_m = (to.pos - from.pos).norm();
     if straight_m <= 1e-9 {
@@ -496,7 +555,6 @@ fn best_leg(
     cands.push(clamp(physics::h_eco(p)));
     cands.push(clamp(physics::h_mid(p)));
     cands.dedup();
-    let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
     let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
         let g = LegGeometry {
             path,
@@ -508,12 +566,23 @@ fn best_leg(
         };
         p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect()
     };
-    let best_cost = |profiles: &[Option<LegProfile>]| {
-        profiles
+    // The least `γ1·eco + γ2·energy` over the speed levels, priced without
+    // building the profiles (only the chosen leg keeps them); the first
+    // level of equal ones, as a `min_by` over the profiles would pick it.
+    let best_cost = |path: &[Point2<f64>], length: f64, h: f64, scratch: &mut leg::Scratch| {
+        let g = LegGeometry {
+            path,
+            length,
+            h_from: from.h,
+            h_cruise: h,
+            h_to: to.h,
+            end,
+        };
+        p.speeds
             .iter()
-            .enumerate()
-            .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, cost(pr))))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .filter_map(|&v| leg::layout_cost(p, &g, v, scratch))
+            .map(|(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
+            .min_by(|a, b| a.total_cmp(b))
     };
     // A detour is never shorter than the straight line, so the straight-line
     // cost bounds each candidate from below: try the cheapest bound first
@@ -522,7 +591,9 @@ fn best_leg(
     let mut bounded: Vec<(f64, usize, f64)> = cands
         .iter()
         .enumerate()
-        .filter_map(|(i, &h)| best_cost(&layouts(&straight, straight_m, h)).map(|(_, j)| (j, i, h)))
+        .filter_map(|(i, &h)| {
+            best_cost(&straight, straight_m, h, &mut geo.scratch).map(|j| (j, i, h))
+        })
         .collect();
     bounded.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut best: Option<(f64, Leg)> = None;
@@ -530,14 +601,20 @@ fn best_leg(
         if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
             continue;
         }
-        let Some(path) = geo.path(from.pos, to.pos, h) else {
+        let Some(path) = geo.path(from.pos, to.pos, h, search) else {
             continue;
         };
-        let profiles = layouts(&path.points, path.length, h);
-        let Some((_, j)) = best_cost(&profiles) else {
-            continue;
+        // On the straight line the bound is the cost itself.
+        let j = if path.points[..] == straight[..] && path.length == straight_m {
+            bound
+        } else {
+            match best_cost(&path.points, path.length, h, &mut geo.scratch) {
+                Some(j) => j,
+                None => continue,
+            }
         };
         if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
+            let profiles = layouts(&path.points, path.length, h);
             // Least energy (not least cost) is what the flight home uses.
             let cheapest = profiles
                 .iter()
@@ -559,4 +636,71 @@ fn best_leg(
         }
     }
     best.map(|(_, l)| l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fortune_model::presets::{self, Preset};
+    use rand::{Rng, SeedableRng};
+
+    fn same_leg(a: &Option<Leg>, b: &Option<Leg>) -> bool {
+        match (a, b) {
+            (None, None) => true,
+            (Some(a), Some(b)) => {
+                a.h_cruise.to_bits() == b.h_cruise.to_bits()
+                    && a.path == b.path
+                    && a.straight_m.to_bits() == b.straight_m.to_bits()
+                    && a.profiles == b.profiles
+                    && a.cheapest == b.cheapest
+            }
+            _ => false,
+        }
+    }
+
+    /// Legs between random points and the stops, through the stops' trees,
+    /// equal A*'s legs field for field; most of them detour, so the trees
+    /// are what is tested.
+    #[test]
+    fn adhoc_legs_through_trees_equal_a_star_legs() {
+        for (preset, seed) in [(Preset::S1, 3), (Preset::S3, 1)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut legs, mut detours) = (0, 0);
+            for _ in 0..40 {
+                let here = Stop {
+                    pos: Point2::new(
+                        rng.random_range(0.0..sc.map.width_m),
+                        rng.random_range(0.0..sc.map.height_m),
+                    ),
+                    h: rng.random_range(sc.params.h_min..sc.params.h_max),
+                    poi: None,
+                };
+                let stop = pb.stops[rng.random_range(0..pb.stops.len())];
+                let end = if stop.poi.is_none() {
+                    LegEnd::Land
+                } else {
+                    LegEnd::Hover
+                };
+                for (from, to, end) in [(&stop, &here, LegEnd::Hover), (&here, &stop, end)] {
+                    let fast = pb.adhoc_leg(from, to, end);
+                    let slow = pb.adhoc_leg_a_star(from, to, end);
+                    assert!(
+                        same_leg(&fast, &slow),
+                        "{preset} {:?} → {:?}",
+                        from.pos,
+                        to.pos
+                    );
+                    legs += 1;
+                    detours += usize::from(fast.is_some_and(|l| l.path.points.len() > 2));
+                }
+            }
+            eprintln!("{preset}: {detours} detours in {legs} legs");
+            assert!(
+                detours * 10 >= legs,
+                "{preset}: {detours} detours in {legs} legs"
+            );
+        }
+    }
 }
