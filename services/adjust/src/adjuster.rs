@@ -174,6 +174,9 @@ pub struct Adjuster<'a> {
     stops: HashMap<Place, Stop>,
     rng: ChaCha8Rng,
     decided: HashMap<AlertId, DecisionRecord>,
+    /// Legs to alerts by A* alone (the reference the stops' trees are
+    /// tested against).
+    a_star_legs: bool,
 }
 
 impl<'a> Adjuster<'a> {
@@ -203,9 +206,18 @@ impl<'a> Adjuster<'a> {
             stops: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
             decided: HashMap::new(),
+            a_star_legs: false,
         };
         a.refresh_supply();
         a
+    }
+
+    /// Compute legs to alerts by A* alone ([`Problem::adhoc_leg_a_star`]):
+    /// the reference the fast legs are tested against; same decisions.
+    #[doc(hidden)]
+    pub fn with_a_star_legs(mut self) -> Self {
+        self.a_star_legs = true;
+        self
     }
 
     pub fn method(&self) -> OnlineMethod {
@@ -521,7 +533,12 @@ impl<'a> Adjuster<'a> {
             let v = self.view();
             (v.stop(from), v.stop(to))
         };
-        if let Some(l) = self.pb.adhoc_leg(&fs, &ts, end) {
+        let leg = if self.a_star_legs {
+            self.pb.adhoc_leg_a_star(&fs, &ts, end)
+        } else {
+            self.pb.adhoc_leg(&fs, &ts, end)
+        };
+        if let Some(l) = leg {
             self.legs.insert((from, to), l);
         }
     }

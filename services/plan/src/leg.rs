@@ -78,27 +78,13 @@ fn envelope(caps: &[f64], step: f64, out: &mut Vec<f64>) {
 /// Lay out a leg at speed `v`, or `None` if it cannot be flown (e.g. the
 /// vertical changes do not fit).
 pub fn layout(p: &Params, g: &LegGeometry, v: f64) -> Option<LegProfile> {
-    let (mut caps, mut dists) = (Vec::new(), Vec::new());
-    let k = slot_distances(p, g, v, &mut caps, &mut dists)?;
-    if k == 0 {
-        return Some(LegProfile {
-            slots: 0,
-            energy_j: 0.0,
-            eco: 0.0,
-            segments: Vec::new(),
-        });
-    }
-    let mut segments = Vec::new();
-    build_segments(p, g, v, &dists, &mut Vec::new(), &mut segments);
-    // Per-slot energy and eco through the same accounting the evaluator uses.
-    let stats = timeline::slot_stats_n(p, &segments, k as usize + 1);
-    let energy_j = timeline::total_energy(p, &segments);
-    let eco = stats.iter().map(|s| s.eco_penalty(p)).sum();
+    let mut scratch = Scratch::default();
+    let (slots, energy_j, eco) = layout_cost(p, g, v, &mut scratch)?;
     Some(LegProfile {
-        slots: k,
+        slots,
         energy_j,
         eco,
-        segments,
+        segments: scratch.segments,
     })
 }
 
@@ -114,9 +100,12 @@ pub struct Scratch {
 }
 
 /// What a leg costs at speed `v`, without its segments: `(slots,
-/// energy_j, eco)`, bit for bit those of [`layout`], or `None` where
-/// [`layout`] gives `None`. Planners compare many candidate legs and keep
-/// one; this prices the others without allocating.
+/// energy_j, eco)` as [`layout`] gives them, or `None` where [`layout`]
+/// gives `None`; the segments are left in `scratch`. Planners compare many
+/// candidate legs and keep one; this prices the others without allocating.
+/// Energy and eco come from the accounting the evaluator uses
+/// (`timeline::total_energy`, and `timeline::slot_stats_n` reduced to what
+/// the eco penalty reads), bit for bit.
 pub fn layout_cost(
     p: &Params,
     g: &LegGeometry,
@@ -532,9 +521,10 @@ mod tests {
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
 
-        /// `layout_cost` prices a leg exactly as `layout` does (bit for
-        /// bit), and the slot count is the least that covers the leg (the
-        /// slot counts skipped without trying them could not have).
+        /// `layout_cost` prices a leg exactly as `layout` does, both as the
+        /// evaluator prices the leg's segments (bit for bit), and the slot
+        /// count is the least that covers the leg (the slot counts skipped
+        /// without trying them could not have).
         #[test]
         fn layout_cost_equals_layout(
             pts in proptest::collection::vec((0.0f64..5000.0, 0.0f64..5000.0), 1..5),
@@ -565,6 +555,12 @@ mod tests {
                 match (&full, cost) {
                     (None, None) => {}
                     (Some(f), Some((k, e, eco))) => {
+                        // The evaluator's own accounting of the segments.
+                        let stats = timeline::slot_stats_n(&p, &f.segments, f.slots as usize + 1);
+                        let reference: f64 = stats.iter().map(|s| s.eco_penalty(&p)).sum();
+                        proptest::prop_assert_eq!(f.eco.to_bits(), reference.to_bits());
+                        let reference = timeline::total_energy(&p, &f.segments);
+                        proptest::prop_assert_eq!(f.energy_j.to_bits(), reference.to_bits());
                         proptest::prop_assert_eq!(f.slots, k);
                         proptest::prop_assert_eq!(f.energy_j.to_bits(), e.to_bits());
                         proptest::prop_assert_eq!(f.eco.to_bits(), eco.to_bits());

@@ -644,6 +644,119 @@ mod tests {
     use fortune_model::presets::{self, Preset};
     use rand::{Rng, SeedableRng};
 
+    /// `best_leg` as it was before the trees and `layout_cost`: every
+    /// candidate laid out in full, A* paths.
+    fn best_leg_before(
+        p: &Params,
+        from: &Stop,
+        to: &Stop,
+        end: LegEnd,
+        geo: &mut GeometryCache,
+    ) -> Option<Leg> {
+        let straight_m = (to.pos - from.pos).norm();
+        if straight_m <= 1e-9 {
+            // Same place: at most an altitude change.
+            let path = Path2::straight(from.pos, to.pos);
+            let g = LegGeometry {
+                path: &path.points,
+                length: 0.0,
+                h_from: from.h,
+                h_cruise: to.h,
+                h_to: to.h,
+                end,
+            };
+            let prof = leg::layout(p, &g, p.speeds[0])?;
+            let profiles = p.speeds.iter().map(|_| Some(prof.clone())).collect();
+            return Some(Leg {
+                h_cruise: to.h,
+                path,
+                straight_m,
+                profiles,
+                cheapest: 0,
+            });
+        }
+        let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
+        // h_ct is rounded up to whole CT_STEP_M metres: at most a few metres of
+        // extra climb, but few distinct altitude bands, so the visibility graphs
+        // of the bands are built once and shared by every leg (online legs too).
+        let h_ct = ((from.h.max(to.h) / CT_STEP_M).ceil() * CT_STEP_M).min(p.h_max);
+        let mut cands = vec![clamp(h_ct)];
+        if let Some(top) = geo.tallest_on(from.pos, to.pos) {
+            let h = top + OVERFLY_MARGIN;
+            if h <= p.h_max {
+                cands.push(clamp(h));
+            }
+        }
+        cands.push(clamp(physics::h_eco(p)));
+        cands.push(clamp(physics::h_mid(p)));
+        cands.dedup();
+        let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
+        let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
+            let g = LegGeometry {
+                path,
+                length,
+                h_from: from.h,
+                h_cruise: h,
+                h_to: to.h,
+                end,
+            };
+            p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect()
+        };
+        let best_cost = |profiles: &[Option<LegProfile>]| {
+            profiles
+                .iter()
+                .enumerate()
+                .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, cost(pr))))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+        };
+        // A detour is never shorter than the straight line, so the straight-line
+        // cost bounds each candidate from below: try the cheapest bound first
+        // and skip candidates that cannot win (saves most detour searches).
+        let straight = [from.pos, to.pos];
+        let mut bounded: Vec<(f64, usize, f64)> = cands
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &h)| {
+                best_cost(&layouts(&straight, straight_m, h)).map(|(_, j)| (j, i, h))
+            })
+            .collect();
+        bounded.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut best: Option<(f64, Leg)> = None;
+        for (bound, _, h) in bounded {
+            if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
+                continue;
+            }
+            let Some(path) = geo.path(from.pos, to.pos, h, Search::AStar) else {
+                continue;
+            };
+            let profiles = layouts(&path.points, path.length, h);
+            let Some((_, j)) = best_cost(&profiles) else {
+                continue;
+            };
+            if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
+                // Least energy (not least cost) is what the flight home uses.
+                let cheapest = profiles
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, pr)| pr.as_ref().map(|pr| (i, pr.energy_j)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|x| x.0)
+                    .unwrap_or(0);
+                best = Some((
+                    j,
+                    Leg {
+                        h_cruise: h,
+                        path,
+                        straight_m,
+                        profiles,
+                        cheapest,
+                    },
+                ));
+            }
+        }
+        best.map(|(_, l)| l)
+    }
+
     fn same_leg(a: &Option<Leg>, b: &Option<Leg>) -> bool {
         match (a, b) {
             (None, None) => true,
@@ -659,8 +772,8 @@ mod tests {
     }
 
     /// Legs between random points and the stops, through the stops' trees,
-    /// equal A*'s legs field for field; most of them detour, so the trees
-    /// are what is tested.
+    /// equal A*'s legs and those of `best_leg` before this change, field for
+    /// field; many of them detour, so the trees are what is tested.
     #[test]
     fn adhoc_legs_through_trees_equal_a_star_legs() {
         for (preset, seed) in [(Preset::S1, 3), (Preset::S3, 1)] {
@@ -688,6 +801,16 @@ mod tests {
                     let slow = pb.adhoc_leg_a_star(from, to, end);
                     assert!(
                         same_leg(&fast, &slow),
+                        "{preset} {:?} → {:?}",
+                        from.pos,
+                        to.pos
+                    );
+                    let before = {
+                        let mut geo = pb.geo.lock().expect("geometry");
+                        best_leg_before(pb.params(), from, to, end, &mut geo)
+                    };
+                    assert!(
+                        same_leg(&fast, &before),
                         "{preset} {:?} → {:?}",
                         from.pos,
                         to.pos
