@@ -698,7 +698,7 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
 
         /// The tree gives A*'s path, points and length bit for bit, on
         /// random layouts (on a grid too, where corners are collinear and
@@ -713,7 +713,9 @@ mod tests {
         ) {
             let (rects, bounds) = layout(seed, boxes, grid);
             let g = VisibilityGraph::new(rects, bounds, margin);
-            let pts: Vec<Point2<f64>> = pts.iter().map(|&(x, y)| p(x, y)).collect();
+            // On the grid the points too: symmetric detours tie exactly.
+            let snap = |v: f64| if grid { (v / 10.0).round() * 10.0 } else { v };
+            let pts: Vec<Point2<f64>> = pts.iter().map(|&(x, y)| p(snap(x), snap(y))).collect();
             // Roots at stops and at corners (the points ties come from).
             for &root in pts.iter().take(3).chain(g.nodes.iter().take(2)) {
                 check_trees(&g, root, &pts);

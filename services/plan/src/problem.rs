@@ -781,7 +781,7 @@ mod tests {
             let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let (mut legs, mut detours) = (0, 0);
-            for _ in 0..40 {
+            for _ in 0..300 {
                 let here = Stop {
                     pos: Point2::new(
                         rng.random_range(0.0..sc.map.width_m),
