@@ -472,11 +472,7 @@ impl VisibilityGraph {
             })
             .collect();
         let mut found: Option<(f64, usize)> = None;
-        loop {
-            let Some((j, &len)) = through.iter().enumerate().min_by(|x, y| x.1.total_cmp(y.1))
-            else {
-                break;
-            };
+        while let Some((j, &len)) = through.iter().enumerate().min_by(|x, y| x.1.total_cmp(y.1)) {
             if !len.is_finite() || found.is_some_and(|(best, _)| len > best + TIE_M) {
                 break;
             }
