@@ -44,19 +44,22 @@ fn decoder_call(c: &mut Criterion) {
 }
 
 /// A relocation evaluated from snapshots, as the `fortune` search does it:
-/// random moves on a random order of the hinted decoder.
+/// random moves on a random order.
 fn incremental_move(c: &mut Criterion) {
     let mut g = c.benchmark_group("fortune_move");
     for preset in [Preset::S1, Preset::S3] {
         let pb = problem(preset);
         let n = pb.tasks.len();
-        let obj = Objective::Plain(Decoder::new(&pb, DecoderConfig::FORTUNE));
+        let obj = Objective::Plain(Decoder::new(
+            &pb,
+            fortune_plan::decoder_config(Method::Fortune),
+        ));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let mut order: Vec<usize> = (0..n).collect();
         for i in (1..n).rev() {
             order.swap(i, rng.random_range(0..=i));
         }
-        let hints = vec![0u8; n];
+        let hints: Vec<u8> = Vec::new();
         let mut ck = Checkpoints::default();
         obj.checkpoint(&order, &hints, 8, &mut ck);
         let moves: Vec<(Vec<usize>, usize)> = (0..64)

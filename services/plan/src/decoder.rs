@@ -92,8 +92,9 @@ impl DecoderConfig {
         depart: Depart::Planned,
         choice: Choice::First,
     };
-    /// The `fortune` planner's: ES²A's with hinted choices.
-    pub const FORTUNE: Self = Self {
+    /// ES²A's with hinted choices. Not the `fortune` planner's default:
+    /// measured, the hints did not pay (docs/model.md).
+    pub const HINTED: Self = Self {
         choice: Choice::Hinted,
         ..Self::ES2A
     };

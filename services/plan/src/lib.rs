@@ -241,7 +241,6 @@ pub fn decoder_config(method: Method) -> DecoderConfig {
             depart: Depart::OnActivation,
             choice: Choice::First,
         },
-        Method::Fortune => DecoderConfig::FORTUNE,
         _ => DecoderConfig::ES2A,
     }
 }

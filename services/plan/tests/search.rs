@@ -68,7 +68,7 @@ proptest! {
         let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
         let n = pb.tasks.len();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let dec = Decoder::new(&pb, DecoderConfig::FORTUNE);
+        let dec = Decoder::new(&pb, DecoderConfig::HINTED);
         let real = realisations(&sc, 4, &mut rng);
         let expected = ExpectedFitness::new(dec, &real, &[]);
         let starts: Vec<u32> = pb.tasks.iter().map(|t| t.start.0).collect();
@@ -215,7 +215,7 @@ fn hinted_decodes_are_the_papers_at_zero_and_valid_otherwise() {
     let n = pb.tasks.len();
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let paper = Decoder::new(&pb, DecoderConfig::ES2A);
-    let hinted = Decoder::new(&pb, DecoderConfig::FORTUNE);
+    let hinted = Decoder::new(&pb, DecoderConfig::HINTED);
     let mut scratch = Scratch::default();
     let mut differ = 0;
     for _ in 0..20 {

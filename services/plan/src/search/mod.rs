@@ -336,7 +336,11 @@ impl Fortune {
         book.calls += 1;
 
         // 2–3. Local search with kicks.
-        let kinds = OperatorKind::ALL;
+        // `reassign` only where the decoder reads hints.
+        let kinds: Vec<OperatorKind> = OperatorKind::ALL
+            .into_iter()
+            .filter(|&k| n_hints > 0 || k != OperatorKind::Reassign)
+            .collect();
         let mut weight = vec![1.0_f64; kinds.len()];
         let mut stale = 0u32;
         let mut starts: Vec<u32> = obj
