@@ -66,6 +66,8 @@ pub struct SuiteConfig {
 pub enum ExperimentError {
     #[error("--seeds must be at least 1")]
     NoSeeds,
+    #[error("--equal-time gives every method the wall time of `fortune`: add fortune to --methods")]
+    EqualTimeWithoutFortune,
     #[error("--presets must name at least one preset")]
     NoPresets,
     #[error(
@@ -153,9 +155,10 @@ impl Budget {
 
 /// The call budget that gives a method the wall time `wall_s`, from its
 /// run of `calls` calls in `runtime_s`: its own calls per second on that
-/// scenario times `wall_s` (at least one call). The run stays
-/// deterministic, unlike a wall-clock stop, and each method is timed on
-/// the scenario it is compared on.
+/// scenario times `wall_s` (at least one call). Each method is timed on the
+/// scenario it is compared on, and a run with that budget is deterministic,
+/// unlike a wall-clock stop; the budget itself comes from measured times,
+/// so equal-time rows differ from one suite run to the next.
 pub fn equal_time_budget(calls: u64, runtime_s: f64, wall_s: f64) -> u64 {
     if calls == 0 || runtime_s.is_nan() || runtime_s <= 0.0 || !wall_s.is_finite() {
         return calls.max(1);
@@ -214,6 +217,9 @@ pub fn run_offline(
 ) -> Result<OfflineSuiteReport, ExperimentError> {
     if a.seeds == 0 {
         return Err(ExperimentError::NoSeeds);
+    }
+    if a.equal_time && !a.methods.contains(&Method::Fortune) {
+        return Err(ExperimentError::EqualTimeWithoutFortune);
     }
     let presets = a
         .presets
@@ -311,7 +317,8 @@ pub fn run_offline(
          like a full decode).\n\
          - **equal time** (if run): on each scenario every searching method gets the wall time \
          `fortune` took there, as a call budget of its own calls per second on that scenario times that \
-         time (`equal_time_budget`), so the runs stay deterministic.\n",
+         time (`equal_time_budget`): each such run is deterministic, but its budget comes from measured \
+         times, so these rows differ from one suite run to the next.\n",
         a.seeds, stop.max_calls
     );
     let _ = writeln!(

@@ -323,3 +323,16 @@ fn fresh_temp_dirs_are_new_and_empty() {
     let _ = std::fs::remove_dir(&a);
     let _ = std::fs::remove_dir(&b);
 }
+
+#[test]
+fn equal_time_without_fortune_is_refused_as_bad_input() {
+    let dir = TempDir::new("equal-time-no-fortune");
+    let mut cfg = config(dir.0.clone(), vec![Method::Ga, Method::Disg]);
+    cfg.equal_time = true;
+    match experiment::run_offline(&cfg, &pool(), &mut |_| {}) {
+        Err(e @ ExperimentError::EqualTimeWithoutFortune) => assert!(e.is_bad_input()),
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("--equal-time without fortune accepted"),
+    }
+    assert!(!dir.0.exists(), "nothing is written");
+}

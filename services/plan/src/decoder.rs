@@ -243,8 +243,10 @@ pub struct Checkpoints {
     collections: Vec<Collection>,
     /// Per task: did the decode complete it?
     pub assigned: Vec<bool>,
-    /// Fitness (`R_net`) of the decode.
-    pub fitness: f64,
+    /// Per task: was it open to the fleet (a PoI with data left to collect
+    /// and a window not over before the floor)? A task that is not can
+    /// never be completed, whatever the order.
+    pub open: Vec<bool>,
 }
 
 impl Checkpoints {
@@ -464,6 +466,8 @@ impl<'a> Decoder<'a> {
             c.snaps.clear();
             c.assigned.clear();
             c.assigned.resize(pb.tasks.len(), false);
+            c.open.clear();
+            c.open.resize(pb.tasks.len(), false);
         }
 
         // Index loops: the per-UAV state, energies and tables are parallel
@@ -489,6 +493,9 @@ impl<'a> Decoder<'a> {
             let need = self.start.map_or(task.data.0, |st| st.need[ti]);
             if need <= 0.0 || e < floor {
                 continue;
+            }
+            if let Some(c) = ckpt.as_deref_mut() {
+                c.open[ti] = true;
             }
             scratch.cands.clear();
             let ns = pb.n_speeds;
@@ -709,7 +716,6 @@ impl<'a> Decoder<'a> {
         scratch.eco = eco;
         if let Some(c) = ckpt {
             c.collections.clone_from(&scratch.collections);
-            c.fitness = fitness;
         }
         if let Some(o) = rec {
             for (m, s) in st.iter().enumerate() {

@@ -153,14 +153,16 @@ pub struct Slot {
     q: f64,
 }
 
+/// Per-thread decoder and credit buffers of the fitness evaluations (the
+/// expected fitness's and the `fortune` search's).
 #[derive(Default)]
-struct Buffers {
-    scratch: Scratch,
-    slots: Vec<Slot>,
+pub(crate) struct Buffers {
+    pub(crate) scratch: Scratch,
+    pub(crate) slots: Vec<Slot>,
 }
 
 thread_local! {
-    static BUFFERS: RefCell<Buffers> = RefCell::new(Buffers::default());
+    pub(crate) static BUFFERS: RefCell<Buffers> = RefCell::new(Buffers::default());
 }
 
 /// The decoder's expected `R_net` over [`Realisations`]: the reward of

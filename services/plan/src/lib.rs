@@ -222,7 +222,7 @@ pub struct Context<'a> {
     /// Type-II collections a re-plan keeps, credited with the new ones.
     pub fixed: &'a [Collection],
     /// A priority vector to start from (`fortune` only; e.g. a previous
-    /// plan's), if it has one weight per task.
+    /// plan's), used if it has at least one weight per task.
     pub warm: Option<&'a [f64]>,
 }
 
@@ -289,7 +289,8 @@ pub fn run_in(
             Some(f) => search::Objective::Expected(f),
             None => search::Objective::Plain(decoder),
         };
-        Some(search::Fortune::default().run(&obj, stop, seed, ctx.warm, on_generation))
+        (!problem.tasks.is_empty())
+            .then(|| search::Fortune::default().run(&obj, stop, seed, ctx.warm, on_generation))
     } else {
         method
             .optimizer(stop)

@@ -283,3 +283,84 @@ fn the_warm_start_of_a_replan_is_the_current_routes_order() {
         );
     }
 }
+
+/// With no task there is nothing to search: no call, no trace line with an
+/// infinite best; with one task no move exists and the run ends after its
+/// seeds, with a valid plan.
+#[test]
+fn fortune_with_zero_or_one_task() {
+    let sc = scenario(Preset::S1, 1);
+    let stop = Stopping::default();
+    let none = Problem::new(&sc, Vec::new()).unwrap();
+    let out = fortune_plan::run(&none, Method::Fortune, 1, &stop, &mut |_| {});
+    assert_eq!(out.decoder_calls, 1);
+    assert!(out.trace.iter().all(|g| g.best.is_finite()));
+    assert_eq!(out.fitness, 0.0);
+    let one = Problem::new(&sc, sc.offline_tasks()[..1].to_vec()).unwrap();
+    let out = fortune_plan::run(&one, Method::Fortune, 1, &stop, &mut |_| {});
+    assert!(out.decoder_calls < 20, "{} calls", out.decoder_calls);
+    assert!(validate(&sc, &out.plan).is_empty());
+    assert!(out.trace.iter().all(|g| g.best.is_finite()));
+}
+
+/// A warm start reaches the search: with a budget of one call only the
+/// first seed, the warm start, is decoded, and the result is its order.
+#[test]
+fn a_warm_start_is_the_first_seed() {
+    use fortune_plan::{Context, run_in};
+    let sc = scenario(Preset::S2, 2);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let n = pb.tasks.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let warm = priority_of(&shuffled(n, &mut rng), &[]);
+    let stop = Stopping::with_limits(Some(1), None).unwrap();
+    let ctx = Context {
+        warm: Some(&warm),
+        ..Context::default()
+    };
+    let out = run_in(&pb, Method::Fortune, 3, &stop, ctx, &mut |_| {});
+    let dec = Decoder::new(&pb, DecoderConfig::ES2A);
+    let (mut got, mut want) = (Vec::new(), Vec::new());
+    dec.order_into(&out.priority, &mut got);
+    dec.order_into(&warm, &mut want);
+    assert_eq!(got, want);
+    assert_eq!(out.decoder_calls, 1);
+}
+
+/// Incremental evaluation from a re-plan's start (kept visits, data left,
+/// the floor) and with kept collections credited on the expected objective
+/// equals a full decode to the bit.
+#[test]
+fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
+    use fortune_plan::replan::{self, Kept};
+    use fortune_plan::route::Route;
+    let sc = scenario(Preset::Stress, 6);
+    let pb = Problem::for_replanning(&sc, sc.offline_tasks()).unwrap();
+    let stop = Stopping::with_limits(Some(300), None).unwrap();
+    let out = fortune_plan::run(&pb, Method::Ga, 1, &stop, &mut |_| {});
+    let routes = Route::from_decoded(&pb, &out.decoded);
+    let mut kept = Kept::at(&routes, 60);
+    let (start, fixed) = replan::start(&pb, &pb, &routes, &mut kept, pb.tasks.len()).unwrap();
+    assert!(!fixed.is_empty(), "the re-plan keeps collections");
+    let dec = Decoder::from_start(&pb, DecoderConfig::ES2A, &start);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let real = realisations(&sc, 4, &mut rng);
+    let expected = ExpectedFitness::new(dec, &real, &fixed);
+    let n = pb.tasks.len();
+    for obj in [Objective::Plain(dec), Objective::Expected(&expected)] {
+        for _ in 0..4 {
+            let order = shuffled(n, &mut rng);
+            let mut ck = Checkpoints::default();
+            let base = obj.checkpoint(&order, &[], 5, &mut ck);
+            assert_eq!(base.to_bits(), obj.full(&order, &[]).to_bits());
+            for _ in 0..20 {
+                let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
+                let mut moved = order.clone();
+                let t = moved.remove(from);
+                moved.insert(to, t);
+                let inc = obj.from(&moved, &[], &ck, from.min(to));
+                assert_eq!(inc.to_bits(), obj.full(&moved, &[]).to_bits());
+            }
+        }
+    }
+}

@@ -24,7 +24,8 @@
 //!
 //! Every evaluation, full or incremental, counts as one decoder call, and
 //! so does the decode that refreshes the snapshots after a move is taken;
-//! the run stops exactly at the call budget. All random draws happen on the
+//! the run stops exactly at the call budget (earlier only on a wall-clock
+//! limit, or when no operator has a move: fewer than two tasks). All random draws happen on the
 //! calling thread and moves are chosen by index on ties, so the result does
 //! not depend on the thread count.
 
@@ -198,8 +199,9 @@ impl Current {
             self.pos[t] = p;
         }
         self.left_out.clear();
+        // Only tasks the decoder could still complete are worth promoting.
         self.left_out
-            .extend((0..self.order.len()).filter(|&t| !self.ckpt.assigned[t]));
+            .extend((0..self.order.len()).filter(|&t| self.ckpt.open[t] && !self.ckpt.assigned[t]));
     }
 }
 
@@ -324,8 +326,7 @@ impl Fortune {
             })
             .collect();
         for e in &elites {
-            let (o, h, f) = (e.order.clone(), e.hints.clone(), e.fitness);
-            book.offer(&o, &h, f);
+            book.offer(&e.order, &e.hints, e.fitness);
         }
         Self::keep_best(&mut elites, self.elites.max(1));
         book.trace(book.best.fitness, &elites);

@@ -2,19 +2,8 @@
 //! `R_net`, or the expected `R_net` over window realisations. Both are
 //! evaluated incrementally from [`Checkpoints`] of the current order.
 
-use crate::decoder::{Checkpoints, Decoder, Scratch};
-use crate::expected::{ExpectedFitness, Slot};
-use std::cell::RefCell;
-
-#[derive(Default)]
-struct Buffers {
-    scratch: Scratch,
-    slots: Vec<Slot>,
-}
-
-thread_local! {
-    static BUFFERS: RefCell<Buffers> = RefCell::new(Buffers::default());
-}
+use crate::decoder::{Checkpoints, Decoder};
+use crate::expected::{BUFFERS, Buffers, ExpectedFitness};
 
 /// The search's fitness.
 #[derive(Clone, Copy)]
