@@ -211,6 +211,111 @@ fn up_in_lockstep_writes_the_same_record_as_the_in_process_mission() {
     assert!(leftovers.is_empty(), "left in /dev/shm: {leftovers:?}");
 }
 
+/// The closed loop (issue 12) as processes: the injector replays the
+/// mission day's counts (with one malformed count of each kind first), the
+/// forecaster re-forecasts at every counted step, the planner re-plans at
+/// every fifth slot from its replica of the mission, the adjuster and the
+/// fleet adopt each re-plan at its boundary — and the record equals the
+/// in-process `fortune mission --replan-every 5` with the same inputs.
+#[test]
+fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() {
+    require_bins();
+    let tmp = Tmp::new("closed");
+    let sc = tmp.path("city.json");
+    run_ok(
+        fortune(&[
+            "scenario",
+            "--preset",
+            "city",
+            "--seed",
+            "2",
+            "-o",
+            sc.to_str().unwrap(),
+        ]),
+        Duration::from_secs(60),
+        "fortune scenario",
+    );
+    let loop_args = [
+        "--offline",
+        "fortune",
+        "--online",
+        "greedy",
+        "--seed",
+        "3",
+        "--budget",
+        "1500",
+        "--samples",
+        "8",
+        "--replan-every",
+        "5",
+        "--replan-budget",
+        "150",
+    ];
+    let inproc_rec = tmp.path("inproc.json");
+    let mut args = vec!["mission", "--scenario", sc.to_str().unwrap()];
+    args.extend(loop_args);
+    args.extend(["-o", inproc_rec.to_str().unwrap(), "--json"]);
+    run_ok(fortune(&args), Duration::from_secs(300), "fortune mission");
+    let inproc = record_without_timings(&inproc_rec);
+    let replans = inproc["replans"].as_array().map_or(0, Vec::len);
+    assert!(
+        replans >= 20,
+        "the in-process loop re-planned {replans} times"
+    );
+
+    let rec = tmp.path("up.json");
+    let dep = deployment("closed");
+    let mut args = vec![
+        "up",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--deployment",
+        &dep,
+        "--lockstep",
+        "--probe-bad-observations",
+    ];
+    args.extend(loop_args);
+    args.extend(["-o", rec.to_str().unwrap(), "--json"]);
+    let mut c = fortune(&args);
+    c.stdout(Stdio::piped()).stderr(Stdio::piped());
+    let (code, out, err) =
+        wait_with_watchdog(c.spawn().unwrap(), Duration::from_secs(600), "fortune up");
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["inject"]["missing"], 0);
+    assert_eq!(v["inject"]["duplicates"], 0);
+    assert!(
+        v["inject"]["observations_sent"].as_u64().unwrap() > 0,
+        "{v}"
+    );
+    assert_eq!(v["inject"]["bad_observations_sent"], 5);
+    // Every malformed count was refused, with its reason in the log.
+    assert_eq!(err.matches("count refused").count(), 5, "{err}");
+    for why in [
+        "not a finite number",
+        "negative",
+        "not in the scenario",
+        "out of order",
+        "another scenario",
+    ] {
+        assert!(
+            err.contains(why),
+            "no refusal for '{why}' in the log:\n{err}"
+        );
+    }
+    assert!(
+        !err.contains("the replica"),
+        "the planner's replica diverged:\n{err}"
+    );
+    let up = record_without_timings(&rec);
+    assert_eq!(up["replans"], inproc["replans"]);
+    assert_eq!(up["metrics"], inproc["metrics"]);
+    assert_eq!(
+        up, inproc,
+        "the closed loop as processes and in process differ"
+    );
+}
+
 /// Children of `pid` called `name` (from /proc).
 fn child_pid(pid: u32, name: &str) -> Option<i32> {
     for e in std::fs::read_dir("/proc").ok()?.flatten() {

@@ -9,7 +9,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// Bumped whenever the meaning of a field changes. iceoryx2 already refuses
 /// to connect ports whose types differ in name, size or alignment; this
 /// catches the same layout with different semantics.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Largest cooperative group a decision or path update can name. Scenarios
 /// with `max_collectors` above it are refused by the services at start.
@@ -268,7 +268,9 @@ pub struct PoiWindowMsg {
     pub poi: u32,
     pub start: u32,
     pub end: u32,
-    pub reserved: u32,
+    /// Which window set it belongs to: 0 the windows to plan on, `s + 1`
+    /// the `s`-th sampled realisation (`WindowsHeader::sets` of them).
+    pub set: u32,
 }
 
 /// Where windows came from (`WindowsHeader::source`).
@@ -306,6 +308,35 @@ pub struct WindowsHeader {
     pub source: u32,
     pub n_windows: u32,
     /// FNV-1a of the scenario file the windows were made for.
+    pub scenario_hash: u64,
+    /// The slot boundary the forecast is for: made from the counts of the
+    /// steps that ended by it.
+    pub slot: u32,
+    /// Horizon steps of counts it was made from (0: histories only).
+    pub steps: u32,
+    /// Sampled realisations after the planning windows (0: a point
+    /// forecast, or the true windows).
+    pub sets: u32,
+    pub reserved: u32,
+}
+
+/// User header of a closed-loop re-plan (`[u8]`): a
+/// `fortune_fleet::Replanned` as JSON — the routes, segments and tasks of
+/// what is not yet flown, to adopt at boundary `slot`. JSON rather than
+/// postcard: the model types leave absent optional fields out, which a
+/// format that does not describe itself cannot read back.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fortune::ReplanHeader")]
+pub struct ReplanHeader {
+    pub header: Header,
+    pub slot: u32,
+    pub reserved: u32,
+    /// The plan revision it makes (the one before it plus 1).
+    pub revision: u64,
+    /// The windows revision it was planned on.
+    pub windows_revision: u64,
+    pub len: u64,
     pub scenario_hash: u64,
 }
 
@@ -356,7 +387,11 @@ pub struct PlanHeader {
     pub fitness: f64,
     pub decoder_calls: u64,
     pub generations: u32,
-    pub reserved: u32,
+    /// Closed loop: the planner re-plans at every boundary that
+    /// `fortune_fleet::mission::replan_due` names for this period and
+    /// publishes each re-plan on `fortune/plan/replans`, which the adjuster
+    /// and the fleet wait for there (0: no re-plans).
+    pub replan_every: u32,
     pub runtime_ns: u64,
     pub scenario_hash: u64,
 }
@@ -558,6 +593,9 @@ mod tests {
         assert_eq!(size_of::<RoutesHeader>(), 32 + 8 + 8 + 8);
         assert_eq!(size_of::<ObservationMsg>(), 32 + 16 + 8 + 8);
         assert_eq!(align_of::<ObservationMsg>(), 8);
+        assert_eq!(size_of::<PoiWindowMsg>(), 16);
+        assert_eq!(size_of::<WindowsHeader>(), 32 + 8 + 8 + 8 + 16);
+        assert_eq!(size_of::<ReplanHeader>(), 32 + 8 + 8 * 4);
     }
 
     #[test]

@@ -125,6 +125,20 @@ pub const ROUTES: Topic = Topic {
     },
 };
 
+/// Closed-loop re-plans of what is not yet flown (planner → adjuster,
+/// fleet), one per re-plan boundary, adopted there. Lossless: the adjuster
+/// and the fleet wait for the re-plan of a boundary that is due one, and
+/// a dropped one would stop the mission.
+pub const REPLANS: Topic = Topic {
+    name: "fortune/plan/replans",
+    qos: Qos {
+        buffer: 16,
+        max_subscribers: 4,
+        initial_slice_len: 1 << 16,
+        ..LOSSLESS
+    },
+};
+
 /// Path updates of accepted alerts (adjuster → fleet, monitor).
 pub const UPDATES: Topic = Topic {
     name: "fortune/plan/updates",
@@ -180,11 +194,15 @@ pub const HEARTBEAT: Topic = Topic {
 /// a user's own counter → forecaster, planner, monitor). Lossless: a lost
 /// count would be a gap the receivers refuse everything after. The buffer
 /// holds a whole mission's replay of 400 PoIs × 40 steps without
-/// back-pressure, and take-off's burst of the steps before it.
+/// back-pressure, and take-off's burst of the steps before it. The history
+/// keeps a whole mission's counts of 100 PoIs (4 000 messages) for a
+/// forecaster that subscribes after the counts known at take-off were
+/// sent, or restarts.
 pub const OBSERVATIONS: Topic = Topic {
     name: "fortune/observations",
     qos: Qos {
         buffer: 16_384,
+        history: 4_096,
         ..LOSSLESS
     },
 };
@@ -198,7 +216,7 @@ pub const CONTROL: Topic = Topic {
     },
 };
 
-pub const ALL: [Topic; 13] = [
+pub const ALL: [Topic; 14] = [
     ALERTS,
     DECISIONS,
     FLEET_STATE,
@@ -212,6 +230,7 @@ pub const ALL: [Topic; 13] = [
     HEARTBEAT,
     CONTROL,
     OBSERVATIONS,
+    REPLANS,
 ];
 
 /// Access to the common header of a message (the payload's own field, or
@@ -242,7 +261,8 @@ has_header!(
     WindowsHeader,
     PlanHeader,
     RoutesHeader,
-    UpdateHeader
+    UpdateHeader,
+    ReplanHeader
 );
 
 fn service_name(t: &Topic) -> Result<ServiceName, IpcError> {
@@ -529,6 +549,7 @@ impl<'n, S: Service> Ports<'n, S> {
     topic_fns!(heartbeat_out, heartbeat_in, HEARTBEAT, fixed HeartbeatMsg);
     topic_fns!(control_out, control_in, CONTROL, fixed ControlMsg);
     topic_fns!(observations_out, observations_in, OBSERVATIONS, fixed ObservationMsg);
+    topic_fns!(replans_out, replans_in, REPLANS, slice u8, ReplanHeader);
 }
 
 #[cfg(test)]
@@ -557,6 +578,10 @@ mod tests {
             BackpressureStrategy::RetryUntilDelivered
         );
         assert!(q.buffer >= 400 * 40, "{}", q.buffer);
-        assert_eq!(q.history, 0);
+        assert!(
+            q.history >= 100 * 40 && q.history <= q.buffer,
+            "{}",
+            q.history
+        );
     }
 }

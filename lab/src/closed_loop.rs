@@ -15,26 +15,24 @@
 //! the expected reward over the realisations.
 
 use crate::UserError;
-use crate::seed::{Stream, derive_at};
 use fortune_fleet::Replanned;
 use fortune_fleet::machine::Mission;
 use fortune_fleet::mission::{
     MissionConfig, MissionError, MissionRecord, Replanner, run_closed_loop, run_mission_from,
 };
-use fortune_forecast::{
-    Calibration, ForecastError, Forecaster, ForecasterKind, Observed, ProbForecast,
-    forecast_distribution, forecast_windows_observed, realisations,
+use fortune_fleet::mission::{replan_due, replan_seed};
+pub use fortune_forecast::live::{ModuleA, likely_windows, visible};
+use fortune_forecast::live::{
+    ModuleAError, replan_draw, replay_counts, samples_rng, slots_per_step,
 };
-use fortune_model::flows::HORIZON_STEPS;
-use fortune_model::{PoiId, PoiKind, Scenario, Task};
+use fortune_forecast::{ForecastError, ForecasterKind, Observed};
+use fortune_model::{PoiId, Scenario, Task};
 use fortune_plan::opt::{GenStats, Stopping};
 use fortune_plan::{Context, Method, PlanOutcome, Problem, ProblemError, Realisations};
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::path::Path;
 
 /// Window realisations a mission plans on by default.
-pub const DEFAULT_SAMPLES: usize = 32;
+pub const DEFAULT_SAMPLES: usize = fortune_forecast::live::DEFAULT_SAMPLES;
 /// The closed-loop arms of the uncertainty suite re-plan at every new
 /// count (one 5-minute step). Missions do not re-plan unless asked: in the
 /// suite, re-planning did not beat planning once on the distribution
@@ -146,9 +144,7 @@ pub enum LoopError {
     #[error("--replan-every must be at least 1 slot (0 turns re-planning off)")]
     ZeroEvery,
     #[error("{0}")]
-    Forecaster(String),
-    #[error("forecast failed: {0}")]
-    Forecast(ForecastError),
+    ModuleA(ModuleAError),
     #[error("{0}")]
     Problem(ProblemError),
     #[error("mission failed: {0}")]
@@ -159,7 +155,13 @@ pub enum LoopError {
 // therefore not also sources (see the crate docs).
 impl From<ForecastError> for LoopError {
     fn from(e: ForecastError) -> Self {
-        Self::Forecast(e)
+        Self::ModuleA(ModuleAError::Forecast(e))
+    }
+}
+
+impl From<ModuleAError> for LoopError {
+    fn from(e: ModuleAError) -> Self {
+        Self::ModuleA(e)
     }
 }
 
@@ -185,104 +187,18 @@ impl UserError for LoopError {
 /// expected reward over (none: on the tasks' windows as they are).
 pub type PlanInput = (Vec<Task>, Option<Realisations>);
 
-/// Module A as a mission uses it: the forecaster and its calibration.
-pub struct ModuleA {
-    kind: ForecasterKind,
-    forecaster: Option<Box<dyn Forecaster>>,
-    calibration: Option<Calibration>,
-}
-
-impl ModuleA {
-    pub fn load(kind: ForecasterKind, models: Option<&Path>) -> Result<Self, LoopError> {
-        let forecaster = kind
-            .forecaster(models)
-            .map_err(|e| LoopError::Forecaster(e.to_string()))?;
-        let calibration = match &forecaster {
-            Some(_) => Some(
-                Calibration::embedded(kind.name())
-                    .map_err(|e| LoopError::Forecaster(e.to_string()))?,
-            ),
-            None => None,
-        };
-        Ok(Self {
-            kind,
-            forecaster,
-            calibration,
-        })
-    }
-
-    /// The planning tasks and, when `samples > 0`, the realisations to plan
-    /// on, from the counts in `obs`; `None` for the oracle.
-    fn plan_input(
-        &self,
-        sc: &Scenario,
-        obs: &Observed,
-        samples: usize,
-        rng: &mut ChaCha8Rng,
-    ) -> Result<Option<PlanInput>, LoopError> {
-        let Some(f) = self.forecaster.as_deref() else {
-            return Ok(None);
-        };
-        if samples == 0 {
-            let windows = forecast_windows_observed(sc, f, obs)?;
-            return Ok(Some((sc.tasks_with_windows(&windows), None)));
-        }
-        let cal = self
-            .calibration
-            .as_ref()
-            .ok_or_else(|| LoopError::Forecaster(format!("{} has no calibration", self.kind)))?;
-        let dist = forecast_distribution(sc, f, cal, obs, samples, rng)?;
-        let windows = likely_windows(sc, &dist);
-        let real = Realisations::new(sc, &realisations(&dist));
-        Ok(Some((sc.tasks_with_windows(&windows), Some(real))))
-    }
-}
-
-/// Slot windows of the steps with `P(active) ≥ 0.5`, one-step gaps merged
-/// and runs shorter than two steps dropped (the SPEC §2 rule on the mask).
-pub fn likely_windows(sc: &Scenario, dist: &[ProbForecast]) -> Vec<(PoiId, Vec<[u32; 2]>)> {
-    dist.iter()
-        .map(|d| {
-            let k = sc.pois[d.poi.idx()]
-                .observations
-                .as_ref()
-                .map_or(1, |o| o.slots_per_step.max(1));
-            let mask: Vec<bool> = d.p_active.iter().map(|&p| p >= 0.5).collect();
-            let steps = fortune_model::flows::windows_of_mask(&mask);
-            (d.poi, fortune_model::flows::steps_to_slots(&steps, k))
-        })
-        .collect()
-}
-
-/// The mission day's true counts of every Type-II PoI, for replay.
-fn replay_counts(sc: &Scenario) -> Option<Vec<(PoiId, Vec<f64>)>> {
-    sc.pois
-        .iter()
-        .filter(|p| p.kind == PoiKind::TypeII)
-        .map(|p| {
-            let obs = p.observations.as_ref()?;
-            Some((p.id, obs.horizon_counts.clone()?))
-        })
-        .collect()
-}
-
-/// Counts visible at slot boundary `b`: the steps that ended by `b`.
-pub fn visible(truth: &[(PoiId, Vec<f64>)], slots_per_step: u32, b: u32) -> Observed {
-    let k = ((b / slots_per_step.max(1)) as usize).min(HORIZON_STEPS);
-    Observed {
-        steps: k,
-        counts: truth
-            .iter()
-            .map(|(id, c)| (*id, c[..k.min(c.len())].to_vec()))
-            .collect(),
-    }
-}
-
-fn slots_per_step(sc: &Scenario) -> u32 {
-    sc.pois
-        .iter()
-        .find_map(|p| p.observations.as_ref().map(|o| o.slots_per_step))
-        .unwrap_or(5)
+/// The planning tasks and, when `samples > 0`, the realisations to plan
+/// on, from the counts in `obs`; `None` for the oracle.
+fn plan_input(
+    sc: &Scenario,
+    module_a: &ModuleA,
+    obs: &Observed,
+    samples: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<Option<PlanInput>, LoopError> {
+    Ok(module_a
+        .forecast(sc, obs, samples, rng)?
+        .map(|f| fortune_plan::plan_input(sc, &f.planning, f.realisations.as_deref())))
 }
 
 /// The closed loop's re-planner.
@@ -301,24 +217,22 @@ struct Loop<'a> {
 impl Replanner for Loop<'_> {
     fn replan(&mut self, m: &Mission<'_>) -> Result<Option<Replanned>, MissionError> {
         let b = m.slot();
-        let p = &self.sc.params;
-        // Nothing to gain once nothing can be flown any more.
-        if b <= p.t0 || !b.is_multiple_of(self.every) || b + 1 >= p.slots {
+        if !replan_due(self.sc, self.every, b) {
             return Ok(None);
         }
         let obs = visible(&self.truth, slots_per_step(self.sc), b);
-        let mut rng = ChaCha8Rng::seed_from_u64(derive_at(self.seed, Stream::Samples, b as u64));
-        let input = self
-            .module_a
-            .plan_input(self.sc, &obs, self.samples, &mut rng)
-            .map_err(|e| MissionError::ReplanInput {
-                slot: b,
-                msg: e.to_string(),
+        let mut rng = samples_rng(self.seed, replan_draw(self.sc, b));
+        let input =
+            plan_input(self.sc, self.module_a, &obs, self.samples, &mut rng).map_err(|e| {
+                MissionError::ReplanInput {
+                    slot: b,
+                    msg: e.to_string(),
+                }
             })?;
         let Some((tasks, real)) = input else {
             return Ok(None);
         };
-        let seed = derive_at(self.seed, Stream::Replan, b as u64);
+        let seed = replan_seed(self.seed, b);
         let (r, _) = m.replan(
             self.base,
             tasks,
@@ -350,9 +264,8 @@ pub fn take_off(
     if !fortune_forecast::choice::has_histories(sc) {
         return Err(LoopError::NoHistories(u.forecast));
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_at(seed, Stream::Samples, 0));
-    Ok(module_a
-        .plan_input(sc, seen, u.samples, &mut rng)?
+    let mut rng = samples_rng(seed, None);
+    Ok(plan_input(sc, module_a, seen, u.samples, &mut rng)?
         .unwrap_or_else(|| (fortune_plan::planning_tasks(sc, method, None), None)))
 }
 

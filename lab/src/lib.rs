@@ -25,7 +25,7 @@ pub mod forecast;
 pub mod inputs;
 pub mod planning;
 pub mod report;
-pub mod seed;
+pub use fortune_model::seed;
 pub mod uncertainty;
 
 /// Whether an error is the user's (a bad file, flag or environment) rather

@@ -188,8 +188,10 @@ pub fn run_uncertainty(
     if presets.is_empty() {
         return Err(ExperimentError::NoPresets);
     }
-    let module_a = ModuleA::load(a.forecast, a.models.as_deref()).map_err(ExperimentError::Loop)?;
-    let oracle = ModuleA::load(ForecasterKind::Oracle, None).map_err(ExperimentError::Loop)?;
+    let module_a = ModuleA::load(a.forecast, a.models.as_deref())
+        .map_err(|e| ExperimentError::Loop(e.into()))?;
+    let oracle =
+        ModuleA::load(ForecasterKind::Oracle, None).map_err(|e| ExperimentError::Loop(e.into()))?;
     let started = Instant::now();
     let total = presets.len() as u64 * a.seeds * Arm::ALL.len() as u64;
     let mut done = 0;

@@ -276,21 +276,58 @@ pub fn state_to_msg(s: &UavState) -> UavStateMsg {
 pub type Windows = Vec<(PoiId, Vec<[u32; 2]>)>;
 
 pub fn windows_to_msgs(w: &Windows) -> Vec<PoiWindowMsg> {
-    w.iter()
-        .flat_map(|(p, list)| {
-            list.iter().map(move |[s, e]| PoiWindowMsg {
-                poi: p.0,
-                start: *s,
-                end: *e,
-                reserved: 0,
-            })
+    set_to_msgs(w, 0).collect()
+}
+
+fn set_to_msgs(w: &Windows, set: u32) -> impl Iterator<Item = PoiWindowMsg> + '_ {
+    w.iter().flat_map(move |(p, list)| {
+        list.iter().map(move |[s, e]| PoiWindowMsg {
+            poi: p.0,
+            start: *s,
+            end: *e,
+            set,
         })
-        .collect()
+    })
+}
+
+/// A forecast's window sets on the wire: the planning windows as set 0,
+/// realisation `s` as set `s + 1`.
+pub fn sets_to_msgs(planning: &Windows, realisations: Option<&[Windows]>) -> Vec<PoiWindowMsg> {
+    let mut out: Vec<PoiWindowMsg> = set_to_msgs(planning, 0).collect();
+    for (s, w) in realisations.unwrap_or_default().iter().enumerate() {
+        out.extend(set_to_msgs(w, s as u32 + 1));
+    }
+    out
+}
+
+/// The planning windows and `sets` realisations of a message (`None` when
+/// `sets` is 0); windows of sets past `sets` are ignored.
+pub fn msgs_to_sets(
+    sc: &Scenario,
+    msgs: &[PoiWindowMsg],
+    sets: u32,
+) -> (Windows, Option<Vec<Windows>>) {
+    let planning = msgs_to_windows(sc, msgs);
+    let real = (sets > 0).then(|| {
+        (1..=sets)
+            .map(|s| {
+                let of_set: Vec<PoiWindowMsg> =
+                    msgs.iter().filter(|m| m.set == s).copied().collect();
+                windows_of_set(sc, &of_set)
+            })
+            .collect()
+    });
+    (planning, real)
 }
 
 /// Windows grouped per PoI in arrival order; PoIs without a window in the
 /// message get none (a forecast of "never active").
 pub fn msgs_to_windows(sc: &Scenario, msgs: &[PoiWindowMsg]) -> Windows {
+    let planning: Vec<PoiWindowMsg> = msgs.iter().filter(|m| m.set == 0).copied().collect();
+    windows_of_set(sc, &planning)
+}
+
+fn windows_of_set(sc: &Scenario, msgs: &[PoiWindowMsg]) -> Windows {
     let mut out: Windows = sc
         .pois
         .iter()

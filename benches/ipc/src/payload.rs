@@ -198,7 +198,7 @@ pub fn plan_header(seq: u64, n_uavs: usize, n_segments: usize) -> PlanHeader {
         fitness: 123.456,
         decoder_calls: 1,
         generations: 0,
-        reserved: 0,
+        replan_every: 0,
         runtime_ns: 1_000_000,
         scenario_hash: 0x0123_4567_89ab_cdef,
     }
@@ -264,7 +264,7 @@ struct PlanHeaderDef {
     fitness: f64,
     decoder_calls: u64,
     generations: u32,
-    reserved: u32,
+    replan_every: u32,
     runtime_ns: u64,
     scenario_hash: u64,
 }

@@ -559,7 +559,7 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
     )
     .map_err(lab_err)?;
     let module_a = fortune_lab::closed_loop::ModuleA::load(u.forecast, a.models.as_deref())
-        .map_err(lab_err)?;
+        .map_err(|e| lab_err(fortune_lab::closed_loop::LoopError::from(e)))?;
     let (tasks, real) = fortune_lab::closed_loop::take_off(
         &sc,
         a.method,
@@ -662,6 +662,10 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         online: fortune_adjust::OnlineMethod::Greedy,
         forecast: None,
         models: None,
+        samples: fortune_lab::closed_loop::DEFAULT_SAMPLES,
+        replan_every: None,
+        replan_budget: fortune_lab::closed_loop::DEFAULT_REPLAN_BUDGET,
+        probe_bad_observations: false,
         seed: a.seed,
         budget: None,
         threads: a.threads,
@@ -733,7 +737,7 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
         eprintln!("note: {note}");
     }
     let module_a = fortune_lab::closed_loop::ModuleA::load(u.forecast, a.models.as_deref())
-        .map_err(lab_err)?;
+        .map_err(|e| lab_err(fortune_lab::closed_loop::LoopError::from(e)))?;
     let windows_from = u.source(a.offline);
     let planning = u.describe(a.offline);
     let rec = pool

@@ -12,7 +12,7 @@ use fortune_forecast::ForecasterKind;
 use fortune_interfaces::iceoryx2::prelude::*;
 use fortune_interfaces::{Deployment, Ports, phase, role, state};
 use fortune_lab::report::{MissionSummary, UpReport};
-use fortune_services::args::{AdjustArgs, FleetArgs, ForecastArgs, PlanArgs};
+use fortune_services::args::{AdjustArgs, FleetArgs, ForecastArgs, LoopArgs, PlanArgs};
 use fortune_services::common::CommonArgs;
 use std::collections::{BTreeMap, HashMap};
 use std::ffi::OsString;
@@ -39,6 +39,24 @@ pub struct UpArgs {
     /// Folder with transformer.onnx / lstm.onnx (default: embedded models).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// Plan on the expected reward over K window realisations sampled from
+    /// the calibrated forecast (0: on the point forecast's windows).
+    #[arg(long, value_name = "K", default_value_t = fortune_forecast::live::DEFAULT_SAMPLES)]
+    pub samples: usize,
+    /// Closed loop (lock-step): re-plan what is not yet flown every SLOTS
+    /// slots (5 = at each new count) from the counts the injector replays
+    /// (the scenario's observations.horizon_counts, a step seen at its end).
+    /// Default: plan once at take-off.
+    #[arg(long, value_name = "SLOTS")]
+    pub replan_every: Option<u32>,
+    /// Decoder-call budget of each re-plan.
+    #[arg(long, value_name = "CALLS", default_value_t = PlanArgs::REPLAN_BUDGET)]
+    pub replan_budget: u64,
+    /// Closed loop: the injector first sends one malformed count of each
+    /// kind, which the forecaster must refuse and log (a check of the
+    /// deployment's input checks).
+    #[arg(long, requires = "replan_every")]
+    pub probe_bad_observations: bool,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Planner budget in decoder calls (default: the SPEC's).
@@ -197,6 +215,33 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
             a.speedup
         )));
     }
+    // The closed loop as `fortune mission` decides it: only a planner that
+    // sees a forecast re-plans, and only from counts to replay.
+    let sees = a.offline.sees_forecast() && forecast != ForecasterKind::Oracle;
+    let replan_every = match a.replan_every {
+        None | Some(0) => 0,
+        Some(_) if a.realtime => {
+            return Err(bad(
+                "--replan-every runs in lock-step only (a real-time re-plan would have to \
+                 land on a boundary still ahead); drop --realtime or --replan-every",
+            ));
+        }
+        Some(_) if sees && fortune_forecast::live::replay_counts(&sc).is_none() => {
+            return Err(bad(format!(
+                "--replan-every needs the mission day's counts for replay \
+                 (observations.horizon_counts on every Type-II PoI); {} has none",
+                a.scenario.display()
+            )));
+        }
+        Some(e) if !sees => {
+            eprintln!("note: --replan-every {e} has no effect: the planner sees the true windows");
+            0
+        }
+        Some(e) => e,
+    };
+    if a.replan_budget == 0 {
+        return Err(bad("--replan-budget must be at least 1 decoder call"));
+    }
     if a.rate.is_some() && a.rate_duration_s.is_none() && a.rate_count.is_none() {
         return Err(bad("--rate needs --rate-duration-s or --rate-count"));
     }
@@ -226,6 +271,9 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         common: common.clone(),
         forecast: Some(forecast),
         models: a.models.clone(),
+        samples: a.samples,
+        seed: a.seed,
+        closed: LoopArgs { replan_every },
     };
     let plan_args = PlanArgs {
         common: common.clone(),
@@ -233,6 +281,9 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         seed: a.seed,
         budget: a.budget,
         threads: a.threads,
+        closed: LoopArgs { replan_every },
+        replan_budget: a.replan_budget,
+        online: a.online,
     };
     let adjust_args = AdjustArgs {
         common: common.clone(),
@@ -273,6 +324,12 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         }
     } else {
         inj.push(s("--lockstep"));
+    }
+    if replan_every > 0 {
+        inj.push(s("--observations"));
+        if a.probe_bad_observations {
+            inj.push(s("--probe-bad-observations"));
+        }
     }
     if let Some(p) = &a.alerts {
         inj.extend([s("--alerts"), p.display().to_string()]);
@@ -328,6 +385,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         &fleet_in,
         &mut procs,
         &mut injector,
+        replan_every > 0,
     );
     // Shut down in order: the injector, then the services downstream first.
     injector.terminate(Duration::from_secs(3));
@@ -425,6 +483,7 @@ fn supervise(
     >,
     procs: &mut [Proc],
     injector: &mut Proc,
+    closed: bool,
 ) -> Result<Outcome> {
     let mut ready: HashMap<u32, u32> = HashMap::new();
     let started = Instant::now();
@@ -499,7 +558,12 @@ fn supervise(
             finished || ready.get(&p.role) == Some(&state::READY)
         });
         if injector.child.is_none() && inject_out.is_none() {
-            if all_ready {
+            // A closed loop's take-off forecast is made from counts the
+            // injector replays: it starts as soon as the forecaster runs.
+            if closed && !all_ready && ready.contains_key(&role::FORECAST) {
+                eprintln!("fortune up: forecaster running; replaying the counts known at take-off");
+                injector.spawn(dir, dep)?;
+            } else if all_ready {
                 eprintln!(
                     "fortune up: services ready after {:.1} s; injecting alerts",
                     started.elapsed().as_secs_f64()

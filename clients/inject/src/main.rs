@@ -49,6 +49,11 @@ struct Args {
     /// at take-off), before that boundary's alerts.
     #[arg(long, conflicts_with_all = ["rate", "probe_bad"])]
     observations: bool,
+    /// With --observations: first send one count of each malformed kind
+    /// (NaN, negative, unknown PoI, a step out of order, another scenario
+    /// file's), which every receiver must refuse and log without stopping.
+    #[arg(long, requires = "observations")]
+    probe_bad_observations: bool,
     /// Poisson stream at this many alerts per second (0: as fast as
     /// possible), open loop: no send waits for a decision.
     #[arg(long, value_name = "PER_S")]
@@ -114,6 +119,7 @@ struct Injector<'i> {
     /// few publisher places).
     observations_out: Option<fortune_interfaces::Out<ipc::Service, ObservationMsg, ()>>,
     observations_sent: u64,
+    bad_observations_sent: u64,
     sent: BTreeMap<u32, Sent>,
     /// Last decision sequence number per adjuster instance (gap check).
     seqs: HashMap<u32, u64>,
@@ -170,6 +176,12 @@ impl Injector<'_> {
         while let Some(s) = self.inp.done_in.receive()? {
             self.done_slots.insert(s.slot);
         }
+        // The observations topic keeps the counts in its history for a
+        // forecaster that subscribes late (or restarts); iceoryx2 hands the
+        // history over on the publisher's next send or update.
+        if let Some(out) = &self.observations_out {
+            out.update_connections();
+        }
         Ok(())
     }
 
@@ -216,6 +228,7 @@ fn run(a: &Args) -> Result<()> {
             None => None,
         },
         observations_sent: 0,
+        bad_observations_sent: 0,
         sent: BTreeMap::new(),
         seqs: HashMap::new(),
         seq_gaps: 0,
@@ -231,6 +244,29 @@ fn run(a: &Args) -> Result<()> {
     ];
     use fortune_interfaces::Transport;
     let wait = |ms: u64| fortune_interfaces::wait(&ws, Duration::from_millis(ms));
+
+    // Counts known at take-off go out at once, before any fleet exists:
+    // the take-off forecast of a closed loop is made from them, and there
+    // is no fleet before there is a plan (the topic's history keeps them
+    // for a forecaster that subscribes later).
+    let t0 = sc.params.t0;
+    if a.probe_bad_observations
+        && let Some(out) = inj.observations_out.as_mut()
+    {
+        for m in bad_observations(sc) {
+            out.send(m)?;
+            inj.bad_observations_sent += 1;
+        }
+    }
+    let (early, replay): (Vec<DueObservation>, Vec<DueObservation>) = replay
+        .unwrap_or_default()
+        .into_iter()
+        .partition(|d| d.slot <= t0);
+    let early = batches(sc, &[], Some(&early), loaded.hash);
+    for b in early.values() {
+        inj.send_observations(&b.observations)?;
+    }
+    let replay = a.observations.then_some(replay);
 
     // A fleet state means the deployment runs (and tells the open boundary).
     let connect = Instant::now();
@@ -386,6 +422,39 @@ fn batches(
             });
     }
     by_slot
+}
+
+/// One count of each malformed kind (`--probe-bad-observations`): a
+/// receiver that takes any of them has a hole in its checks.
+fn bad_observations(sc: &Scenario) -> Vec<ObservationMsg> {
+    let q = sc
+        .pois
+        .iter()
+        .find(|p| p.kind == fortune_model::PoiKind::TypeII)
+        .map_or(0, |p| p.id.0);
+    let ok = ObservationMsg {
+        poi: q,
+        step: 0,
+        count: 1.0,
+        ..Default::default()
+    };
+    vec![
+        ObservationMsg {
+            count: f64::NAN,
+            ..ok
+        },
+        ObservationMsg { count: -3.0, ..ok },
+        ObservationMsg {
+            poi: sc.pois.len() as u32 + 7,
+            ..ok
+        },
+        // Before step 0 of this PoI: a gap.
+        ObservationMsg { step: 5, ..ok },
+        ObservationMsg {
+            scenario_hash: 0xdead_beef,
+            ..ok
+        },
+    ]
 }
 
 /// The mission is over (the fleet's last state is boundary `T`): the counts
@@ -710,6 +779,7 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         "unknown_decisions": inj.unknown,
         "sending_s": sending_s,
         "observations_sent": inj.observations_sent,
+        "bad_observations_sent": inj.bad_observations_sent,
         "by_reason": by_reason,
         "probes": probes,
         "latency_us": {"all": percentiles(lat.0), "accepted": percentiles(lat.1), "rejected": percentiles(lat.2)},

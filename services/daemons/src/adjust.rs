@@ -22,8 +22,8 @@ use crate::wire::{
 };
 use anyhow::{Context, Result};
 use fortune_adjust::{AdjusterConfig, OnlineMethod};
-use fortune_fleet::mission::{OfflineSummary, RecordLabels};
-use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision};
+use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_due};
+use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, Header, MAX_GROUP, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
     SlotDoneMsg, Transport, UpdateHeader, Wake, clock, opt_to_wire, phase, reason, role, state,
@@ -31,7 +31,7 @@ use fortune_interfaces::{
 use fortune_model::AlertId;
 use fortune_plan::Problem;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -108,7 +108,8 @@ fn read_journal(path: &PathBuf) -> Result<Vec<Entry>> {
 /// with its routes.
 #[derive(Default)]
 struct Inputs {
-    windows: Option<crate::wire::Windows>,
+    /// Windows by revision: a plan names the one it was planned on.
+    windows: HashMap<u64, crate::wire::Windows>,
     routes: HashMap<u64, Vec<RouteStepMsg>>,
     plan: Option<(PlanHeader, Vec<SegmentMsg>)>,
 }
@@ -125,8 +126,15 @@ fn adopt(
 ) -> Result<(Problem, PlanRevision), String> {
     let method = code_method(h.method)
         .ok_or_else(|| format!("plan names unknown method code {}", h.method))?;
-    let pb = Problem::new(sc, fortune_plan::planning_tasks(sc, method, Some(windows)))
-        .map_err(|e| format!("cannot build the problem: {e}"))?;
+    let tasks = fortune_plan::planning_tasks(sc, method, Some(windows));
+    // A closed-loop plan is re-planned on other task sets over the same
+    // legs, as the planner built it.
+    let pb = if h.replan_every > 0 {
+        Problem::for_replanning(sc, tasks)
+    } else {
+        Problem::new(sc, tasks)
+    }
+    .map_err(|e| format!("cannot build the problem: {e}"))?;
     let routes = msgs_to_routes(sc, Some(&pb), steps).map_err(|e| e.to_string())?;
     let plan =
         msgs_to_plan(sc, method.name(), Some(h.seed), segments).map_err(|e| e.to_string())?;
@@ -167,6 +175,7 @@ pub fn serve<S: Transport>(
     let alerts_in = ports.alerts_in()?;
     let clock_in = ports.clock_in()?;
     let control = ports.control_in()?;
+    let replans_in = ports.replans_in()?;
     let mut decisions_out = ports.decisions_out()?;
     let mut updates_out = ports.updates_out()?;
     let mut update_routes_out = ports.update_routes_out()?;
@@ -180,6 +189,7 @@ pub fn serve<S: Transport>(
         S::attach(&ws, alerts_in.listener())?,
         S::attach(&ws, clock_in.listener())?,
         S::attach(&ws, control.listener())?,
+        S::attach(&ws, replans_in.listener())?,
     ];
 
     // Phase 1: wait for a plan revision that fits. Alerts wait in their
@@ -191,7 +201,8 @@ pub fn serve<S: Transport>(
         while let Some(s) = windows_in.receive()? {
             let h = s.user_header();
             if h.header.schema_ok() && h.scenario_hash == loaded.hash {
-                inp.windows = Some(msgs_to_windows(sc, s.payload()));
+                inp.windows
+                    .insert(h.revision, msgs_to_windows(sc, s.payload()));
             }
         }
         routes_in.clear_events();
@@ -210,7 +221,8 @@ pub fn serve<S: Transport>(
             }
             inp.plan = Some((h, s.payload().to_vec()));
         }
-        if let (Some(w), Some((h, segs))) = (&inp.windows, &inp.plan)
+        if let Some((h, segs)) = &inp.plan
+            && let Some(w) = inp.windows.get(&h.windows_revision)
             && refused != Some(h.revision)
             && let Some(steps) = inp.routes.get(&h.revision)
         {
@@ -228,6 +240,7 @@ pub fn serve<S: Transport>(
         hb.tick()?;
     };
     let plan_revision = revision.revision;
+    let replan_every = inp.plan.as_ref().map_or(0, |(h, _)| h.replan_every);
     let labels = RecordLabels {
         offline: revision.summary.method.clone(),
         online: cfg.online.to_string(),
@@ -249,12 +262,27 @@ pub fn serve<S: Transport>(
         cfg.seed,
     );
 
+    if replan_every > 0 && cfg.realtime {
+        return Err(bad(
+            "the plan is re-planned in closed loop, which runs in lock-step only; \
+             restart the mission without --realtime or without --replan-every",
+        ));
+    }
+
     // Phase 2: replay the journal of a predecessor.
     let mut open = sc.params.t0;
     let mut seen: HashMap<u32, AlertMsg> = HashMap::new();
     if let Some(path) = &cfg.journal {
         let entries = read_journal(path)?;
         let n = entries.len();
+        if n > 0 && replan_every > 0 {
+            // The journal does not hold the re-plans a replay would need.
+            return Err(anyhow::anyhow!(
+                "{}: a restarted adjuster cannot resume a closed-loop mission yet \
+                 (its journal has {n} entries)",
+                path.display()
+            ));
+        }
         for e in entries {
             match e {
                 Entry::Decide {
@@ -326,7 +354,24 @@ pub fn serve<S: Transport>(
             .insert(*id);
     }
     let mut closes: Vec<fortune_interfaces::ClockMsg> = Vec::new();
+    let mut replans: BTreeMap<u32, Replanned> = BTreeMap::new();
+    let due = |b: u32| replan_due(sc, replan_every, b);
     loop {
+        replans_in.clear_events();
+        while let Some(s) = replans_in.receive()? {
+            match crate::routes::replan_from_msg(
+                sc,
+                loaded.hash,
+                Some(&pb),
+                s.user_header(),
+                s.payload(),
+            ) {
+                Ok(r) => {
+                    replans.insert(r.slot, r);
+                }
+                Err(e) => tracing::error!("re-plan refused: {e}"),
+            }
+        }
         fleet_in.clear_events();
         while let Some(s) = fleet_in.receive()? {
             let h = s.user_header();
@@ -393,7 +438,9 @@ pub fn serve<S: Transport>(
             let mut r = Vec::new();
             closes.retain(|c| {
                 let have = received.get(&c.slot).map_or(0, |s| s.len()) as u32;
-                if c.slot < open || have >= c.alerts {
+                // A boundary that re-plans is decided on the re-plan.
+                let planned = !due(c.slot) || replans.contains_key(&c.slot);
+                if c.slot < open || (have >= c.alerts && planned) {
                     r.push(*c);
                     false
                 } else {
@@ -404,6 +451,19 @@ pub fn serve<S: Transport>(
         };
         for c in ready {
             let b = c.slot;
+            if b >= open
+                && let Some(r) = replans.remove(&b)
+            {
+                advance_to(&mut mission, b);
+                match mission.adopt(&r) {
+                    Ok(()) => {
+                        ctx.plan_revision = r.revision;
+                        hb.plan_revision = r.revision;
+                        tracing::info!(slot = b, revision = r.revision, "re-plan adopted");
+                    }
+                    Err(e) => tracing::error!(slot = b, "re-plan not adopted: {e}"),
+                }
+            }
             if b >= open {
                 // Lock-step: the close ends this boundary's batch. Real time:
                 // alerts still queued missed boundary b and are decided at

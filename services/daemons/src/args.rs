@@ -42,12 +42,26 @@ impl Argv {
         }
         self
     }
+    fn closed(&mut self, c: &LoopArgs) -> &mut Self {
+        self.display("--replan-every", c.replan_every)
+    }
     fn common(&mut self, c: &CommonArgs) -> &mut Self {
         // The deployment is rendered even though children also inherit it
         // from the environment: the argv alone then says where a child runs.
         self.value("--scenario", c.scenario.as_os_str())
             .value("--deployment", c.deployment.as_str())
     }
+}
+
+/// The closed loop (issue 12) of the forecaster and the planner; the
+/// adjuster and the fleet learn it from the plan (`PlanHeader::replan_every`).
+#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LoopArgs {
+    /// Closed loop: re-plan what is not yet flown every SLOTS slots (5 = at
+    /// each new count) from the live counts on fortune/observations (0: plan
+    /// once at take-off). Lock-step only.
+    #[arg(long, default_value_t = 0, value_name = "SLOTS")]
+    pub replan_every: u32,
 }
 
 /// FORTUNE forecast service (Module A): forecasts when each Type-II PoI is
@@ -67,6 +81,16 @@ pub struct ForecastArgs {
     /// models).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// Publish K window realisations sampled from the calibrated forecast
+    /// with the windows, for planning on the expected reward (0: point
+    /// windows only).
+    #[arg(long, value_name = "K", default_value_t = fortune_forecast::live::DEFAULT_SAMPLES)]
+    pub samples: usize,
+    /// Mission seed: the realisations are drawn from its `samples` stream.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub closed: LoopArgs,
 }
 
 impl ForecastArgs {
@@ -75,7 +99,10 @@ impl ForecastArgs {
         let mut a = Argv::default();
         a.common(&self.common)
             .opt("--forecast", self.forecast)
-            .path("--models", self.models.as_ref());
+            .path("--models", self.models.as_ref())
+            .display("--samples", self.samples)
+            .display("--seed", self.seed)
+            .closed(&self.closed);
         a.0
     }
 }
@@ -101,9 +128,22 @@ pub struct PlanArgs {
     /// Worker threads for fitness evaluation (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub closed: LoopArgs,
+    /// Closed loop: decoder-call budget of each re-plan.
+    #[arg(long, value_name = "CALLS", default_value_t = PlanArgs::REPLAN_BUDGET)]
+    pub replan_budget: u64,
+    /// Closed loop: the adjuster's online method (the planner keeps a
+    /// replica of the mission, which re-decides the adjuster's decisions).
+    #[arg(long, default_value = "greedy")]
+    pub online: OnlineMethod,
 }
 
 impl PlanArgs {
+    /// Default of `--replan-budget`: a re-plan runs every 5 minutes of
+    /// mission time, and lock-step suites run dozens per mission.
+    pub const REPLAN_BUDGET: u64 = 1500;
+
     /// The argv (without the program name) that parses back into `self`.
     pub fn to_args(&self) -> Vec<OsString> {
         let mut a = Argv::default();
@@ -111,7 +151,10 @@ impl PlanArgs {
             .display("--method", self.method)
             .display("--seed", self.seed)
             .opt("--budget", self.budget)
-            .opt("--threads", self.threads);
+            .opt("--threads", self.threads)
+            .closed(&self.closed)
+            .display("--replan-budget", self.replan_budget)
+            .display("--online", self.online);
         a.0
     }
 }
@@ -236,11 +279,17 @@ mod tests {
                 common: common("default"),
                 forecast: None,
                 models: None,
+                samples: 0,
+                seed: 1,
+                closed: LoopArgs::default(),
             },
             ForecastArgs {
                 common: common("up-7"),
                 forecast: Some(ForecasterKind::SeasonalNaive),
                 models: Some("/m".into()),
+                samples: 32,
+                seed: u64::MAX,
+                closed: LoopArgs { replan_every: 5 },
             },
         ] {
             assert_eq!(parse::<ForecastArgs>(x.to_args()), x);
@@ -250,6 +299,9 @@ mod tests {
                 common: common("d"),
                 forecast: Some(k),
                 models: None,
+                samples: 8,
+                seed: 3,
+                closed: LoopArgs::default(),
             };
             assert_eq!(parse::<ForecastArgs>(x.to_args()), x);
         }
@@ -264,6 +316,9 @@ mod tests {
                 seed: 1,
                 budget: None,
                 threads: None,
+                closed: LoopArgs::default(),
+                replan_budget: PlanArgs::REPLAN_BUDGET,
+                online: OnlineMethod::Greedy,
             },
             PlanArgs {
                 common: common("up-7"),
@@ -271,6 +326,9 @@ mod tests {
                 seed: u64::MAX,
                 budget: Some(3000),
                 threads: Some(2),
+                closed: LoopArgs { replan_every: 10 },
+                replan_budget: 7,
+                online: OnlineMethod::Dist,
             },
         ] {
             assert_eq!(parse::<PlanArgs>(x.to_args()), x);

@@ -15,7 +15,7 @@ use anyhow::{Context, Result};
 use fortune_fleet::mission::{
     DecisionTiming, MissionRecord, OfflineSummary, RecordLabels, Timings,
 };
-use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision};
+use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
     AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
     Transport, UpdateHeader, Wake, clock, phase, reason, role, state,
@@ -60,6 +60,8 @@ struct Heard {
     updates: HashMap<u32, (UpdateHeader, Vec<SegmentMsg>)>,
     update_routes: HashMap<u32, Vec<RouteStepMsg>>,
     done: HashSet<u32>,
+    /// Closed-loop re-plans by the boundary they are for.
+    replans: BTreeMap<u32, Replanned>,
 }
 
 /// What the fleet has done with the decisions.
@@ -111,6 +113,7 @@ pub fn serve<S: Transport>(
     let updates_in = ports.updates_in()?;
     let update_routes_in = ports.update_routes_in()?;
     let done_in = ports.slot_done_in()?;
+    let replans_in = ports.replans_in()?;
     let mut state_out = ports.fleet_out()?;
     let mut clock_out = ports.clock_out()?;
     let ws = fortune_interfaces::waitset::<S>()?;
@@ -122,6 +125,7 @@ pub fn serve<S: Transport>(
         S::attach(&ws, updates_in.listener())?,
         S::attach(&ws, update_routes_in.listener())?,
         S::attach(&ws, done_in.listener())?,
+        S::attach(&ws, replans_in.listener())?,
     ];
 
     // The plan: a revision's segments and its routes.
@@ -162,7 +166,15 @@ pub fn serve<S: Transport>(
         }
         hb.tick()?;
     };
-    let plan_revision = revision.revision;
+    let mut plan_revision = revision.revision;
+    let replan_every = plan.as_ref().map_or(0, |(h, _)| h.replan_every);
+    if replan_every > 0 && matches!(cfg.clock, Clock::Realtime { .. }) {
+        return Err(crate::common::bad(
+            "the plan is re-planned in closed loop, which runs in lock-step only; \
+             restart the mission without --realtime or without --replan-every",
+        ));
+    }
+    let due = |b: u32| fortune_fleet::mission::replan_due(sc, replan_every, b);
     tracing::info!(revision = plan_revision, method = %revision.summary.method, "plan adopted");
     let labels = RecordLabels {
         offline: revision.summary.method.clone(),
@@ -211,6 +223,21 @@ pub fn serve<S: Transport>(
                 heard.decisions.push(d);
             }
         }
+        replans_in.clear_events();
+        while let Some(s) = replans_in.receive()? {
+            match crate::routes::replan_from_msg(
+                sc,
+                loaded.hash,
+                None,
+                s.user_header(),
+                s.payload(),
+            ) {
+                Ok(r) => {
+                    heard.replans.entry(r.slot).or_insert(r);
+                }
+                Err(e) => tracing::error!("re-plan refused: {e}"),
+            }
+        }
         done_in.clear_events();
         while let Some(s) = done_in.receive()? {
             if s.header.schema_ok() {
@@ -225,7 +252,8 @@ pub fn serve<S: Transport>(
          st: fortune_model::state::FleetState,
          open: u32,
          ph: u32,
-         applied: u32|
+         applied: u32,
+         plan_revision: u64|
          -> Result<()> {
             let msgs: Vec<_> = st.uavs.iter().map(state_to_msg).collect();
             out.send_slice(
@@ -272,11 +300,14 @@ pub fn serve<S: Transport>(
                     b,
                     phase::BOUNDARY,
                     applied.updates,
+                    plan_revision,
                 )?;
                 let mut since = Instant::now();
                 loop {
                     drain(&mut heard)?;
-                    if heard.done.contains(&b) {
+                    // The adjuster decides a re-plan boundary on the
+                    // re-plan, which the planner published before.
+                    if heard.done.contains(&b) && (!due(b) || heard.replans.contains_key(&b)) {
                         // The adjuster sends a boundary's decisions and
                         // paths before its done, but this pass read their
                         // topics before the done's: read them once more.
@@ -297,6 +328,7 @@ pub fn serve<S: Transport>(
                                     b,
                                     phase::BOUNDARY,
                                     applied.updates,
+                                    plan_revision,
                                 )?;
                                 since = Instant::now();
                             }
@@ -360,6 +392,18 @@ pub fn serve<S: Transport>(
                 }
             }
         }
+        if due(b)
+            && let Some(r) = heard.replans.remove(&b)
+        {
+            match mission.adopt(&r) {
+                Ok(()) => {
+                    plan_revision = r.revision;
+                    hb.plan_revision = r.revision;
+                    tracing::info!(slot = b, revision = r.revision, "re-plan adopted");
+                }
+                Err(e) => tracing::error!(slot = b, "re-plan not adopted: {e}"),
+            }
+        }
         apply(sc, &mut mission, &mut heard, &mut applied);
         if let Clock::Realtime { .. } = cfg.clock {
             publish(
@@ -368,6 +412,7 @@ pub fn serve<S: Transport>(
                 b + 1,
                 phase::RUNNING,
                 applied.updates,
+                plan_revision,
             )?;
         }
         mission.advance();
@@ -426,6 +471,7 @@ pub fn serve<S: Transport>(
         p.slots,
         phase::DONE,
         applied.updates,
+        plan_revision,
     )?;
     tracing::info!(
         alerts = record.metrics.alerts,

@@ -44,7 +44,14 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
         "forecast",
         Box::new(|d| {
             let node = d.node::<local::Service>("forecast")?;
-            crate::forecast::serve(&node, &loaded(), "oracle", None)
+            let cfg = crate::forecast::ForecastConfig {
+                forecast: fortune_forecast::ForecasterKind::Oracle,
+                models: None,
+                samples: 0,
+                seed: 4,
+                replan_every: 0,
+            };
+            crate::forecast::serve(&node, &loaded(), &cfg)
         }),
     );
     let plan = spawn(
@@ -56,6 +63,10 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
                 seed: 4,
                 stop: Default::default(),
                 threads: Some(1),
+                replan_every: 0,
+                replan_stop: Default::default(),
+                online,
+                adjuster: Default::default(),
             };
             crate::plan::serve(&node, &loaded(), &cfg)
         }),

@@ -1,18 +1,39 @@
-//! fortune-plan: scenario + Type-II windows → offline plan (Module B).
+//! fortune-plan: scenario + Type-II windows → offline plan (Module B), and
+//! in closed loop the re-plans of what is not yet flown.
 //!
 //! Plans when the first windows arrive, publishes the routes and then the
-//! segments of revision 1, and plans again (revision + 1) on new windows or
-//! a `REPLAN` request. Both topics keep the latest revision in their
-//! history for late joiners.
+//! segments of revision 1 (history 1, for late joiners). Open loop it plans
+//! again (revision + 1) on new windows or a `REPLAN` request.
+//!
+//! Closed loop (`--replan-every`, lock-step) the planner keeps a replica of
+//! the mission — the same state machine as every driver, with the online
+//! method as its decider — and advances it with the adjuster's decisions
+//! (it re-decides each one; the mission is deterministic, and a decision
+//! that comes out differently is logged as a divergence). At each boundary
+//! `b` that [`replan_due`] names, once the adjuster has finished boundary
+//! `b − 1` and the forecast from the counts seen by `b` is here, it
+//! re-plans from the replica, exactly as `fortune mission --replan-every`
+//! does in process, adopts the result and publishes it on
+//! `fortune/plan/replans`. The adjuster and the fleet wait for it before
+//! they decide and fly boundary `b`.
 
 use crate::common::{Heartbeat, Loaded, bad};
 use crate::routes::{method_code, routes_to_msgs};
-use crate::wire::{msgs_to_windows, plan_to_msgs};
-use anyhow::{Context, Result};
-use fortune_interfaces::{PlanHeader, Ports, RoutesHeader, Transport, Wake, command, role, state};
+use crate::wire::{msg_to_alert, msgs_to_sets, plan_to_msgs};
+use anyhow::{Context as _, Result};
+use fortune_adjust::{AdjusterConfig, OnlineMethod};
+use fortune_fleet::mission::{RecordLabels, replan_due, replan_seed};
+use fortune_fleet::{Mission, PlanRevision};
+use fortune_forecast::live::{slots_per_step, steps_seen};
+use fortune_interfaces::{
+    AlertMsg, DecisionMsg, PlanHeader, Ports, ReplanHeader, RoutesHeader, Transport, Wake,
+    WindowsHeader, command, reason, role, state,
+};
+use fortune_model::Scenario;
 use fortune_plan::opt::Stopping;
 use fortune_plan::route::Route;
-use fortune_plan::{Method, Problem};
+use fortune_plan::{Context, Method, PlanOutcome, Problem, Realisations};
+use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::time::Duration;
 
 #[derive(Clone, Debug)]
@@ -21,11 +42,38 @@ pub struct PlanConfig {
     pub seed: u64,
     pub stop: Stopping,
     pub threads: Option<usize>,
+    /// Closed loop: re-plan period in slots (0: open loop).
+    pub replan_every: u32,
+    /// Budget of each re-plan.
+    pub replan_stop: Stopping,
+    /// The adjuster's online method and configuration, for the replica.
+    pub online: OnlineMethod,
+    pub adjuster: AdjusterConfig,
 }
 
 /// The stopping rule of `fortune plan` / `fortune mission` for a budget.
 pub fn stopping(budget: Option<u64>) -> Result<Stopping> {
     Stopping::with_limits(budget, None).map_err(bad)
+}
+
+/// One windows revision as heard.
+struct Heard {
+    header: WindowsHeader,
+    payload: Vec<fortune_interfaces::PoiWindowMsg>,
+}
+
+/// The tasks and realisations `method` plans on from a windows revision
+/// (the true windows for a method that does not see forecasts).
+fn inputs(
+    sc: &Scenario,
+    method: Method,
+    w: &Heard,
+) -> (Vec<fortune_model::Task>, Option<Realisations>) {
+    let (planning, real) = msgs_to_sets(sc, &w.payload, w.header.sets);
+    if !method.sees_forecast() {
+        return (fortune_plan::planning_tasks(sc, method, None), None);
+    }
+    fortune_plan::plan_input(sc, &planning, real.as_deref())
 }
 
 pub fn serve<S: Transport>(
@@ -49,32 +97,37 @@ pub fn serve<S: Transport>(
     let ws = fortune_interfaces::waitset::<S>()?;
     let _g1 = S::attach(&ws, windows_in.listener())?;
     let _g2 = S::attach(&ws, control.listener())?;
+    // Closed-loop inputs, subscribed before the first plan is published so
+    // that no decision can pass unheard.
+    let closed = cfg.replan_every > 0 && cfg.method.sees_forecast();
+    let loop_ports = if closed {
+        Some((
+            ports.alerts_in()?,
+            ports.decisions_in()?,
+            ports.slot_done_in()?,
+            ports.replans_out()?,
+        ))
+    } else {
+        None
+    };
 
-    let mut windows = None;
+    let mut windows: Option<Heard> = None;
     let mut windows_revision = 0;
     let mut revision = 0u64;
     let mut replan = false;
+    let receive_windows = receive_windows_fn(&windows_in, loaded);
     loop {
-        windows_in.clear_events();
-        while let Some(s) = windows_in.receive()? {
-            let h = s.user_header();
-            if !h.header.schema_ok() {
-                tracing::error!(
-                    schema = h.header.schema,
-                    "windows with another schema version ignored"
-                );
-                continue;
-            }
-            if h.scenario_hash != loaded.hash {
-                tracing::error!("windows made for another scenario file ignored");
-                continue;
-            }
-            if h.revision != windows_revision {
-                windows_revision = h.revision;
-                windows = Some(msgs_to_windows(sc, s.payload()));
-                replan = true;
-                tracing::info!(revision = h.revision, "windows received");
-            }
+        if let Some(w) = receive_windows()?
+            && w.header.revision != windows_revision
+        {
+            windows_revision = w.header.revision;
+            tracing::info!(
+                revision = windows_revision,
+                steps = w.header.steps,
+                "windows received"
+            );
+            windows = Some(w);
+            replan = true;
         }
         control.clear_events();
         let mut stop = false;
@@ -91,52 +144,58 @@ pub fn serve<S: Transport>(
         if replan && let Some(w) = &windows {
             replan = false;
             hb.set(state::STARTING)?;
-            let pb = Problem::new(sc, fortune_plan::planning_tasks(sc, cfg.method, Some(w)))
-                .map_err(|e| bad(format!("cannot plan this scenario: {e}")))?;
+            let (tasks, real) = inputs(sc, cfg.method, w);
+            // A closed loop re-plans on other task sets over the same legs:
+            // the problem then covers every PoI.
+            let pb = if closed {
+                Problem::for_replanning(sc, tasks)
+            } else {
+                Problem::new(sc, tasks)
+            }
+            .map_err(|e| bad(format!("cannot plan this scenario: {e}")))?;
             tracing::info!(method = %cfg.method, tasks = pb.tasks.len(), "planning");
-            let out = pool
-                .install(|| fortune_plan::run(&pb, cfg.method, cfg.seed, &cfg.stop, &mut |_| {}));
+            let ctx = Context {
+                realisations: real.as_ref(),
+                ..Context::default()
+            };
+            let out = pool.install(|| {
+                fortune_plan::run_in(&pb, cfg.method, cfg.seed, &cfg.stop, ctx, &mut |_| {})
+            });
             revision += 1;
-            let steps = routes_to_msgs(&Route::from_decoded(&pb, &out.decoded));
-            routes_out.send_slice(
-                RoutesHeader {
-                    revision,
-                    n_steps: steps.len() as u32,
-                    n_uavs: sc.uavs.len() as u32,
-                    scenario_hash: loaded.hash,
-                    ..Default::default()
-                },
-                &steps,
-            )?;
-            let segs = plan_to_msgs(&out.plan);
-            plan_out.send_slice(
-                PlanHeader {
-                    revision,
-                    windows_revision,
-                    seed: cfg.seed,
-                    method: method_code(cfg.method),
-                    n_uavs: sc.uavs.len() as u32,
-                    n_tasks: pb.tasks.len() as u32,
-                    n_segments: segs.len() as u32,
-                    fitness: out.fitness,
-                    decoder_calls: out.decoder_calls,
-                    generations: out.generations,
-                    runtime_ns: out.runtime.as_nanos() as u64,
-                    scenario_hash: loaded.hash,
-                    ..Default::default()
-                },
-                &segs,
-            )?;
-            tracing::info!(
+            publish_plan(
+                loaded,
+                cfg,
+                &pb,
+                &out,
                 revision,
-                fitness = out.fitness,
-                decoder_calls = out.decoder_calls,
-                runtime_s = out.runtime.as_secs_f64(),
-                segments = segs.len(),
-                "plan published"
-            );
+                windows_revision,
+                &mut routes_out,
+                &mut plan_out,
+            )?;
             hb.plan_revision = revision;
             hb.set(state::READY)?;
+            if let Some((alerts_in, decisions_in, done_in, replans_out)) = loop_ports {
+                let lp = LoopPorts {
+                    alerts_in,
+                    decisions_in,
+                    done_in,
+                    replans_out,
+                };
+                return closed_loop(
+                    loaded,
+                    cfg,
+                    &pool,
+                    &ws,
+                    &pb,
+                    &out,
+                    lp,
+                    windows.take().expect("windows planned on"),
+                    &receive_windows,
+                    &control,
+                    &mut hb,
+                    (&routes_out, &plan_out),
+                );
+            }
         }
         match fortune_interfaces::wait(&ws, Duration::from_millis(200))? {
             Wake::Terminate => break,
@@ -148,5 +207,284 @@ pub fn serve<S: Transport>(
     }
     hb.set(state::STOPPING)?;
     tracing::info!("stopped");
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn publish_plan<S: Transport>(
+    loaded: &Loaded,
+    cfg: &PlanConfig,
+    pb: &Problem,
+    out: &PlanOutcome,
+    revision: u64,
+    windows_revision: u64,
+    routes_out: &mut fortune_interfaces::Out<S, [fortune_interfaces::RouteStepMsg], RoutesHeader>,
+    plan_out: &mut fortune_interfaces::Out<S, [fortune_interfaces::SegmentMsg], PlanHeader>,
+) -> Result<()> {
+    let sc = &loaded.scenario;
+    let closed = cfg.replan_every > 0 && cfg.method.sees_forecast();
+    let steps = routes_to_msgs(&Route::from_decoded(pb, &out.decoded));
+    routes_out.send_slice(
+        RoutesHeader {
+            revision,
+            n_steps: steps.len() as u32,
+            n_uavs: sc.uavs.len() as u32,
+            scenario_hash: loaded.hash,
+            ..Default::default()
+        },
+        &steps,
+    )?;
+    let segs = plan_to_msgs(&out.plan);
+    plan_out.send_slice(
+        PlanHeader {
+            revision,
+            windows_revision,
+            seed: cfg.seed,
+            method: method_code(cfg.method),
+            n_uavs: sc.uavs.len() as u32,
+            n_tasks: pb.tasks.len() as u32,
+            n_segments: segs.len() as u32,
+            fitness: out.fitness,
+            decoder_calls: out.decoder_calls,
+            generations: out.generations,
+            replan_every: if closed { cfg.replan_every } else { 0 },
+            runtime_ns: out.runtime.as_nanos() as u64,
+            scenario_hash: loaded.hash,
+            ..Default::default()
+        },
+        &segs,
+    )?;
+    tracing::info!(
+        revision,
+        fitness = out.fitness,
+        decoder_calls = out.decoder_calls,
+        runtime_s = out.runtime.as_secs_f64(),
+        segments = segs.len(),
+        "plan published"
+    );
+    Ok(())
+}
+
+struct LoopPorts<S: Transport> {
+    alerts_in: fortune_interfaces::In<S, AlertMsg, ()>,
+    decisions_in: fortune_interfaces::In<S, DecisionMsg, ()>,
+    done_in: fortune_interfaces::In<S, fortune_interfaces::SlotDoneMsg, ()>,
+    replans_out: fortune_interfaces::Out<S, [u8], ReplanHeader>,
+}
+
+/// Reads the windows topic: the newest revision, if a new one came.
+type ReceiveWindows<'a> = dyn Fn() -> Result<Option<Heard>> + 'a;
+
+fn receive_windows_fn<'a, S: Transport>(
+    windows_in: &'a fortune_interfaces::In<S, [fortune_interfaces::PoiWindowMsg], WindowsHeader>,
+    loaded: &'a Loaded,
+) -> impl Fn() -> Result<Option<Heard>> + 'a {
+    move || {
+        let mut newest = None;
+        windows_in.clear_events();
+        while let Some(s) = windows_in.receive()? {
+            let h = *s.user_header();
+            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+                newest = Some(Heard {
+                    header: h,
+                    payload: s.payload().to_vec(),
+                });
+            } else {
+                tracing::error!("windows for another schema or scenario ignored");
+            }
+        }
+        Ok(newest)
+    }
+}
+
+/// The closed loop after take-off: follow the adjuster's decisions in the
+/// replica, re-plan at every due boundary. Returns when the mission is over
+/// or on SIGTERM / `SHUTDOWN`.
+#[allow(clippy::too_many_arguments)]
+fn closed_loop<S: Transport>(
+    loaded: &Loaded,
+    cfg: &PlanConfig,
+    pool: &rayon::ThreadPool,
+    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<S>,
+    base: &Problem,
+    off: &PlanOutcome,
+    mut lp: LoopPorts<S>,
+    take_off: Heard,
+    receive_windows: &ReceiveWindows<'_>,
+    control: &fortune_interfaces::In<S, fortune_interfaces::ControlMsg, ()>,
+    hb: &mut Heartbeat<S>,
+    (routes_out, plan_out): (
+        &fortune_interfaces::Out<S, [fortune_interfaces::RouteStepMsg], RoutesHeader>,
+        &fortune_interfaces::Out<S, [fortune_interfaces::SegmentMsg], PlanHeader>,
+    ),
+) -> Result<()> {
+    let sc = &loaded.scenario;
+    let labels = RecordLabels {
+        offline: cfg.method.to_string(),
+        online: cfg.online.to_string(),
+        seed: cfg.seed,
+    };
+    let mut replica = Mission::with_decider(
+        sc,
+        base,
+        PlanRevision::from_outcome(base, off, 1),
+        labels,
+        cfg.online,
+        cfg.adjuster.clone(),
+        cfg.seed,
+    );
+    let sps = slots_per_step(sc);
+    let next_due =
+        |after: u32| (after + 1..sc.params.slots).find(|&b| replan_due(sc, cfg.replan_every, b));
+    let mut due = next_due(sc.params.t0);
+    let mut alerts: BTreeMap<u32, AlertMsg> = BTreeMap::new();
+    let mut decisions: VecDeque<DecisionMsg> = VecDeque::new();
+    let mut seen: HashSet<u32> = HashSet::new();
+    let mut done: HashSet<u32> = HashSet::new();
+    let mut newest = take_off;
+    let mut diverged = 0u64;
+    let drain = |alerts: &mut BTreeMap<u32, AlertMsg>,
+                 decisions: &mut VecDeque<DecisionMsg>,
+                 seen: &mut HashSet<u32>,
+                 done: &mut HashSet<u32>,
+                 lp: &LoopPorts<S>|
+     -> Result<()> {
+        lp.alerts_in.clear_events();
+        while let Some(s) = lp.alerts_in.receive()? {
+            if s.header.schema_ok() {
+                alerts.entry(s.id).or_insert(*s);
+            }
+        }
+        lp.decisions_in.clear_events();
+        while let Some(s) = lp.decisions_in.receive()? {
+            let d = *s;
+            // Refusals on the wire never reached the mission; a repeat is
+            // an earlier decision sent again.
+            let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
+            if d.header.schema_ok() && !foreign && d.repeat == 0 && seen.insert(d.alert) {
+                decisions.push_back(d);
+            }
+        }
+        lp.done_in.clear_events();
+        while let Some(s) = lp.done_in.receive()? {
+            if s.header.schema_ok() {
+                done.insert(s.slot);
+            }
+        }
+        Ok(())
+    };
+    loop {
+        drain(&mut alerts, &mut decisions, &mut seen, &mut done, &lp)?;
+        if let Some(w) = receive_windows()? {
+            newest = w;
+        }
+        // Follow the decisions up to the next re-plan.
+        let limit = due.unwrap_or(u32::MAX);
+        while decisions.front().is_some_and(|d| d.slot < limit) {
+            let d = decisions.pop_front().expect("checked");
+            let Some(a) = alerts.get(&d.alert).map(msg_to_alert) else {
+                tracing::error!(
+                    alert = d.alert,
+                    "decision for an alert never heard; the replica skips it"
+                );
+                diverged += 1;
+                continue;
+            };
+            while replica.slot() < d.slot && !replica.is_over() {
+                replica.advance();
+            }
+            match replica.decide(&a) {
+                Ok(mine) if mine.record.accepted() == d.accepted() => {}
+                Ok(_) => {
+                    diverged += 1;
+                    tracing::error!(
+                        alert = d.alert,
+                        diverged,
+                        "the replica decided this alert otherwise than the adjuster"
+                    );
+                }
+                Err(e) => {
+                    diverged += 1;
+                    tracing::error!(
+                        alert = d.alert,
+                        diverged,
+                        "the replica cannot decide it: {e}"
+                    );
+                }
+            }
+        }
+        if let Some(b) = due {
+            let steps = steps_seen(sps, b) as u32;
+            if done.contains(&(b - 1)) && newest.header.steps == steps {
+                // The adjuster sends a boundary's decisions before its done;
+                // this pass may have read the decisions first.
+                drain(&mut alerts, &mut decisions, &mut seen, &mut done, &lp)?;
+                if decisions.front().is_some_and(|d| d.slot < b) {
+                    continue;
+                }
+                while replica.slot() < b && !replica.is_over() {
+                    replica.advance();
+                }
+                hb.set(state::STARTING)?;
+                let (tasks, real) = inputs(sc, cfg.method, &newest);
+                let (r, out) = pool
+                    .install(|| {
+                        replica.replan(
+                            base,
+                            tasks,
+                            real.as_ref(),
+                            cfg.method,
+                            replan_seed(cfg.seed, b),
+                            &cfg.replan_stop,
+                        )
+                    })
+                    .map_err(|e| anyhow::anyhow!("re-plan at boundary {b}: {e}"))?;
+                replica
+                    .adopt(&r)
+                    .map_err(|e| anyhow::anyhow!("adopting the re-plan at boundary {b}: {e}"))?;
+                let bytes = serde_json::to_vec(&r).expect("a re-plan serializes");
+                lp.replans_out.send_slice(
+                    ReplanHeader {
+                        slot: b,
+                        revision: r.revision,
+                        windows_revision: newest.header.revision,
+                        len: bytes.len() as u64,
+                        scenario_hash: loaded.hash,
+                        ..Default::default()
+                    },
+                    &bytes,
+                )?;
+                tracing::info!(
+                    slot = b,
+                    revision = r.revision,
+                    decoder_calls = out.decoder_calls,
+                    runtime_s = out.runtime.as_secs_f64(),
+                    changed = r.summary.changed.len(),
+                    "re-plan published"
+                );
+                hb.plan_revision = r.revision;
+                hb.set(state::READY)?;
+                due = next_due(b);
+                continue;
+            }
+        }
+        control.clear_events();
+        let mut stop = false;
+        while let Some(c) = control.receive()? {
+            stop |= c.header.schema_ok() && c.command == command::SHUTDOWN;
+        }
+        if stop {
+            break;
+        }
+        match fortune_interfaces::wait(ws, Duration::from_millis(200))? {
+            Wake::Terminate => break,
+            Wake::Activity | Wake::Timeout => {}
+        }
+        routes_out.update_connections();
+        plan_out.update_connections();
+        hb.tick()?;
+    }
+    hb.set(state::STOPPING)?;
+    tracing::info!(diverged, "stopped");
     Ok(())
 }

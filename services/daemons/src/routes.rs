@@ -36,6 +36,90 @@ pub enum RouteWireError {
     NoHome { uav: usize },
 }
 
+/// A closed-loop re-plan from the wire ([`fortune_interfaces::ReplanHeader`]
+/// and its JSON), checked: this schema and scenario, a well-formed
+/// payload that says what its header says, one route and one path per
+/// UAV, and routes that re-encode into valid route steps — against the
+/// re-plan's own task set over `base`'s legs when the receiver has the
+/// problem. Anything else is refused with the reason, never trusted.
+pub fn replan_from_msg(
+    sc: &Scenario,
+    scenario_hash: u64,
+    base: Option<&Problem>,
+    h: &fortune_interfaces::ReplanHeader,
+    bytes: &[u8],
+) -> Result<fortune_fleet::Replanned, String> {
+    if !h.header.schema_ok() {
+        return Err(format!(
+            "schema {} (expected {})",
+            h.header.schema,
+            fortune_interfaces::SCHEMA_VERSION
+        ));
+    }
+    if h.scenario_hash != scenario_hash {
+        return Err("made for another scenario file".into());
+    }
+    if h.len != bytes.len() as u64 {
+        return Err(format!("header says {} bytes, {} came", h.len, bytes.len()));
+    }
+    let r: fortune_fleet::Replanned =
+        serde_json::from_slice(bytes).map_err(|e| format!("malformed re-plan: {e}"))?;
+    if (r.slot, r.revision) != (h.slot, h.revision) {
+        return Err(format!(
+            "payload is revision {} for boundary {}, header says {} for {}",
+            r.revision, r.slot, h.revision, h.slot
+        ));
+    }
+    let n = sc.uavs.len();
+    if r.routes.len() != n || r.segments.len() != n {
+        return Err(format!(
+            "{} routes and {} paths for {n} UAVs",
+            r.routes.len(),
+            r.segments.len()
+        ));
+    }
+    if let Some(b) = base {
+        b.with_tasks(r.tasks.clone())
+            .map_err(|e| format!("its tasks do not fit the problem: {e}"))?;
+    }
+    // Not the route-step check of a plan: a re-plan keeps the visit under
+    // way at its boundary cut there, which may have no collecting slot yet.
+    let slots = sc.params.slots;
+    for (m, route) in r.routes.iter().enumerate() {
+        if route.uav != m {
+            return Err(format!("route {m} is UAV {}'s", route.uav));
+        }
+        for (i, v) in route.visits.iter().enumerate() {
+            // What a receiver indexes with: task, stop and speed level in
+            // range, and slots inside the horizon. The segments are checked
+            // against what was flown when the re-plan is adopted.
+            let fits = match v.task {
+                TaskRef::Offline(t) => t < r.tasks.len(),
+                TaskRef::Alert(_) => true,
+            } && match v.place {
+                Place::Stop(st) => base.is_none_or(|b| st < b.stops.len()),
+                Place::Alert { .. } => true,
+            } && v.speed < sc.params.speeds.len()
+                && v.last < slots
+                && v.arrive < slots;
+            if !fits {
+                return Err(format!(
+                    "UAV {m} visit {i} does not fit its tasks or the horizon"
+                ));
+            }
+        }
+        if route
+            .home
+            .is_some_and(|(speed, depart)| speed >= sc.params.speeds.len() || depart >= slots)
+        {
+            return Err(format!(
+                "UAV {m}: flight home past the horizon or at an unknown speed"
+            ));
+        }
+    }
+    Ok(r)
+}
+
 /// The wire code of an offline method.
 pub fn method_code(m: Method) -> u32 {
     match m {
@@ -222,9 +306,11 @@ pub fn msgs_to_routes(
                 if !matches {
                     return Err(RouteWireError::Target { index: i });
                 }
+                // `first == last + 1`: a visit cut at a re-plan's boundary
+                // before it collected anything (an empty collection).
                 let ordered = m.depart <= m.arrive
                     && m.arrive <= m.first
-                    && m.first <= m.last
+                    && m.first <= m.last.saturating_add(1)
                     && m.last < slots
                     && m.window_start <= m.window_end;
                 if !ordered {

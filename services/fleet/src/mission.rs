@@ -190,6 +190,20 @@ pub fn run_mission_from(
     drive(sc, pb, off, cfg, None)
 }
 
+/// Whether a closed-loop mission re-plans every `every` slots at boundary
+/// `b`: the one rule of every driver (in-process and the services). Not at
+/// take-off, which plans anyway, and not once nothing can be flown any more.
+pub fn replan_due(sc: &Scenario, every: u32, b: u32) -> bool {
+    let p = &sc.params;
+    every > 0 && b > p.t0 && b.is_multiple_of(every) && b + 1 < p.slots
+}
+
+/// The optimizer seed of the re-plan at boundary `b` of a mission seeded
+/// `seed` (its own stream, independent of the take-off optimizer's).
+pub fn replan_seed(seed: u64, b: u32) -> u64 {
+    fortune_model::seed::derive_at(seed, fortune_model::seed::Stream::Replan, u64::from(b))
+}
+
 /// Re-plans a running mission (the closed loop). Asked at every boundary
 /// before its alerts are decided; what it returns is adopted there.
 pub trait Replanner {

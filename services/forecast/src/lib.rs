@@ -28,6 +28,7 @@ pub mod choice;
 pub mod embedded;
 pub mod eval;
 pub mod features;
+pub mod live;
 pub mod onnx;
 pub mod prob;
 pub mod ridge;

@@ -19,6 +19,7 @@ pub mod physics;
 pub mod plan;
 pub mod presets;
 pub mod scenario;
+pub mod seed;
 pub mod state;
 pub mod stats;
 pub mod timeline;

@@ -150,6 +150,20 @@ pub type PoiWindows = (PoiId, Vec<[u32; 2]>);
 /// [`Scenario::tasks_with_windows`] takes them).
 pub type Windows = [PoiWindows];
 
+/// What a forecast gives the planner, as the planner takes it: the tasks
+/// of the `planning` windows and, when the forecast was sampled, the
+/// realisations of the expected reward.
+pub fn plan_input(
+    sc: &Scenario,
+    planning: &Windows,
+    realisations: Option<&[Vec<PoiWindows>]>,
+) -> (Vec<Task>, Option<Realisations>) {
+    (
+        sc.tasks_with_windows(planning),
+        realisations.map(|r| Realisations::new(sc, r)),
+    )
+}
+
 /// The tasks `method` plans on: the forecast windows when a forecast is
 /// given and the method sees forecasts ([`Method::sees_forecast`]), else the
 /// scenario's true windows.

@@ -18,6 +18,13 @@ fn main() -> ExitCode {
         let f = a
             .forecast
             .unwrap_or_else(|| ForecasterKind::default_for(&loaded.scenario));
-        fortune_services::forecast::serve(&node, &loaded, f.name(), a.models.as_deref())
+        let cfg = fortune_services::forecast::ForecastConfig {
+            forecast: f,
+            models: a.models.clone(),
+            samples: a.samples,
+            seed: a.seed,
+            replan_every: a.closed.replan_every,
+        };
+        fortune_services::forecast::serve(&node, &loaded, &cfg)
     })())
 }

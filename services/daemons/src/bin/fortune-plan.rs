@@ -16,11 +16,20 @@ fn main() -> ExitCode {
         if a.threads == Some(0) {
             return Err(common::bad("--threads must be at least 1"));
         }
+        if a.replan_budget == 0 {
+            return Err(common::bad(
+                "--replan-budget must be at least 1 decoder call",
+            ));
+        }
         let cfg = PlanConfig {
             method: a.method,
             seed: a.seed,
             stop: stopping(a.budget)?,
             threads: a.threads,
+            replan_every: a.closed.replan_every,
+            replan_stop: stopping(Some(a.replan_budget))?,
+            online: a.online,
+            adjuster: Default::default(),
         };
         let node = dep.node::<ipc::Service>("plan")?;
         fortune_services::plan::serve(&node, &loaded, &cfg)
