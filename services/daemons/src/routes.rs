@@ -382,11 +382,16 @@ mod tests {
             Err(RouteWireError::Range { what: "task", .. })
         ));
         let mut bad = msgs.clone();
-        bad[visit].first = bad[visit].last + 1;
+        bad[visit].first = bad[visit].last + 2;
         assert_eq!(
             msgs_to_routes(&sc, Some(&pb), &bad),
             Err(RouteWireError::Times { index: visit })
         );
+        // An empty collection (`first == last + 1`) is a visit a re-plan
+        // cut at its boundary before it collected: accepted.
+        let mut cut = msgs.clone();
+        cut[visit].last = cut[visit].first - 1;
+        assert!(msgs_to_routes(&sc, Some(&pb), &cut).is_ok());
         let mut bad = msgs.clone();
         bad[visit].target_id += 1;
         assert_eq!(
