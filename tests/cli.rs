@@ -922,6 +922,26 @@ fn closed_loop_missions_from_the_command_line() {
         json!("transformer (4 sampled windows), re-planned every 5 slots")
     );
     assert_eq!(read_json(&out)["replans"].as_array().unwrap().len(), 27);
+    // The default: re-planned at each new count where the counts exist.
+    let r = fortune(&[
+        "mission",
+        "--scenario",
+        &f,
+        "--replan-budget",
+        "50",
+        "--samples",
+        "4",
+        "--budget",
+        "300",
+        "--json",
+    ]);
+    assert_eq!(r.code, 0, "{r:?}");
+    let d = one_json_object(&r);
+    assert_eq!(d["replans"], json!(27), "{d:?}");
+    assert_eq!(
+        d["planning"],
+        json!("transformer (4 sampled windows), re-planned every 5 slots")
+    );
 
     let mut sc = read_json(&f);
     for p in sc["pois"].as_array_mut().unwrap() {

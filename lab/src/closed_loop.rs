@@ -33,11 +33,19 @@ use rand_chacha::ChaCha8Rng;
 
 /// Window realisations a mission plans on by default.
 pub const DEFAULT_SAMPLES: usize = fortune_forecast::live::DEFAULT_SAMPLES;
-/// The closed-loop arms of the uncertainty suite re-plan at every new
-/// count (one 5-minute step). Missions do not re-plan unless asked: in the
-/// suite, re-planning did not beat planning once on the distribution
-/// (README, results/uncertainty).
+/// Missions re-plan at every new count (one 5-minute step) by default,
+/// where the scenario carries the mission day's counts: re-planning on the
+/// distribution measured best over the uncertainty suite's three presets
+/// (README, results/uncertainty); the suite's closed-loop arms use it too.
 pub const DEFAULT_REPLAN_EVERY: u32 = 5;
+
+/// The re-plan period of a mission that was not told one: every
+/// [`DEFAULT_REPLAN_EVERY`] slots when a planner that sees the forecast
+/// (`sees`) can be fed live counts (the scenario has them for replay),
+/// else plan once.
+pub fn default_replan_every(sc: &Scenario, sees: bool) -> Option<u32> {
+    (sees && replay_counts(sc).is_some()).then_some(DEFAULT_REPLAN_EVERY)
+}
 /// Decoder calls per re-plan: a re-plan runs every 5 minutes of mission
 /// time, and lock-step suites run dozens of them per mission.
 pub const DEFAULT_REPLAN_BUDGET: u64 = 1500;
@@ -62,9 +70,10 @@ pub struct Uncertainty {
 impl Uncertainty {
     /// The command line's choice: `forecast` (default: the default model
     /// where the scenario carries histories, else the true windows),
-    /// `samples`, and re-planning every `replan_every` slots (default: off,
-    /// the best configuration the uncertainty suite measured; asked for on
-    /// a scenario without replay counts it is an error).
+    /// `samples`, and re-planning every `replan_every` slots (default:
+    /// [`default_replan_every`], the best configuration the uncertainty
+    /// suite measured; `Some(0)`: plan once; asked for on a scenario
+    /// without replay counts it is an error).
     pub fn for_mission(
         sc: &Scenario,
         method: Method,
@@ -77,7 +86,8 @@ impl Uncertainty {
         let sees = method.sees_forecast() && forecast != ForecasterKind::Oracle;
         let mut note = None;
         let replan_every = match replan_every {
-            None | Some(0) => None,
+            None => default_replan_every(sc, sees),
+            Some(0) => None,
             Some(_) if sees && replay_counts(sc).is_none() => {
                 return Err(LoopError::NoReplayCounts(sc.name.clone()));
             }

@@ -146,6 +146,19 @@ fn closed_loop_without_replay_counts_is_a_clear_error() {
     let u =
         Uncertainty::for_mission(&sc, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
     assert_eq!((u.replan_every, u.note), (None, None));
+    // With the counts to replay, it re-plans at every new count by default
+    // (and `0` plans once).
+    let city = presets::generate(Preset::City, 1, None).unwrap();
+    let u =
+        Uncertainty::for_mission(&city, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
+    assert_eq!(u.replan_every, Some(5));
+    let u = Uncertainty::for_mission(&city, Method::Es2a, None, 0, Some(0), Stopping::default())
+        .unwrap();
+    assert_eq!(u.replan_every, None);
+    // A planner that sees the truth has nothing to re-plan from.
+    let u = Uncertainty::for_mission(&city, Method::Pureon, None, 0, None, Stopping::default())
+        .unwrap();
+    assert_eq!(u.replan_every, None);
     // Scenarios without histories plan on the truth: no loop, no note.
     let s1 = presets::generate(Preset::S1, 1, None).unwrap();
     let u =

@@ -151,8 +151,9 @@ struct MissionArgs {
     samples: usize,
     /// Closed loop: re-plan what is not yet flown every SLOTS slots (5 = at each new count)
     /// from the vehicle counts seen so far (the scenario's observations.horizon_counts,
-    /// replayed: the count of a 5-minute step is seen at its end). Default: plan once at
-    /// take-off, which measured better (README, results/uncertainty).
+    /// replayed: the count of a 5-minute step is seen at its end); 0: plan once at take-off.
+    /// Default: 5 where the scenario has those counts (it measured best: README,
+    /// results/uncertainty), else plan once.
     #[arg(long, value_name = "SLOTS")]
     replan_every: Option<u32>,
     /// Decoder-call budget of each re-plan.

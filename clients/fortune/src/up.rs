@@ -45,8 +45,9 @@ pub struct UpArgs {
     pub samples: usize,
     /// Closed loop (lock-step): re-plan what is not yet flown every SLOTS
     /// slots (5 = at each new count) from the counts the injector replays
-    /// (the scenario's observations.horizon_counts, a step seen at its end).
-    /// Default: plan once at take-off.
+    /// (the scenario's observations.horizon_counts, a step seen at its end);
+    /// 0: plan once. Default: 5 in lock-step where the scenario has those
+    /// counts (as `fortune mission`), else plan once.
     #[arg(long, value_name = "SLOTS")]
     pub replan_every: Option<u32>,
     /// Decoder-call budget of each re-plan.
@@ -219,7 +220,10 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     // sees a forecast re-plans, and only from counts to replay.
     let sees = a.offline.sees_forecast() && forecast != ForecasterKind::Oracle;
     let replan_every = match a.replan_every {
-        None | Some(0) => 0,
+        // Real time plans once: its closed loop is not built yet.
+        None if a.realtime => 0,
+        None => fortune_lab::closed_loop::default_replan_every(&sc, sees).unwrap_or(0),
+        Some(0) => 0,
         Some(_) if a.realtime => {
             return Err(bad(
                 "--replan-every runs in lock-step only (a real-time re-plan would have to \
