@@ -76,6 +76,45 @@ pub fn write_text(path: &Path, text: &str, what: &'static str) -> Result<(), Inp
     })
 }
 
+/// [`write_text`], atomically: into a temporary file beside `path`, synced,
+/// then renamed over it, so that a reader (or a crash) never sees half a
+/// file. A path that exists and is not a regular file (`/dev/stdout`, a
+/// pipe) cannot be renamed onto and is written in place.
+pub fn write_text_atomic(path: &Path, text: &str, what: &'static str) -> Result<(), InputError> {
+    use std::io::Write;
+    if path.metadata().is_ok_and(|m| !m.is_file()) {
+        return write_text(path, text, what);
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    if let Some(dir) = dir {
+        std::fs::create_dir_all(dir).map_err(|error| InputError::CreateDir {
+            path: dir.to_path_buf(),
+            error,
+        })?;
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let tmp_name = format!(
+        ".{}.tmp-{}",
+        name.as_deref().unwrap_or("out"),
+        std::process::id()
+    );
+    let tmp = dir.map_or_else(|| PathBuf::from(&tmp_name), |d| d.join(&tmp_name));
+    let written = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    written.map_err(|error| {
+        let _ = std::fs::remove_file(&tmp);
+        InputError::Write {
+            what,
+            path: path.to_path_buf(),
+            error,
+        }
+    })
+}
+
 pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
     let text = read_text(path, "scenario")?;
     Scenario::from_json(&text).map_err(|e| InputError::Invalid {
@@ -140,5 +179,33 @@ pub fn fresh_temp_dir(prefix: &str) -> Result<PathBuf, InputError> {
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < u32::MAX => n += 1,
             Err(error) => return Err(InputError::CreateDir { path, error }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_writes_replace_the_file_whole_and_leave_no_temporary_behind() {
+        let dir = fresh_temp_dir("fortune-atomic").unwrap();
+        let path = dir.join("sub/record.json");
+        write_text_atomic(&path, "first", "mission record").unwrap();
+        write_text_atomic(&path, "second, longer", "mission record").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "second, longer");
+        let names: Vec<String> = std::fs::read_dir(path.parent().unwrap())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["record.json"]);
+        // Not a regular file: written in place.
+        write_text_atomic(Path::new("/dev/null"), "x", "mission record").unwrap();
+        // A folder cannot be replaced by a file: the error names the path,
+        // and the temporary is gone.
+        let e = write_text_atomic(&dir.join("sub"), "x", "mission record").unwrap_err();
+        assert!(e.to_string().contains("cannot write mission record"), "{e}");
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert_eq!(left.len(), 1, "{left:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use fortune_interfaces::{Deployment, HeartbeatMsg, Out, Ports, Transport, state};
+use fortune_interfaces::{Deployment, HeartbeatMsg, IpcError, Out, Ports, Transport, state};
 use fortune_model::Scenario;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -141,5 +141,132 @@ impl<S: Transport> Heartbeat<S> {
             })
             .context("sending heartbeat")?;
         Ok(())
+    }
+}
+
+static RECEIVE_REFUSALS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// A receive whose failure is refused instead of aborting the caller: a
+/// peer that breaks a topic's connections (iceoryx2 then fails every
+/// receive on it) or a sample that cannot be had is logged and counted,
+/// and the caller goes on as if the topic had nothing new. Logged at the
+/// 1st, 2nd, 4th, 8th … refusal, so a topic that stays broken cannot flood
+/// the log.
+pub fn received<T>(r: Result<Option<T>, IpcError>) -> Option<T> {
+    match r {
+        Ok(x) => x,
+        Err(e) => {
+            let n = RECEIVE_REFUSALS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if n.is_power_of_two() {
+                tracing::error!(refusals = n, "{e}: refused; going on without it");
+            }
+            None
+        }
+    }
+}
+
+/// Receives refused by [`received`] in this process so far.
+pub fn receive_refusals() -> u64 {
+    RECEIVE_REFUSALS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Longest wall-clock time a flag may ask to wait or run, seconds (ten
+/// days): anything past it is a typo, and every sum with the clock stays
+/// far from what an `Instant` holds.
+pub const MAX_WAIT_S: f64 = 864_000.0;
+
+/// Longest real-time slot, seconds of wall-clock (a day).
+pub const MAX_REALTIME_SLOT_S: f64 = 86_400.0;
+
+/// The slowest open-loop alert stream: one alert a day on average. Slower
+/// rates would schedule the next alert past any mission (and past what a
+/// `Duration` holds).
+pub const MIN_RATE: f64 = 1.0 / 86_400.0;
+
+/// A flag in seconds: finite and in `[0, max]`, as a `Duration`.
+pub fn seconds(flag: &str, v: f64, max: f64) -> Result<Duration> {
+    if v.is_finite() && (0.0..=max).contains(&v) {
+        // In range, so the conversion cannot fail.
+        Duration::try_from_secs_f64(v).map_err(|e| bad(format!("{flag} {v}: {e}")))
+    } else {
+        Err(bad(format!(
+            "{flag} must be between 0 and {max} seconds, got {v:e}"
+        )))
+    }
+}
+
+/// The wall-clock length of a real-time slot, `dt / speedup`, or why the
+/// speed-up gives none (`flag` names it in the message). Every process
+/// that runs the real-time clock (the supervisor, the fleet) checks it the
+/// same way, before anything starts.
+pub fn realtime_slot(flag: &str, dt_s: f64, speedup: f64) -> Result<Duration> {
+    if !(speedup.is_finite() && speedup > 0.0) {
+        return Err(bad(format!(
+            "{flag} must be a positive speed-up, got {speedup:e}"
+        )));
+    }
+    let slot = dt_s / speedup;
+    if !(slot <= MAX_REALTIME_SLOT_S) {
+        return Err(bad(format!(
+            "{flag} {speedup:e}: a slot of {dt_s} s would last {slot:e} s of wall-clock, more than a day; use a speed-up of at least {:e}",
+            dt_s / MAX_REALTIME_SLOT_S
+        )));
+    }
+    Duration::try_from_secs_f64(slot).map_err(|e| bad(format!("{flag} {speedup:e}: {e}")))
+}
+
+/// An open-loop alert rate (alerts per second): 0 (as fast as possible)
+/// or at least [`MIN_RATE`], finite.
+pub fn check_rate(flag: &str, rate: f64) -> Result<()> {
+    if rate.is_finite() && (rate == 0.0 || (MIN_RATE..=1e9).contains(&rate)) {
+        Ok(())
+    } else {
+        Err(bad(format!(
+            "{flag} must be 0 (as fast as possible) or between one alert a day ({MIN_RATE:.3e} alerts/s) and 1e9 alerts/s, got {rate:e}"
+        )))
+    }
+}
+
+#[cfg(test)]
+mod flag_tests {
+    use super::*;
+
+    fn is_bad(r: Result<impl std::fmt::Debug>) -> String {
+        let e = r.unwrap_err();
+        assert!(e.downcast_ref::<BadInput>().is_some(), "{e}");
+        e.to_string()
+    }
+
+    #[test]
+    fn speed_ups_that_give_no_usable_slot_are_bad_input() {
+        assert_eq!(
+            realtime_slot("--speedup", 60.0, 60.0).unwrap(),
+            Duration::from_secs(1)
+        );
+        // Huge speed-ups give very short slots: valid, the clock just runs.
+        assert!(realtime_slot("--speedup", 60.0, 1e300).is_ok());
+        for x in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-300, 1e-3] {
+            let e = is_bad(realtime_slot("--speedup", 60.0, x));
+            assert!(e.starts_with("--speedup "), "{e}");
+        }
+        let e = is_bad(realtime_slot("--speedup", 60.0, 1e-300));
+        assert!(e.contains("more than a day"), "{e}");
+    }
+
+    #[test]
+    fn rates_and_seconds_out_of_range_are_bad_input() {
+        for r in [0.0, MIN_RATE, 1.0, 1e6] {
+            check_rate("--rate", r).unwrap();
+        }
+        for r in [1e-300, -1.0, f64::NAN, f64::INFINITY, 1e300] {
+            assert!(is_bad(check_rate("--rate", r)).starts_with("--rate must be"));
+        }
+        assert_eq!(
+            seconds("--drain-s", 1.5, MAX_WAIT_S).unwrap(),
+            Duration::from_millis(1500)
+        );
+        for s in [-1.0, f64::NAN, f64::INFINITY, 1e300] {
+            assert!(is_bad(seconds("--drain-s", s, MAX_WAIT_S)).starts_with("--drain-s must be"));
+        }
     }
 }

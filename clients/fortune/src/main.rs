@@ -365,6 +365,11 @@ pub fn write_text(path: &Path, text: &str, what: &'static str) -> Result<()> {
     inputs::write_text(path, text, what).map_err(lab_err)
 }
 
+/// A mission record, written atomically (a reader never sees half of one).
+pub fn write_record(path: &Path, text: &str) -> Result<()> {
+    inputs::write_text_atomic(path, text, "mission record").map_err(lab_err)
+}
+
 pub fn generate(preset: Preset, seed: u64, observations: Option<&Path>) -> Result<Scenario> {
     inputs::generate(preset, seed, observations).map_err(lab_err)
 }
@@ -745,7 +750,7 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
         .map_err(lab_err)?;
     pb.finish_and_clear();
     if let Some(path) = &a.out {
-        write_text(path, &rec.to_json(), "mission record")?;
+        write_record(path, &rec.to_json())?;
     }
     if a.json {
         print_json(&MissionReport {

@@ -171,6 +171,47 @@ impl Proc {
     }
 }
 
+/// The flags the children would refuse, refused here before anything
+/// starts (same checks, same messages): a value no clock can hold is bad
+/// input, exit 2, not a child's crash after the offline plan.
+fn check_flags(a: &UpArgs, sc: &fortune_model::Scenario) -> Result<()> {
+    use fortune_services::common as svc;
+    let user = |e: anyhow::Error| bad(e.to_string());
+    if a.realtime {
+        svc::realtime_slot("--speedup", sc.params.dt_s, a.speedup).map_err(user)?;
+    }
+    if let Some(r) = a.rate {
+        svc::check_rate("--rate", r).map_err(user)?;
+        if a.rate_duration_s.is_none() && a.rate_count.is_none() {
+            return Err(bad("--rate needs --rate-duration-s or --rate-count"));
+        }
+    }
+    if let Some(d) = a.rate_duration_s {
+        svc::seconds("--rate-duration-s", d, svc::MAX_WAIT_S).map_err(user)?;
+    }
+    svc::seconds("--ready-timeout-s", a.ready_timeout_s, svc::MAX_WAIT_S).map_err(user)?;
+    if a.pace_ms > 86_400_000 {
+        return Err(bad(format!(
+            "--pace-ms must be at most 86400000 (a day), got {}",
+            a.pace_ms
+        )));
+    }
+    Ok(())
+}
+
+/// Alert ids each restart of a Poisson injector moves on by, so that its
+/// stream never reuses an id an earlier instance sent.
+const FIRST_ID_STRIDE: u64 = 1 << 26;
+
+/// The injector's argv with `--first-id` for its `restarts`-th restart.
+fn set_first_id(args: &mut Vec<OsString>, restarts: u32) {
+    if let Some(i) = args.iter().position(|x| x == "--first-id") {
+        args.drain(i..(i + 2).min(args.len()));
+    }
+    let id = (restarts as u64 * FIRST_ID_STRIDE).min(u32::MAX as u64);
+    args.extend(["--first-id".into(), id.to_string().into()]);
+}
+
 fn describe(st: std::process::ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (st.code(), st.signal()) {
@@ -191,15 +232,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
             "--forecast {forecast} needs observation histories on every Type-II PoI; this scenario has none (use --forecast oracle)"
         )));
     }
-    if a.realtime && !(a.speedup.is_finite() && a.speedup > 0.0) {
-        return Err(bad(format!(
-            "--speedup must be positive, got {}",
-            a.speedup
-        )));
-    }
-    if a.rate.is_some() && a.rate_duration_s.is_none() && a.rate_count.is_none() {
-        return Err(bad("--rate needs --rate-duration-s or --rate-count"));
-    }
+    check_flags(&a, &sc)?;
     if let Some(path) = &a.alerts {
         // Read it here too: a bad file is the user's error, before anything starts.
         crate::read_text(path, "alert file")?;
@@ -346,8 +379,11 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     drop(node);
     let _ = dep.remove_files();
     let outcome = result?;
-    let restarts: BTreeMap<&'static str, u32> =
-        procs.iter().map(|p| (p.name, p.restarts)).collect();
+    let restarts: BTreeMap<&'static str, u32> = procs
+        .iter()
+        .chain(std::iter::once(&injector))
+        .map(|p| (p.name, p.restarts))
+        .collect();
     let Outcome {
         inject_report,
         interrupted,
@@ -365,7 +401,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     })?;
     let rec: MissionRecord = serde_json::from_str(&text).context("reading the mission record")?;
     if let Some(o) = &a.out {
-        crate::write_text(o, &text, "mission record")?;
+        crate::write_record(o, &text)?;
     }
     let _ = std::fs::remove_dir_all(&state_dir);
     let missing = inject_report["missing"].as_u64().unwrap_or(0);
@@ -400,6 +436,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         );
     }
     Ok(if missing > 0 {
+        eprintln!("fortune up: {missing} alert(s) got no decision");
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
@@ -536,6 +573,34 @@ fn supervise(
                     "fortune-inject refused its input ({}); see its message above",
                     describe(st)
                 )));
+            }
+            // Killed (not failed): restarted like a service. It replays its
+            // stream: scheduled alerts again with their ids (the adjuster
+            // answers a re-send with its first decision, so nothing is
+            // decided twice), a Poisson stream with fresh ids.
+            use std::os::unix::process::ExitStatusExt;
+            if st.signal().is_some() && injector.restarts < a.max_restarts {
+                injector.restarts += 1;
+                eprintln!(
+                    "fortune up: fortune-inject died ({}); restarting ({}/{})",
+                    describe(st),
+                    injector.restarts,
+                    a.max_restarts
+                );
+                injector.child = None;
+                if a.rate.is_some() {
+                    set_first_id(&mut injector.args, injector.restarts);
+                }
+                let _ = node.try_cleanup_dead_nodes();
+                injector.spawn(dir, dep)?;
+                continue;
+            }
+            if st.signal().is_some() {
+                return Err(anyhow::anyhow!(
+                    "fortune-inject died ({}) {} times; giving up",
+                    describe(st),
+                    injector.restarts + 1
+                ));
             }
             if !st.success() {
                 return Err(anyhow::anyhow!(

@@ -62,6 +62,10 @@ struct Args {
     /// Seed of the Poisson stream (arrival times and alert contents).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Poisson stream: the first alert's id (a restarted injector moves on
+    /// so that it never reuses an id an earlier instance sent).
+    #[arg(long, default_value_t = 0, value_name = "ID", requires = "rate")]
+    first_id: u32,
     /// Send one alert of each malformed kind (NaN coordinate, outside the
     /// map, end before start, window already past, foreign schema version)
     /// and report how each was answered.
@@ -184,7 +188,31 @@ fn main() -> ExitCode {
     common::exit(run(&a))
 }
 
+/// The flags' values, checked before the deployment is touched: a value no
+/// clock can hold is the user's error (exit 2), never a panic.
+fn check_flags(a: &Args) -> Result<()> {
+    if let Some(rate) = a.rate {
+        common::check_rate("--rate", rate)?;
+        if a.count.is_none() && a.duration_s.is_none() {
+            return Err(bad("--rate needs --count or --duration-s"));
+        }
+    }
+    if let Some(d) = a.duration_s {
+        common::seconds("--duration-s", d, common::MAX_WAIT_S)?;
+    }
+    common::seconds("--drain-s", a.drain_s, common::MAX_WAIT_S)?;
+    common::seconds("--connect-s", a.connect_s, common::MAX_WAIT_S)?;
+    if a.retry_ms > 86_400_000 {
+        return Err(bad(format!(
+            "--retry-ms must be at most 86400000 (a day), got {}",
+            a.retry_ms
+        )));
+    }
+    Ok(())
+}
+
 fn run(a: &Args) -> Result<()> {
+    check_flags(a)?;
     let loaded = common::load_scenario(&a.common.scenario)?;
     let sc = &loaded.scenario;
     // Before touching the deployment: a scenario that cannot be replayed is
@@ -262,14 +290,6 @@ fn run(a: &Args) -> Result<()> {
         }
         probe_bad(&mut inj, sc)?;
     } else if let Some(rate) = a.rate {
-        if !(rate.is_finite() && (rate == 0.0 || rate >= MIN_RATE)) {
-            return Err(bad(format!(
-                "--rate must be 0 (as fast as possible) or at least one alert a day ({MIN_RATE:.3e} alerts/s), got {rate:e}"
-            )));
-        }
-        if a.count.is_none() && a.duration_s.is_none() {
-            return Err(bad("--rate needs --count or --duration-s"));
-        }
         terminated = poisson(&mut inj, sc, a, rate, &ws)?;
     } else {
         let alerts = match &a.alerts {
@@ -412,12 +432,6 @@ fn scheduled(
     ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
 ) -> Result<bool> {
     let mut next_slot = t0;
-    if a.retry_ms > 86_400_000 {
-        return Err(bad(format!(
-            "--retry-ms must be at most 86400000 (a day), got {}",
-            a.retry_ms
-        )));
-    }
     let retry = Duration::from_millis(a.retry_ms);
     loop {
         inj.poll()?;
@@ -520,11 +534,6 @@ fn random_alert(rng: &mut ChaCha8Rng, sc: &Scenario, id: u32, start: u32) -> Ale
     })
 }
 
-/// The slowest open-loop stream: one alert a day on average. Slower rates
-/// would schedule the next alert past any mission (and past what a
-/// `Duration` holds).
-const MIN_RATE: f64 = 1.0 / 86_400.0;
-
 /// Open-loop Poisson stream. Returns whether terminated.
 fn poisson(
     inj: &mut Injector<'_>,
@@ -541,11 +550,15 @@ fn poisson(
     };
     let start = Instant::now();
     let mut next = Duration::ZERO;
-    let mut id = 0u32;
+    let mut sent = 0u64;
     loop {
-        if a.count.is_some_and(|n| id as u64 >= n) {
+        if a.count.is_some_and(|n| sent >= n) {
             return Ok(false);
         }
+        // Ids run out at u32::MAX: the stream ends there.
+        let Some(id) = u32::try_from(a.first_id as u64 + sent).ok() else {
+            return Ok(false);
+        };
         if let Some(d) = a.duration_s
             && start.elapsed().as_secs_f64() >= d
         {
@@ -592,7 +605,7 @@ fn poisson(
             open.min(sc.params.slots.saturating_sub(1)),
         );
         inj.send(&m, open)?;
-        id += 1;
+        sent += 1;
     }
 }
 

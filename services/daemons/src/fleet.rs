@@ -8,7 +8,7 @@
 //! `(b − t0)·dt / speedup` of wall-clock; the fleet closes it, waits briefly
 //! for the adjuster, applies the updates and flies on.
 
-use crate::common::{Heartbeat, Loaded};
+use crate::common::{Heartbeat, Loaded, received};
 use crate::routes::{code_method, msgs_to_routes};
 use crate::wire::{msg_to_alert, msg_to_decision, msgs_to_paths, msgs_to_plan, state_to_msg};
 use anyhow::{Context, Result};
@@ -130,7 +130,7 @@ pub fn serve<S: Transport>(
     let mut refused: Option<u64> = None;
     let revision = loop {
         plan_in.clear_events();
-        while let Some(s) = plan_in.receive()? {
+        while let Some(s) = received(plan_in.receive()) {
             let h = *s.user_header();
             if h.header.schema_ok() && h.scenario_hash == loaded.hash {
                 plan = Some((h, s.payload().to_vec()));
@@ -139,7 +139,7 @@ pub fn serve<S: Transport>(
             }
         }
         routes_in.clear_events();
-        while let Some(s) = routes_in.receive()? {
+        while let Some(s) = received(routes_in.receive()) {
             let h = s.user_header();
             if h.header.schema_ok() && h.scenario_hash == loaded.hash {
                 routes.insert(h.revision, s.payload().to_vec());
@@ -180,13 +180,13 @@ pub fn serve<S: Transport>(
 
     let drain = |heard: &mut Heard| -> Result<()> {
         alerts_in.clear_events();
-        while let Some(s) = alerts_in.receive()? {
+        while let Some(s) = received(alerts_in.receive()) {
             if s.header.schema_ok() {
                 heard.alerts.entry(s.id).or_insert(*s);
             }
         }
         update_routes_in.clear_events();
-        while let Some(s) = update_routes_in.receive()? {
+        while let Some(s) = received(update_routes_in.receive()) {
             if s.user_header().header.schema_ok() {
                 heard
                     .update_routes
@@ -195,7 +195,7 @@ pub fn serve<S: Transport>(
             }
         }
         updates_in.clear_events();
-        while let Some(s) = updates_in.receive()? {
+        while let Some(s) = received(updates_in.receive()) {
             if s.user_header().header.schema_ok() {
                 heard
                     .updates
@@ -204,7 +204,7 @@ pub fn serve<S: Transport>(
             }
         }
         decisions_in.clear_events();
-        while let Some(s) = decisions_in.receive()? {
+        while let Some(s) = received(decisions_in.receive()) {
             let d = *s;
             let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
             if d.header.schema_ok() && !foreign && heard.first.insert(d.alert) {
@@ -212,7 +212,7 @@ pub fn serve<S: Transport>(
             }
         }
         done_in.clear_events();
-        while let Some(s) = done_in.receive()? {
+        while let Some(s) = received(done_in.receive()) {
             if s.header.schema_ok() {
                 heard.done.insert(s.slot);
             }

@@ -13,6 +13,7 @@ pub mod flows;
 pub mod geometry;
 pub mod ids;
 mod json;
+pub mod limits;
 pub mod observations;
 pub mod params;
 pub mod physics;

@@ -5,6 +5,7 @@
 //! may assume the invariants documented on the fields.
 
 use crate::ids::{AlertId, Mbit, PoiId, Slot, TaskId, UavId};
+use crate::limits as lim;
 use crate::params::Params;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -376,12 +377,20 @@ impl Scenario {
         }
         self.validate_params()?;
         let p = &self.params;
+        short("name", &self.name)?;
+        if let Some(preset) = &self.preset {
+            short("preset", preset)?;
+        }
         let (w, h) = (self.map.width_m, self.map.height_m);
         positive("map.width_m", w)?;
         positive("map.height_m", h)?;
-        if w > 1.0e6 || h > 1.0e6 {
+        if w > lim::MAX_MAP_M || h > lim::MAX_MAP_M {
             return Err(bad("map", "larger than 1000 km"));
         }
+        at_most("buildings", self.buildings.len(), lim::MAX_BUILDINGS)?;
+        at_most("pois", self.pois.len(), lim::MAX_POIS)?;
+        at_most("uavs", self.uavs.len(), lim::MAX_UAVS)?;
+        at_most("alerts", self.alerts.len(), lim::MAX_ALERTS)?;
         for (i, b) in self.buildings.iter().enumerate() {
             let at = |f: &str| format!("buildings[{i}].{f}");
             for (f, v) in [
@@ -392,7 +401,7 @@ impl Scenario {
             ] {
                 finite(&at(f), v)?;
             }
-            positive(&at("height_m"), b.height_m)?;
+            in_range(&at("height_m"), b.height_m, f64::MIN_POSITIVE, lim::MAX_MAP_M)?;
             if b.x_max <= b.x_min {
                 return Err(bad(
                     at("x_max"),
@@ -427,8 +436,8 @@ impl Scenario {
                     format!("must be in [0, h_max = {}], got {}", p.h_max, poi.h_poi),
                 ));
             }
-            positive(&at("data_mbit"), poi.data_mbit)?;
-            non_negative(&at("reward"), poi.reward)?;
+            data(&at("data_mbit"), poi.data_mbit)?;
+            weight(&at("reward"), poi.reward)?;
             if let Some(b) = self.inside_inflated_footprint(poi.x, poi.y) {
                 return Err(bad(
                     at("x"),
@@ -454,6 +463,7 @@ impl Scenario {
                     }
                 }
                 PoiKind::TypeII => {
+                    at_most(&at("windows"), poi.windows.len(), lim::MAX_WINDOWS)?;
                     let mut prev_end: Option<u32> = None;
                     for (k, [s, e]) in poi.windows.iter().copied().enumerate() {
                         let wat = format!("pois[{i}].windows[{k}]");
@@ -503,9 +513,19 @@ impl Scenario {
                     ));
                 }
             }
-            positive(&at("battery_j"), u.battery_j)?;
-            positive(&at("data_rate_mbit"), u.data_rate_mbit)?;
-            positive(&at("rho"), u.rho)?;
+            in_range(
+                &at("battery_j"),
+                u.battery_j,
+                f64::MIN_POSITIVE,
+                lim::MAX_BATTERY_J,
+            )?;
+            in_range(
+                &at("data_rate_mbit"),
+                u.data_rate_mbit,
+                lim::MIN_DATA_RATE_MBIT,
+                lim::MAX_DATA_MBIT,
+            )?;
+            in_range(&at("rho"), u.rho, f64::MIN_POSITIVE, lim::MAX_WEIGHT)?;
         }
         for (i, a) in self.alerts.iter().enumerate() {
             let at = |f: &str| format!("alerts[{i}].{f}");
@@ -543,8 +563,8 @@ impl Scenario {
                     format!("end {} outside the horizon 0..{}", a.end, horizon - 1),
                 ));
             }
-            positive(&at("data_mbit"), a.data_mbit)?;
-            non_negative(&at("reward"), a.reward)?;
+            data(&at("data_mbit"), a.data_mbit)?;
+            weight(&at("reward"), a.reward)?;
             if let Some(b) = self.inside_inflated_footprint(a.x, a.y) {
                 return Err(bad(
                     at("x"),
@@ -557,35 +577,50 @@ impl Scenario {
 
     fn validate_params(&self) -> Result<(), ScenarioError> {
         let p = &self.params;
-        if p.slots == 0 || p.slots > 100_000 {
+        if p.slots == 0 || p.slots > lim::MAX_SLOTS {
             return Err(bad(
                 "params.slots",
-                format!("must be in 1..=100000, got {}", p.slots),
+                format!("must be in 1..={}, got {}", lim::MAX_SLOTS, p.slots),
             ));
         }
-        positive("params.dt_s", p.dt_s)?;
+        in_range("params.dt_s", p.dt_s, lim::DT_S.0, lim::DT_S.1)?;
         if p.t0 >= p.slots {
             return Err(bad(
                 "params.t0",
                 format!("must be < slots ({}), got {}", p.slots, p.t0),
             ));
         }
-        positive("params.h_min", p.h_min)?;
-        positive("params.h_max", p.h_max)?;
+        in_range(
+            "params.h_min",
+            p.h_min,
+            f64::MIN_POSITIVE,
+            lim::MAX_ALTITUDE_M,
+        )?;
+        in_range(
+            "params.h_max",
+            p.h_max,
+            f64::MIN_POSITIVE,
+            lim::MAX_ALTITUDE_M,
+        )?;
         if p.h_max <= p.h_min {
             return Err(bad("params.h_max", "must be > h_min"));
         }
-        non_negative("params.delta_safe", p.delta_safe)?;
+        in_range("params.delta_safe", p.delta_safe, 0.0, lim::MAX_MAP_M)?;
         if p.speeds.is_empty() {
             return Err(bad("params.speeds", "needs at least one speed level"));
         }
+        at_most("params.speeds", p.speeds.len(), lim::MAX_SPEED_LEVELS)?;
         for (k, v) in p.speeds.iter().enumerate() {
-            positive(&format!("params.speeds[{k}]"), *v)?;
+            let (lo, hi) = lim::SPEED_M_S;
+            in_range(&format!("params.speeds[{k}]"), *v, lo, hi)?;
         }
-        positive("params.v_vertical", p.v_vertical)?;
-        positive("params.max_dv_xy", p.max_dv_xy)?;
-        positive("params.max_dv_h", p.max_dv_h)?;
+        let (lo, hi) = lim::V_VERTICAL_M_S;
+        in_range("params.v_vertical", p.v_vertical, lo, hi)?;
+        let (lo, hi) = lim::MAX_DV_M_S;
+        in_range("params.max_dv_xy", p.max_dv_xy, lo, hi)?;
+        in_range("params.max_dv_h", p.max_dv_h, lo, hi)?;
         let m = &p.power;
+        let (lo, hi) = lim::POWER_COEF;
         for (f, v) in [
             ("p0_w", m.p0_w),
             ("pi_w", m.pi_w),
@@ -595,7 +630,7 @@ impl Scenario {
             ("g", m.g),
             ("eta", m.eta),
         ] {
-            positive(&format!("params.power.{f}"), v)?;
+            in_range(&format!("params.power.{f}"), v, lo, hi)?;
         }
         for (f, v) in [
             ("d0", m.d0),
@@ -603,25 +638,66 @@ impl Scenario {
             ("solidity", m.solidity),
             ("disc_area", m.disc_area),
         ] {
-            non_negative(&format!("params.power.{f}"), v)?;
+            in_range(&format!("params.power.{f}"), v, 0.0, hi)?;
         }
-        non_negative("params.kappa_q", p.kappa_q)?;
-        non_negative("params.delta_r", p.delta_r)?;
-        non_negative("params.eco_eps", p.eco_eps)?;
-        positive("params.eco_lambda", p.eco_lambda)?;
-        finite("params.eco_h0", p.eco_h0)?;
+        in_range("params.kappa_q", p.kappa_q, 0.0, lim::MAX_SHAPE)?;
+        weight("params.delta_r", p.delta_r)?;
+        weight("params.eco_eps", p.eco_eps)?;
+        in_range(
+            "params.eco_lambda",
+            p.eco_lambda,
+            1.0 / lim::MAX_SHAPE,
+            lim::MAX_SHAPE,
+        )?;
+        in_range(
+            "params.eco_h0",
+            p.eco_h0,
+            -lim::MAX_SHAPE,
+            lim::MAX_SHAPE,
+        )?;
         if !(p.eco_escape_frac > 0.0 && p.eco_escape_frac < 0.5) {
             return Err(bad("params.eco_escape_frac", "must be in (0, 0.5)"));
         }
-        positive("params.risk_lambda", p.risk_lambda)?;
+        if p.s_max > lim::MAX_S_MAX {
+            return Err(bad(
+                "params.s_max",
+                format!("must be at most {}, got {}", lim::MAX_S_MAX, p.s_max),
+            ));
+        }
+        in_range(
+            "params.risk_lambda",
+            p.risk_lambda,
+            f64::MIN_POSITIVE,
+            lim::MAX_SHAPE,
+        )?;
         if !(p.theta_max >= 0.0 && p.theta_max < 1.0) {
             return Err(bad("params.theta_max", "must be in [0, 1)"));
         }
-        non_negative("params.gamma1", p.gamma1)?;
-        non_negative("params.gamma2_per_kj", p.gamma2_per_kj)?;
-        non_negative("params.omega", p.omega)?;
-        positive("params.collect_tolerance_m", p.collect_tolerance_m)?;
-        positive("params.collect_search_step_m", p.collect_search_step_m)?;
+        weight("params.gamma1", p.gamma1)?;
+        weight("params.gamma2_per_kj", p.gamma2_per_kj)?;
+        weight("params.omega", p.omega)?;
+        in_range(
+            "params.collect_tolerance_m",
+            p.collect_tolerance_m,
+            f64::MIN_POSITIVE,
+            lim::MAX_MAP_M,
+        )?;
+        in_range(
+            "params.collect_search_step_m",
+            p.collect_search_step_m,
+            lim::MIN_SEARCH_STEP_M,
+            lim::MAX_ALTITUDE_M,
+        )?;
+        let points = (p.h_max - p.h_min) / p.collect_search_step_m;
+        if points > lim::MAX_SEARCH_POINTS {
+            return Err(bad(
+                "params.collect_search_step_m",
+                format!(
+                    "the collection-altitude search would try (h_max − h_min) / step = {points:.0} altitudes, more than {:.0}",
+                    lim::MAX_SEARCH_POINTS
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -632,13 +708,15 @@ impl Scenario {
 }
 
 fn validate_observations(at: &str, obs: &Observations) -> Result<(), ScenarioError> {
-    finite(&format!("{at}.o_star"), obs.o_star)?;
-    if obs.o_star < 0.0 {
-        return Err(bad(format!("{at}.o_star"), "must be >= 0"));
+    short(&format!("{at}.series"), &obs.series)?;
+    in_range(&format!("{at}.o_star"), obs.o_star, 0.0, lim::MAX_COUNT)?;
+    if obs.slots_per_step == 0 || obs.slots_per_step > lim::MAX_SLOTS {
+        return Err(bad(
+            format!("{at}.slots_per_step"),
+            format!("must be in 1..={}", lim::MAX_SLOTS),
+        ));
     }
-    if obs.slots_per_step == 0 {
-        return Err(bad(format!("{at}.slots_per_step"), "must be > 0"));
-    }
+    at_most(&format!("{at}.days"), obs.days.len(), lim::MAX_HISTORY_DAYS)?;
     if obs.horizon_start_step >= 288 {
         return Err(bad(format!("{at}.horizon_start_step"), "must be < 288"));
     }
@@ -708,10 +786,13 @@ fn validate_replay(
         ));
     }
     for (s, c) in counts.iter().enumerate() {
-        if !c.is_finite() || *c < 0.0 {
+        if !c.is_finite() || *c < 0.0 || *c > lim::MAX_COUNT {
             return Err(bad(
                 format!("{at}[{s}]"),
-                format!("must be a finite count >= 0, got {c}"),
+                format!(
+                    "must be a finite count in [0, {:e}], got {c}",
+                    lim::MAX_COUNT
+                ),
             ));
         }
     }
@@ -734,6 +815,7 @@ fn day_len_ok(day: &ObservationDay, n: usize) -> bool {
 }
 
 fn check_day(at: &str, day: &ObservationDay) -> Result<(), ScenarioError> {
+    short(&format!("{at}.date"), &day.date)?;
     if !(1..=7).contains(&day.isoweekday) {
         return Err(ScenarioError::invalid(
             format!("{at}.isoweekday"),
@@ -741,10 +823,13 @@ fn check_day(at: &str, day: &ObservationDay) -> Result<(), ScenarioError> {
         ));
     }
     for (k, c) in day.counts.iter().enumerate() {
-        if !c.is_finite() || *c < 0.0 {
+        if !c.is_finite() || *c < 0.0 || *c > lim::MAX_COUNT {
             return Err(ScenarioError::invalid(
                 format!("{at}.counts[{k}]"),
-                format!("must be a finite count >= 0, got {c}"),
+                format!(
+                    "must be a finite count in [0, {:e}], got {c}",
+                    lim::MAX_COUNT
+                ),
             ));
         }
     }
@@ -773,13 +858,48 @@ fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
     }
 }
 
-fn non_negative(path: &str, v: f64) -> Result<(), ScenarioError> {
-    if v.is_finite() && v >= 0.0 {
+/// `lo <= v <= hi` (and finite). The message gives the range so that a
+/// refused extreme value says what would be accepted.
+fn in_range(path: &str, v: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        return Ok(());
+    }
+    let msg = if lo == f64::MIN_POSITIVE {
+        format!("must be > 0 and at most {hi:e}, got {v:e}")
+    } else {
+        format!("must be in [{lo:e}, {hi:e}], got {v:e}")
+    };
+    Err(ScenarioError::invalid(path, msg))
+}
+
+/// A reward, weight or cost coefficient: `0 <= v <= MAX_WEIGHT`.
+fn weight(path: &str, v: f64) -> Result<(), ScenarioError> {
+    in_range(path, v, 0.0, lim::MAX_WEIGHT)
+}
+
+/// A data requirement: `0 < v <= MAX_DATA_MBIT`.
+fn data(path: &str, v: f64) -> Result<(), ScenarioError> {
+    in_range(path, v, f64::MIN_POSITIVE, lim::MAX_DATA_MBIT)
+}
+
+fn at_most(path: &str, n: usize, max: usize) -> Result<(), ScenarioError> {
+    if n <= max {
         Ok(())
     } else {
         Err(ScenarioError::invalid(
             path,
-            format!("must be >= 0, got {v}"),
+            format!("at most {max} entries, got {n}"),
+        ))
+    }
+}
+
+fn short(path: &str, s: &str) -> Result<(), ScenarioError> {
+    if s.len() <= lim::MAX_NAME_LEN {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            path,
+            format!("at most {} bytes, got {}", lim::MAX_NAME_LEN, s.len()),
         ))
     }
 }

@@ -75,6 +75,13 @@ fn envelope(caps: &[f64], step: f64, out: &mut Vec<f64>) {
     }
 }
 
+/// `Σ_{s<k} min(s + 1, k − s)`: the slot distances of a pure C5 ramp over
+/// `k` slots, in units of the ramp's step.
+fn ramp_sum(k: u32) -> f64 {
+    let k = k as f64;
+    ((k + 1.0) / 2.0).floor() * ((k + 1.0) / 2.0).ceil()
+}
+
 /// Lay out a leg at speed `v`, or `None` if it cannot be flown (e.g. the
 /// vertical changes do not fit).
 pub fn layout(p: &Params, g: &LegGeometry, v: f64) -> Option<LegProfile> {
@@ -196,6 +203,16 @@ fn slot_distances(
         // never exceeds): fewer slots than `d / (v·dt)` cannot cover the
         // leg, whatever the round-off of their sum.
         if kk as f64 * (v * dt) * (1.0 + 1e-9) < d {
+            continue;
+        }
+        // Nor can the C5 ramp: slot s flies at most `step · min(s + 1,
+        // kk − s)`, so kk slots cover at most `step · ramp_sum(kk)`. The
+        // envelope below costs kk² and would find the same; skipping here
+        // keeps a leg that small `max_dv_xy` makes long (or impossible) at
+        // linear cost. The envelope never exceeds these terms and a
+        // floating-point sum is monotone in its terms, so no leg the
+        // envelope would accept is skipped.
+        if ramp_sum(kk) * step * (1.0 + 1e-9) < d {
             continue;
         }
         caps.clear();
@@ -414,6 +431,88 @@ mod tests {
         assert_eq!(out, vec![720.0, 1200.0, 720.0]);
         envelope(&[450.0, 1200.0, 1200.0], 720.0, &mut out);
         assert_eq!(out, vec![450.0, 1170.0, 720.0]);
+    }
+
+    #[test]
+    fn ramp_sum_is_the_sum_of_the_ramp() {
+        for k in 1..=MAX_LEG_SLOTS {
+            let direct: u32 = (0..k).map(|s| (s + 1).min(k - s)).sum();
+            assert_eq!(ramp_sum(k), direct as f64, "k = {k}");
+        }
+    }
+
+    /// [`slot_distances`] without the ramp skip, as it was: the skip must
+    /// change no layout, only the time it takes.
+    fn slot_distances_reference(
+        p: &Params,
+        g: &LegGeometry,
+        v: f64,
+        dists: &mut Vec<f64>,
+    ) -> Option<u32> {
+        let dt = p.dt_s;
+        let tv0 = (g.h_cruise - g.h_from).abs() / p.v_vertical;
+        let tv1 = (g.h_cruise - g.h_to).abs() / p.v_vertical;
+        let step = p.max_dv_xy * dt * C5_SAFETY;
+        let d = g.length;
+        let mut caps = Vec::new();
+        for kk in 1..=MAX_LEG_SLOTS {
+            if kk as f64 * (v * dt) * (1.0 + 1e-9) < d {
+                continue;
+            }
+            caps.clear();
+            let n = kk as usize;
+            for s in 0..n {
+                let mut avail = dt;
+                if s == 0 {
+                    avail -= tv0;
+                }
+                if s == n - 1 {
+                    avail -= tv1;
+                }
+                caps.push((v * avail).max(0.0));
+            }
+            envelope(&caps, step, dists);
+            let total: f64 = dists.iter().sum();
+            if total >= d {
+                let scale = d / total;
+                for x in dists.iter_mut() {
+                    *x *= scale;
+                }
+                return Some(kk);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn skipping_what_the_ramp_cannot_cover_changes_no_layout() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+        let (mut caps, mut dists, mut reference) = (Vec::new(), Vec::new(), Vec::new());
+        let mut flown = 0;
+        for _ in 0..1000 {
+            let mut p = Params::default();
+            p.max_dv_xy = [0.01, 0.1, 0.5, 2.0, 12.0, 100.0][rng.random_range(0..6)];
+            let v = p.speeds[rng.random_range(0..3)];
+            let len = 10f64.powf(rng.random_range(0.0..5.5));
+            let path = [Point2::new(0.0, 0.0), Point2::new(len, 0.0)];
+            let h = [0.0, 60.0, 120.0];
+            let g = geom(
+                &path,
+                h[rng.random_range(0..3)],
+                130.0,
+                h[rng.random_range(0..3)],
+                LegEnd::Hover,
+            );
+            let got = slot_distances(&p, &g, v, &mut caps, &mut dists);
+            let want = slot_distances_reference(&p, &g, v, &mut reference);
+            assert_eq!(got, want, "{len} m at {v} m/s, max_dv_xy {}", p.max_dv_xy);
+            if got.is_some() {
+                flown += 1;
+                assert_eq!(dists, reference);
+            }
+        }
+        assert!(flown > 150, "only {flown} legs flyable");
     }
 
     #[test]

@@ -24,6 +24,10 @@ const CORNER_MARGIN: f64 = 1.0;
 const OVERFLY_MARGIN: f64 = 0.5;
 /// Step to which the current-or-target altitude candidate is rounded up.
 const CT_STEP_M: f64 = 10.0;
+/// Largest stop-to-stop table (`n_stops²` entries of 4 bytes: 1 GiB).
+const MAX_LEG_TABLE: usize = 1 << 28;
+/// Most legs one problem lays out (each at every speed level).
+const MAX_LEGS: usize = 1 << 22;
 
 #[derive(Debug, Error, PartialEq)]
 pub enum ProblemError {
@@ -35,6 +39,18 @@ pub enum ProblemError {
         "the planner needs params.dt_s >= {min_dt_s:.1} s (h_max / v_vertical and 2·h_max / max_dv_h), got {dt_s} s"
     )]
     UnsupportedSlotLength { dt_s: f64, min_dt_s: f64 },
+    /// More stops or legs than one problem holds: the stop-to-stop table
+    /// is quadratic in the stops (a PoI is one stop per distinct collection
+    /// altitude, which depends on the UAV's `rho`), and every leg is laid
+    /// out at each speed level.
+    #[error(
+        "the scenario is too large to plan: {n} {what}, at most {max} (fewer PoIs, fewer UAVs, or UAVs sharing a sensing capability rho)"
+    )]
+    TooLarge {
+        what: &'static str,
+        n: usize,
+        max: usize,
+    },
     #[error("task {task} targets {target:?}, which is not a PoI of the scenario")]
     BadTask { task: usize, target: Target },
     /// [`Problem::with_tasks`] got a task at a PoI the problem computed no
@@ -225,6 +241,13 @@ impl Problem {
             }
         }
         let n_stops = stops.len();
+        if n_stops.saturating_mul(n_stops) > MAX_LEG_TABLE {
+            return Err(ProblemError::TooLarge {
+                what: "stops (depots and PoIs at their collection altitudes)",
+                n: n_stops,
+                max: MAX_LEG_TABLE.isqrt(),
+            });
+        }
         let mut geo = GeometryCache::new(sc, &stops);
         let mut leg_of = vec![u32::MAX; n_stops * n_stops];
         let mut legs = Vec::new();
@@ -262,6 +285,13 @@ impl Problem {
                         &mut legs,
                         &mut geo,
                     );
+                }
+                if legs.len() > MAX_LEGS {
+                    return Err(ProblemError::TooLarge {
+                        what: "legs between stops",
+                        n: legs.len(),
+                        max: MAX_LEGS,
+                    });
                 }
             }
         }
@@ -381,7 +411,12 @@ fn collection_altitude(p: &Params, rho: f64, h_low: f64, h_eco: f64) -> f64 {
     let mut best = h_low;
     let mut best_val = f64::NEG_INFINITY;
     let mut h = h_low;
-    while h <= hi + 1e-9 {
+    // Scenario validation bounds the grid (`limits::MAX_SEARCH_POINTS`);
+    // the count also stops a step too small to move `h` (e.g. a scenario
+    // built in code) from looping forever.
+    let mut left = 2 * fortune_model::limits::MAX_SEARCH_POINTS as u64 + 2;
+    while h <= hi + 1e-9 && left > 0 {
+        left -= 1;
         let climb_back = physics::climb_energy_j(p, h_eco - h); // leaving upwards
         let val = p.delta_r * physics::quality(p, rho, h)
             - p.gamma1 * physics::eco_penalty(p, h)

@@ -16,21 +16,14 @@ fn main() -> ExitCode {
         let dep = common::deployment(&a.common.deployment)?;
         let clock = match a.realtime {
             None => Clock::Lockstep,
-            Some(x) if x.is_finite() && x > 0.0 => Clock::Realtime { speedup: x },
             Some(x) => {
-                return Err(common::bad(format!(
-                    "--realtime must be a positive speed-up, got {x}"
-                )));
+                common::realtime_slot("--realtime", loaded.scenario.params.dt_s, x)?;
+                Clock::Realtime { speedup: x }
             }
         };
         // A day at most: the linger is added to the clock, which must not
         // overflow.
-        if !(a.linger_s.is_finite() && (0.0..=86_400.0).contains(&a.linger_s)) {
-            return Err(common::bad(format!(
-                "--linger-s must be between 0 and 86400 seconds, got {}",
-                a.linger_s
-            )));
-        }
+        let linger = common::seconds("--linger-s", a.linger_s, 86_400.0)?;
         for (flag, ms) in [
             ("--boundary-timeout-ms", a.boundary_timeout_ms),
             ("--min-slot-ms", a.min_slot_ms),
@@ -46,7 +39,7 @@ fn main() -> ExitCode {
             online: a.online.to_string(),
             record: a.record.clone(),
             boundary_timeout: Duration::from_millis(a.boundary_timeout_ms),
-            linger: Duration::from_secs_f64(a.linger_s),
+            linger,
             min_slot: Duration::from_millis(a.min_slot_ms),
         };
         let node = dep.node::<ipc::Service>("fleet")?;
