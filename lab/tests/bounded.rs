@@ -23,8 +23,15 @@ use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 /// Far above what any accepted case takes on a loaded 2-core CI machine
-/// (seconds): a case past it is a hang, not a slow run.
-const WATCHDOG: Duration = Duration::from_secs(180);
+/// (milliseconds): a case past it is a hang, not a slow run.
+/// `FORTUNE_BOUNDED_WATCHDOG_S` changes it.
+fn watchdog() -> Duration {
+    let s = std::env::var("FORTUNE_BOUNDED_WATCHDOG_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(180);
+    Duration::from_secs(s)
+}
 
 /// The valid files the mutations start from, made small (a few UAVs, PoIs
 /// and alerts) so that each case plans and flies in well under a second.
@@ -343,7 +350,8 @@ fn within_watchdog(
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
         let _ = tx.send(r);
     });
-    match rx.recv_timeout(WATCHDOG) {
+    let limit = watchdog();
+    match rx.recv_timeout(limit) {
         Ok(Ok(r)) => r.map_err(|e| TestCaseError::fail(format!("{what}: {e}"))),
         Ok(Err(panic)) => {
             let msg = panic
@@ -354,7 +362,7 @@ fn within_watchdog(
             Err(TestCaseError::fail(format!("{what}: panicked: {msg}")))
         }
         Err(_) => Err(TestCaseError::fail(format!(
-            "{what}: no answer after {WATCHDOG:?} (a hang)"
+            "{what}: no answer after {limit:?} (a hang)"
         ))),
     }
 }
@@ -363,10 +371,11 @@ fn within_watchdog(
 fn every_scenario_the_check_accepts_is_planned_and_flown_in_bounded_time() {
     let accepted = Arc::new(AtomicUsize::new(0));
     let refused = Arc::new(AtomicUsize::new(0));
+    let flown = Arc::new(AtomicUsize::new(0));
     let cases = std::env::var("FORTUNE_BOUNDED_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(48);
+        .unwrap_or(512);
     let mut runner = TestRunner::new(Config {
         cases,
         // Shrinking re-runs failing cases; a hang would make it take
@@ -376,7 +385,11 @@ fn every_scenario_the_check_accepts_is_planned_and_flown_in_bounded_time() {
         ..Config::default()
     });
     let strategy = (0..bases().len(), prop::collection::vec(mutation(), 1..4));
-    let (acc, refu) = (Arc::clone(&accepted), Arc::clone(&refused));
+    let (acc, refu, fl) = (
+        Arc::clone(&accepted),
+        Arc::clone(&refused),
+        Arc::clone(&flown),
+    );
     let result = runner.run(&strategy, move |(base, muts)| {
         let mut sc = bases()[base].clone();
         for m in &muts {
@@ -400,20 +413,28 @@ fn every_scenario_the_check_accepts_is_planned_and_flown_in_bounded_time() {
             }
         };
         acc.fetch_add(1, Ordering::Relaxed);
-        within_watchdog(format!("{muts:?}"), move || plan_and_fly(&sc))?;
+        let outcome = within_watchdog(format!("{muts:?}"), move || plan_and_fly(&sc))?;
+        if std::env::var_os("FORTUNE_BOUNDED_VERBOSE").is_some() {
+            eprintln!("{muts:?}\n  -> {outcome}");
+        }
+        if outcome.contains("mission: ") {
+            fl.fetch_add(1, Ordering::Relaxed);
+        }
         Ok(())
     });
     if let Err(e) = result {
         panic!("{e}");
     }
-    let (a, r) = (
+    let (a, r, f) = (
         accepted.load(Ordering::Relaxed),
         refused.load(Ordering::Relaxed),
+        flown.load(Ordering::Relaxed),
     );
-    eprintln!("{a} mutated scenarios accepted and flown, {r} refused");
+    eprintln!("{a} mutated scenarios accepted ({f} flown to the end), {r} refused");
     // Both sides must be exercised, or the property says nothing.
     assert!(a >= cases as usize / 4, "only {a} of {cases} accepted");
     assert!(r >= cases as usize / 8, "only {r} of {cases} refused");
+    assert!(f >= a / 2, "only {f} of {a} accepted scenarios flown to the end");
 }
 
 /// The values the issue found hanging `fortune plan --method disg` are
