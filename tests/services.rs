@@ -494,7 +494,7 @@ fn up_refuses_bad_input_with_exit_code_2() {
                 "--deployment",
                 &dep,
             ],
-            "fortune-fleet refused its input",
+            "--speedup 1e-300: a slot of 60 s would last 6e301 s of wall-clock, more than a day",
         ),
         (
             vec![
@@ -513,12 +513,232 @@ fn up_refuses_bad_input_with_exit_code_2() {
                 "--deployment",
                 &dep,
             ],
-            "fortune-inject refused its input",
+            "--rate must be 0 (as fast as possible) or between one alert a day",
         ),
     ] {
+        let t = Instant::now();
         let out = fortune(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: {err}");
+        // Refused before any service started (no offline plan was made).
+        assert!(!err.contains("fortune up: deployment"), "{args:?}: {err}");
+        assert!(t.elapsed() < Duration::from_secs(30), "{args:?}");
     }
+    // A child that refuses a value the supervisor let through still makes
+    // it exit 2 naming the child: fortune-inject on its own command line.
+    let out = Command::new(bin_dir().join("fortune-inject"))
+        .args([
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--deployment",
+            &dep,
+            "--rate",
+            "1e-300",
+            "--count",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--rate must be 0"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_killed_injector_is_restarted_and_the_mission_completes() {
+    kill_mid_mission("fortune-inject", "killinj");
+}
+
+/// A process that dies more often than `--max-restarts` allows has failed
+/// for good: `fortune up` says which and exits non-zero, it never reports
+/// the mission as done.
+#[test]
+fn a_process_that_dies_for_good_makes_up_fail_and_say_so() {
+    require_bins();
+    let tmp = Tmp::new("forgood");
+    let sc = s1(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("forgood");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    args.extend(["--lockstep", "--pace-ms", "60", "--max-restarts", "0"]);
+    let child = fortune(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let up_pid = child.id();
+    let t = Instant::now();
+    let pid = loop {
+        if let Some(p) = child_pid(up_pid, "fortune-inject") {
+            break p;
+        }
+        assert!(t.elapsed() < Duration::from_secs(120), "no injector started");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: signalling a process of this test.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    let (code, out, err) = wait_with_watchdog(child, Duration::from_secs(120), "fortune up");
+    assert_ne!(code, 0, "fortune up reported success:\n{err}");
+    assert!(
+        err.contains("fortune-inject died (signal 9) 1 times; giving up"),
+        "{err}"
+    );
+    assert!(out.trim().is_empty(), "a report was printed: {out}");
+    assert!(!rec.exists(), "a record was written");
+}
+
+/// `cmd` run as `nobody` (another uid, no groups), via setpriv.
+fn as_nobody(cmd: &Path, args: &[&str]) -> (i32, String) {
+    let out = Command::new("setpriv")
+        .args(["--reuid=nobody", "--regid=nogroup", "--clear-groups"])
+        .arg(cmd)
+        .args(args)
+        .output()
+        .expect("setpriv (util-linux) is needed by this test");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// docs/security.md: a process of another user can neither publish an
+/// alert into a running deployment nor read what it carries, and the
+/// clients say so (exit non-zero, no panic). First with the directories
+/// iceoryx2 made (0750: the other user cannot even enter them), then with
+/// every directory opened to all, so that the files' own modes (0600 and
+/// 0400) are what refuses. The mission runs on, undisturbed.
+#[test]
+fn another_user_can_neither_publish_an_alert_nor_read_the_deployment() {
+    require_bins();
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI runs as root; this test needs root to act as another user"
+        );
+        eprintln!("SKIPPED (not root): needs root to run a process as another uid");
+        return;
+    }
+    let tmp = Tmp::new("otheruid");
+    let sc = s1(&tmp);
+    // The other user must be able to read the scenario and alert file:
+    // the refusal must come from the deployment, not from them.
+    let alerts = tmp.path("alerts.jsonl");
+    std::fs::write(
+        &alerts,
+        "{\"id\":777777,\"x\":1500,\"y\":1500,\"h\":60,\"start\":0,\"end\":50,\"data\":50,\"reward\":5}\n",
+    )
+    .unwrap();
+    let rec = tmp.path("up.json");
+    let dep = deployment("otheruid");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    let es2a = args.iter().position(|a| *a == "es2a").unwrap();
+    args[es2a] = "disg";
+    args.extend(["--lockstep", "--pace-ms", "150"]);
+    let up = fortune(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while child_pid(up.id(), "fortune-inject").is_none() {
+        assert!(t.elapsed() < Duration::from_secs(120), "the mission never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let root = std::env::temp_dir().join(format!("fortune-iox2-{dep}"));
+    let inject = bin_dir().join("fortune-inject");
+    let monitor = bin_dir().join("fortune-monitor");
+    let try_both = |stage: &str| {
+        let (code, err) = as_nobody(
+            &inject,
+            &[
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--deployment",
+                &dep,
+                "--alerts",
+                alerts.to_str().unwrap(),
+                "--connect-s",
+                "5",
+            ],
+        );
+        assert_ne!(code, 0, "{stage}: fortune-inject as nobody succeeded:\n{err}");
+        assert!(!err.contains("panicked"), "{stage}: {err}");
+        assert!(
+            err.contains(&format!("refused: deployment '{dep}' belongs to uid 0")),
+            "{stage}: {err}"
+        );
+        let (code, err) = as_nobody(&monitor, &["--deployment", &dep, "--max-s", "3"]);
+        assert_ne!(code, 0, "{stage}: fortune-monitor as nobody succeeded:\n{err}");
+        assert!(!err.contains("panicked"), "{stage}: {err}");
+        assert!(err.contains("refused: deployment"), "{stage}: {err}");
+        err
+    };
+    // 1. As iceoryx2 made them: the root directory is 0750.
+    let mode = |p: &Path| {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::metadata(p).unwrap().permissions().mode() & 0o777
+    };
+    assert_eq!(mode(&root), 0o750, "{}", root.display());
+    try_both("directories as created");
+    // Every shared-memory segment of the deployment is owner-only, but for
+    // iceoryx2's node counter (world read-write by design, 16 bytes).
+    let segments: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(&format!("ft_{dep}_")))
+        })
+        .collect();
+    assert!(segments.len() > 10, "{segments:?}");
+    for s in &segments {
+        let name = s.file_name().unwrap().to_string_lossy().into_owned();
+        let want = if name.ends_with(".global_mgmt") { 0o666 } else { 0o600 };
+        assert_eq!(mode(s), want, "{name}");
+    }
+    // The plan, the fleet state and every other topic live in those
+    // segments: the other user cannot read one of them.
+    let cat = Path::new("/bin/cat");
+    for s in segments.iter().filter(|s| !s.to_string_lossy().ends_with(".global_mgmt")) {
+        let (code, err) = as_nobody(cat, &[s.to_str().unwrap()]);
+        assert_ne!(code, 0, "nobody read {}", s.display());
+        assert!(err.contains("Permission denied"), "{err}");
+    }
+    // 2. Every directory opened to all: the files' modes alone refuse.
+    for e in walk_dirs(&root) {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&e, std::fs::Permissions::from_mode(0o777)).unwrap();
+    }
+    let err = try_both("directories open to all");
+    assert!(err.contains("InsufficientPermissions"), "{err}");
+    // The mission was not disturbed: the other user's alert never arrived.
+    let (code, out, err) = wait_with_watchdog(up, Duration::from_secs(240), "fortune up");
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    let scenario: Value = serde_json::from_str(&std::fs::read_to_string(&sc).unwrap()).unwrap();
+    assert_eq!(v["alerts"], scenario["alerts"].as_array().unwrap().len());
+    assert_eq!(v["inject"]["missing"], 0);
+    let record = std::fs::read_to_string(&rec).unwrap();
+    assert!(!record.contains("777777"), "the other user's alert was recorded");
+}
+
+fn walk_dirs(root: &Path) -> Vec<PathBuf> {
+    let mut out = vec![root.to_path_buf()];
+    let mut i = 0;
+    while i < out.len() {
+        if let Ok(rd) = std::fs::read_dir(&out[i]) {
+            for e in rd.flatten() {
+                if e.file_type().is_ok_and(|t| t.is_dir()) {
+                    out.push(e.path());
+                }
+            }
+        }
+        i += 1;
+    }
+    out
 }

@@ -96,6 +96,32 @@ pub fn deployment(name: &str) -> Result<Deployment> {
     Deployment::new(name).map_err(|e| bad(e.to_string()))
 }
 
+/// Why joining `dep` failed, for a person: iceoryx2 creates a deployment's
+/// files owner-only (docs/security.md), so a process of another user gets
+/// `InsufficientPermissions` (or a failed node creation) from deep inside
+/// iceoryx2. When the deployment's root belongs to another user, say so;
+/// otherwise keep iceoryx2's error.
+pub fn join_error(dep: &Deployment) -> impl Fn(IpcError) -> anyhow::Error + '_ {
+    move |e| {
+        use std::os::unix::fs::MetadataExt;
+        let root = dep.root();
+        // SAFETY: geteuid has no preconditions and cannot fail.
+        let me = unsafe { libc::geteuid() };
+        match std::fs::metadata(&root) {
+            Ok(m) if m.uid() != me => bad(format!(
+                "refused: deployment '{}' belongs to uid {} ({} is mode {:o}); its shared-memory \
+                 files are owner-only, so this process (uid {me}) can neither send to it nor read \
+                 from it; run as the deployment's user (see docs/security.md) [{e}]",
+                dep.name(),
+                m.uid(),
+                root.display(),
+                m.mode() & 0o7777
+            )),
+            _ => e.into(),
+        }
+    }
+}
+
 /// Publishes this service's heartbeat on state changes and once a second.
 pub struct Heartbeat<S: Transport> {
     out: Out<S, HeartbeatMsg, ()>,
@@ -245,7 +271,7 @@ mod flag_tests {
         );
         // Huge speed-ups give very short slots: valid, the clock just runs.
         assert!(realtime_slot("--speedup", 60.0, 1e300).is_ok());
-        for x in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-300, 1e-3] {
+        for x in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-300, 1e-4] {
             let e = is_bad(realtime_slot("--speedup", 60.0, x));
             assert!(e.starts_with("--speedup "), "{e}");
         }
@@ -268,5 +294,48 @@ mod flag_tests {
         for s in [-1.0, f64::NAN, f64::INFINITY, 1e300] {
             assert!(is_bad(seconds("--drain-s", s, MAX_WAIT_S)).starts_with("--drain-s must be"));
         }
+    }
+}
+
+#[cfg(test)]
+mod received_tests {
+    use super::*;
+    use fortune_interfaces::iceoryx2::prelude::local;
+    use fortune_interfaces::{AlertMsg, role};
+
+    /// A receive that fails (here: the subscriber holds more samples than
+    /// iceoryx2 lends out) is refused and counted, not an error the caller
+    /// aborts on; the topic works again once the cause is gone.
+    #[test]
+    fn a_failing_receive_is_refused_and_counted() {
+        let d = Deployment::new(&format!("wire-recv-{}", std::process::id())).unwrap();
+        let node = d.node::<local::Service>("t").unwrap();
+        let ports = Ports::new(&node, role::INJECT);
+        let mut out = ports.alerts_out().unwrap();
+        let input = ports.alerts_in().unwrap();
+        for id in 0..64 {
+            out.send(AlertMsg {
+                id,
+                ..Default::default()
+            })
+            .unwrap();
+        }
+        let before = receive_refusals();
+        let mut held = Vec::new();
+        loop {
+            let r = input.receive();
+            let failed = r.is_err();
+            match received(r) {
+                Some(s) => held.push(s),
+                None => {
+                    assert!(failed, "the topic ran dry before a receive failed");
+                    break;
+                }
+            }
+            assert!(held.len() < 64, "no receive failed");
+        }
+        assert_eq!(receive_refusals(), before + 1);
+        held.clear();
+        assert!(received(input.receive()).is_some());
     }
 }

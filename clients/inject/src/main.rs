@@ -228,19 +228,20 @@ fn run(a: &Args) -> Result<()> {
         None
     };
     let dep = common::deployment(&a.common.deployment)?;
-    let node = dep.node::<ipc::Service>("inject")?;
+    let refused = common::join_error(&dep);
+    let node = dep.node::<ipc::Service>("inject").map_err(&refused)?;
     let ports = fortune_interfaces::Ports::new(&node, role::INJECT);
     let inp = Inputs {
-        decisions_in: ports.decisions_in()?,
-        fleet_in: ports.fleet_in()?,
-        done_in: ports.slot_done_in()?,
+        decisions_in: ports.decisions_in().map_err(&refused)?,
+        fleet_in: ports.fleet_in().map_err(&refused)?,
+        done_in: ports.slot_done_in().map_err(&refused)?,
     };
     let mut inj = Injector {
         inp: &inp,
-        alerts_out: ports.alerts_out()?,
-        clock_out: ports.clock_out()?,
+        alerts_out: ports.alerts_out().map_err(&refused)?,
+        clock_out: ports.clock_out().map_err(&refused)?,
         observations_out: match replay {
-            Some(_) => Some(ports.observations_out()?),
+            Some(_) => Some(ports.observations_out().map_err(&refused)?),
             None => None,
         },
         observations_sent: 0,

@@ -52,13 +52,14 @@ struct Since {
 
 fn run(a: &Args) -> Result<()> {
     let dep = common::deployment(&a.deployment)?;
-    let node = dep.node::<ipc::Service>("monitor")?;
+    let refused = common::join_error(&dep);
+    let node = dep.node::<ipc::Service>("monitor").map_err(&refused)?;
     let ports = Ports::new(&node, role::MONITOR);
-    let fleet_in = ports.fleet_in()?;
-    let alerts_in = ports.alerts_in()?;
-    let decisions_in = ports.decisions_in()?;
-    let updates_in = ports.updates_in()?;
-    let hb_in = ports.heartbeat_in()?;
+    let fleet_in = ports.fleet_in().map_err(&refused)?;
+    let alerts_in = ports.alerts_in().map_err(&refused)?;
+    let decisions_in = ports.decisions_in().map_err(&refused)?;
+    let updates_in = ports.updates_in().map_err(&refused)?;
+    let hb_in = ports.heartbeat_in().map_err(&refused)?;
     let ws = fortune_interfaces::waitset::<ipc::Service>()?;
     let _g = [
         ipc::Service::attach(&ws, fleet_in.listener())?,
