@@ -574,7 +574,10 @@ fn a_process_that_dies_for_good_makes_up_fail_and_say_so() {
         if let Some(p) = child_pid(up_pid, "fortune-inject") {
             break p;
         }
-        assert!(t.elapsed() < Duration::from_secs(120), "no injector started");
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "no injector started"
+        );
         std::thread::sleep(Duration::from_millis(10));
     };
     std::thread::sleep(Duration::from_millis(500));
@@ -645,7 +648,10 @@ fn another_user_can_neither_publish_an_alert_nor_read_the_deployment() {
         .unwrap();
     let t = Instant::now();
     while child_pid(up.id(), "fortune-inject").is_none() {
-        assert!(t.elapsed() < Duration::from_secs(120), "the mission never started");
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "the mission never started"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let root = std::env::temp_dir().join(format!("fortune-iox2-{dep}"));
@@ -665,14 +671,20 @@ fn another_user_can_neither_publish_an_alert_nor_read_the_deployment() {
                 "5",
             ],
         );
-        assert_ne!(code, 0, "{stage}: fortune-inject as nobody succeeded:\n{err}");
+        assert_ne!(
+            code, 0,
+            "{stage}: fortune-inject as nobody succeeded:\n{err}"
+        );
         assert!(!err.contains("panicked"), "{stage}: {err}");
         assert!(
             err.contains(&format!("refused: deployment '{dep}' belongs to uid 0")),
             "{stage}: {err}"
         );
         let (code, err) = as_nobody(&monitor, &["--deployment", &dep, "--max-s", "3"]);
-        assert_ne!(code, 0, "{stage}: fortune-monitor as nobody succeeded:\n{err}");
+        assert_ne!(
+            code, 0,
+            "{stage}: fortune-monitor as nobody succeeded:\n{err}"
+        );
         assert!(!err.contains("panicked"), "{stage}: {err}");
         assert!(err.contains("refused: deployment"), "{stage}: {err}");
         err
@@ -698,13 +710,20 @@ fn another_user_can_neither_publish_an_alert_nor_read_the_deployment() {
     assert!(segments.len() > 10, "{segments:?}");
     for s in &segments {
         let name = s.file_name().unwrap().to_string_lossy().into_owned();
-        let want = if name.ends_with(".global_mgmt") { 0o666 } else { 0o600 };
+        let want = if name.ends_with(".global_mgmt") {
+            0o666
+        } else {
+            0o600
+        };
         assert_eq!(mode(s), want, "{name}");
     }
     // The plan, the fleet state and every other topic live in those
     // segments: the other user cannot read one of them.
     let cat = Path::new("/bin/cat");
-    for s in segments.iter().filter(|s| !s.to_string_lossy().ends_with(".global_mgmt")) {
+    for s in segments
+        .iter()
+        .filter(|s| !s.to_string_lossy().ends_with(".global_mgmt"))
+    {
         let (code, err) = as_nobody(cat, &[s.to_str().unwrap()]);
         assert_ne!(code, 0, "nobody read {}", s.display());
         assert!(err.contains("Permission denied"), "{err}");
@@ -724,7 +743,10 @@ fn another_user_can_neither_publish_an_alert_nor_read_the_deployment() {
     assert_eq!(v["alerts"], scenario["alerts"].as_array().unwrap().len());
     assert_eq!(v["inject"]["missing"], 0);
     let record = std::fs::read_to_string(&rec).unwrap();
-    assert!(!record.contains("777777"), "the other user's alert was recorded");
+    assert!(
+        !record.contains("777777"),
+        "the other user's alert was recorded"
+    );
 }
 
 fn walk_dirs(root: &Path) -> Vec<PathBuf> {

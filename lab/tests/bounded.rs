@@ -311,8 +311,14 @@ fn plan_and_fly(sc: &Scenario) -> Result<String, String> {
         match Problem::new(sc, sc.offline_tasks()) {
             Ok(pb) => {
                 for method in [Method::Disg, Method::Es2a] {
-                    let out =
-                        fortune_plan::run_in(&pb, method, 1, &stop, Context::default(), &mut |_| {});
+                    let out = fortune_plan::run_in(
+                        &pb,
+                        method,
+                        1,
+                        &stop,
+                        Context::default(),
+                        &mut |_| {},
+                    );
                     outcome.push_str(&format!("{method} {} calls; ", out.decoder_calls));
                 }
             }
@@ -434,7 +440,10 @@ fn every_scenario_the_check_accepts_is_planned_and_flown_in_bounded_time() {
     // Both sides must be exercised, or the property says nothing.
     assert!(a >= cases as usize / 4, "only {a} of {cases} accepted");
     assert!(r >= cases as usize / 8, "only {r} of {cases} refused");
-    assert!(f >= a / 2, "only {f} of {a} accepted scenarios flown to the end");
+    assert!(
+        f >= a / 2,
+        "only {f} of {a} accepted scenarios flown to the end"
+    );
 }
 
 /// The values the issue found hanging `fortune plan --method disg` are
@@ -442,9 +451,16 @@ fn every_scenario_the_check_accepts_is_planned_and_flown_in_bounded_time() {
 #[test]
 fn the_former_hangs_are_refused_with_their_path() {
     let base = &bases()[0];
-    let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
-        ("params.speeds[1]", Box::new(|s| s.params.speeds[1] = 1e-300)),
-        ("params.max_dv_xy", Box::new(|s| s.params.max_dv_xy = 1e-300)),
+    type Edit = Box<dyn Fn(&mut Scenario)>;
+    let cases: Vec<(&str, Edit)> = vec![
+        (
+            "params.speeds[1]",
+            Box::new(|s| s.params.speeds[1] = 1e-300),
+        ),
+        (
+            "params.max_dv_xy",
+            Box::new(|s| s.params.max_dv_xy = 1e-300),
+        ),
         (
             "params.collect_search_step_m",
             Box::new(|s| s.params.collect_search_step_m = 1e-300),
@@ -453,7 +469,10 @@ fn the_former_hangs_are_refused_with_their_path() {
             "params.collect_search_step_m",
             Box::new(|s| s.params.collect_search_step_m = 1e-320),
         ),
-        ("params.speeds", Box::new(|s| s.params.speeds = vec![1.0; 17])),
+        (
+            "params.speeds",
+            Box::new(|s| s.params.speeds = vec![1.0; 17]),
+        ),
         ("params.s_max", Box::new(|s| s.params.s_max = u32::MAX)),
         ("params.dt_s", Box::new(|s| s.params.dt_s = 1e300)),
     ];

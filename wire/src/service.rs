@@ -232,7 +232,7 @@ pub fn realtime_slot(flag: &str, dt_s: f64, speedup: f64) -> Result<Duration> {
         )));
     }
     let slot = dt_s / speedup;
-    if !(slot <= MAX_REALTIME_SLOT_S) {
+    if slot.is_nan() || slot > MAX_REALTIME_SLOT_S {
         return Err(bad(format!(
             "{flag} {speedup:e}: a slot of {dt_s} s would last {slot:e} s of wall-clock, more than a day; use a speed-up of at least {:e}",
             dt_s / MAX_REALTIME_SLOT_S

@@ -401,7 +401,12 @@ impl Scenario {
             ] {
                 finite(&at(f), v)?;
             }
-            in_range(&at("height_m"), b.height_m, f64::MIN_POSITIVE, lim::MAX_MAP_M)?;
+            in_range(
+                &at("height_m"),
+                b.height_m,
+                f64::MIN_POSITIVE,
+                lim::MAX_MAP_M,
+            )?;
             if b.x_max <= b.x_min {
                 return Err(bad(
                     at("x_max"),
@@ -649,12 +654,7 @@ impl Scenario {
             1.0 / lim::MAX_SHAPE,
             lim::MAX_SHAPE,
         )?;
-        in_range(
-            "params.eco_h0",
-            p.eco_h0,
-            -lim::MAX_SHAPE,
-            lim::MAX_SHAPE,
-        )?;
+        in_range("params.eco_h0", p.eco_h0, -lim::MAX_SHAPE, lim::MAX_SHAPE)?;
         if !(p.eco_escape_frac > 0.0 && p.eco_escape_frac < 0.5) {
             return Err(bad("params.eco_escape_frac", "must be in (0, 0.5)"));
         }

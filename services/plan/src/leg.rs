@@ -491,8 +491,10 @@ mod tests {
         let (mut caps, mut dists, mut reference) = (Vec::new(), Vec::new(), Vec::new());
         let mut flown = 0;
         for _ in 0..1000 {
-            let mut p = Params::default();
-            p.max_dv_xy = [0.01, 0.1, 0.5, 2.0, 12.0, 100.0][rng.random_range(0..6)];
+            let p = Params {
+                max_dv_xy: [0.01, 0.1, 0.5, 2.0, 12.0, 100.0][rng.random_range(0..6)],
+                ..Params::default()
+            };
             let v = p.speeds[rng.random_range(0..3)];
             let len = 10f64.powf(rng.random_range(0.0..5.5));
             let path = [Point2::new(0.0, 0.0), Point2::new(len, 0.0)];
