@@ -117,11 +117,17 @@ fn machine() -> Machine {
 }
 
 fn alerts(a: AlertsArgs) -> Result<ExitCode> {
-    if !(a.duration_s.is_finite() && a.duration_s > 0.0) {
+    // The same bounds `fortune up` applies to what it is passed below.
+    use fortune_services::common as svc;
+    if a.duration_s.is_nan() || a.duration_s <= 0.0 {
         return Err(bad("--duration-s must be positive"));
     }
-    if let Some(r) = a.rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+    svc::seconds("--duration-s", a.duration_s, svc::MAX_WAIT_S).map_err(|e| bad(e.to_string()))?;
+    if let Some(r) = a.rates.iter().find(|r| r.is_nan() || **r <= 0.0) {
         return Err(bad(format!("rates must be positive, got {r}")));
+    }
+    for &r in &a.rates {
+        svc::check_rate("--rates", r).map_err(|e| bad(e.to_string()))?;
     }
     let me = std::env::current_exe().context("locating fortune")?;
     let dir = std::env::temp_dir().join(format!("fortune-bench-alerts-{}", std::process::id()));
