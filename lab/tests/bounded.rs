@@ -325,9 +325,18 @@ fn plan_and_fly(sc: &Scenario) -> Result<String, String> {
             Err(e) => outcome.push_str(&format!("planner refused: {e}; ")),
         }
         let forecast = ForecasterKind::default_for(sc);
-        let u = Uncertainty::for_mission(sc, Method::Es2a, Some(forecast), 0, None, stop.clone())
-            .map_err(|e| e.to_string())?;
-        let ma = ModuleA::load(u.forecast, None).map_err(|e| e.to_string())?;
+        // Refusals are typed errors (the binaries exit 2 on them): an
+        // outcome, like a plan, not a failure of the property.
+        let u =
+            match Uncertainty::for_mission(sc, Method::Es2a, Some(forecast), 0, None, stop.clone())
+            {
+                Ok(u) => u,
+                Err(e) => return Ok(format!("{outcome}mission refused: {e}")),
+            };
+        let ma = match ModuleA::load(u.forecast, None) {
+            Ok(m) => m,
+            Err(e) => return Ok(format!("{outcome}forecaster refused: {e}")),
+        };
         let cfg = MissionConfig {
             offline: Method::Es2a,
             online: OnlineMethod::Greedy,
