@@ -230,8 +230,10 @@ fn child_pid(pid: u32, name: &str) -> Option<i32> {
             .nth(1)
             .and_then(|x| x.parse().ok())
             .unwrap_or(0);
-        // comm is truncated to 15 characters by the kernel.
-        if ppid == pid && name.starts_with(comm) {
+        // comm is truncated to 15 characters by the kernel; a child not yet
+        // exec'd is still called `fortune`, like its parent.
+        let same = comm == name || (comm.len() == 15 && name.starts_with(comm));
+        if ppid == pid && same {
             return Some(p);
         }
     }
