@@ -786,13 +786,16 @@ fn validate_replay(
         ));
     }
     for (s, c) in counts.iter().enumerate() {
-        if !c.is_finite() || *c < 0.0 || *c > lim::MAX_COUNT {
+        if !c.is_finite() || *c < 0.0 {
             return Err(bad(
                 format!("{at}[{s}]"),
-                format!(
-                    "must be a finite count in [0, {:e}], got {c}",
-                    lim::MAX_COUNT
-                ),
+                format!("must be a finite count >= 0, got {c}"),
+            ));
+        }
+        if *c > lim::MAX_COUNT {
+            return Err(bad(
+                format!("{at}[{s}]"),
+                format!("must be at most {:e}, got {c:e}", lim::MAX_COUNT),
             ));
         }
     }
@@ -823,13 +826,16 @@ fn check_day(at: &str, day: &ObservationDay) -> Result<(), ScenarioError> {
         ));
     }
     for (k, c) in day.counts.iter().enumerate() {
-        if !c.is_finite() || *c < 0.0 || *c > lim::MAX_COUNT {
+        if !c.is_finite() || *c < 0.0 {
             return Err(ScenarioError::invalid(
                 format!("{at}.counts[{k}]"),
-                format!(
-                    "must be a finite count in [0, {:e}], got {c}",
-                    lim::MAX_COUNT
-                ),
+                format!("must be a finite count >= 0, got {c}"),
+            ));
+        }
+        if *c > lim::MAX_COUNT {
+            return Err(ScenarioError::invalid(
+                format!("{at}.counts[{k}]"),
+                format!("must be at most {:e}, got {c:e}", lim::MAX_COUNT),
             ));
         }
     }
