@@ -18,7 +18,9 @@ use std::time::Instant;
 use thiserror::Error;
 
 pub const MISSION_SCHEMA: &str = "fortune-mission";
-pub const MISSION_VERSION: u32 = 1;
+/// 2: alerts carry their position (`pos`), so a record can be replayed
+/// on its map without the alert stream it was run with.
+pub const MISSION_VERSION: u32 = 2;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct MissionConfig {
@@ -100,6 +102,10 @@ pub struct AlertRecord {
     pub end: u32,
     pub data_mbit: f64,
     pub reward: f64,
+    /// Where it is: `[x, y, h]` (h: lowest sensing altitude), metres.
+    /// Absent in version-1 records.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pos: Option<[f64; 3]>,
     /// Whether the realised mission completed it.
     pub completed: bool,
 }
@@ -302,6 +308,7 @@ pub fn finish_record(
             end: a.end,
             data_mbit: a.data_mbit,
             reward: a.reward,
+            pos: Some([a.x, a.y, a.h]),
         })
         .collect();
     let accepted = alerts.iter().filter(|a| a.decision.accepted()).count();
