@@ -1,6 +1,10 @@
 //! fortune-monitor: subscribes to every topic of a deployment and shows one
 //! line per slot (what the UAVs do, alerts and decisions since the last
-//! slot, which services are alive), or writes it as JSON lines.
+//! slot, which services are alive), or writes it as JSON lines. With
+//! `--http` it also serves the operator's web page (fortune-view), fed
+//! from the same subscriptions.
+
+mod live;
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -26,9 +30,22 @@ struct Args {
     /// stdout.
     #[arg(long, short = 'o', value_name = "FILE")]
     out: Option<PathBuf>,
-    /// Stop after this many seconds (default: when the mission ends).
+    /// Stop after this many seconds (default: when the mission ends; with
+    /// --http: when terminated, so the final page stays up).
     #[arg(long, value_name = "S")]
     max_s: Option<f64>,
+    /// Serve the live web view on PORT or ADDR:PORT (loopback only unless
+    /// --http-allow-remote; port 0: any free port, printed on stdout).
+    /// Needs --scenario.
+    #[arg(long, value_name = "ADDR:PORT", requires = "scenario")]
+    http: Option<String>,
+    /// Serve the web view on a non-loopback address (it has no
+    /// authentication: anyone who reaches the port sees the mission).
+    #[arg(long, requires = "http")]
+    http_allow_remote: bool,
+    /// The deployment's scenario file (the map of the web view).
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -52,6 +69,10 @@ struct Since {
 
 fn run(a: &Args) -> Result<()> {
     let dep = common::deployment(&a.deployment)?;
+    let mut view = match (&a.http, &a.scenario) {
+        (Some(addr), Some(sc)) => Some(live::View::start(addr, a.http_allow_remote, sc)?),
+        _ => None,
+    };
     let node = dep.node::<ipc::Service>("monitor")?;
     let ports = Ports::new(&node, role::MONITOR);
     let fleet_in = ports.fleet_in()?;
@@ -59,13 +80,18 @@ fn run(a: &Args) -> Result<()> {
     let decisions_in = ports.decisions_in()?;
     let updates_in = ports.updates_in()?;
     let hb_in = ports.heartbeat_in()?;
+    let plan_in = ports.plan_in()?;
+    let windows_in = ports.windows_in()?;
     let ws = fortune_interfaces::waitset::<ipc::Service>()?;
     let _g = [
         ipc::Service::attach(&ws, fleet_in.listener())?,
         ipc::Service::attach(&ws, alerts_in.listener())?,
         ipc::Service::attach(&ws, decisions_in.listener())?,
         ipc::Service::attach(&ws, updates_in.listener())?,
+        ipc::Service::attach(&ws, plan_in.listener())?,
+        ipc::Service::attach(&ws, windows_in.listener())?,
     ];
+    let mut mission_over = false;
     let mut file = match &a.out {
         Some(p) => {
             Some(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)
@@ -85,14 +111,33 @@ fn run(a: &Args) -> Result<()> {
         while let Some(h) = hb_in.receive()? {
             services.insert(h.header.sender, (h.state, Instant::now()));
         }
+        if let Some(v) = &mut view {
+            v.services(&services);
+            // Plans and windows first: the updates and states below are
+            // read against them.
+            plan_in.clear_events();
+            while let Some(s) = plan_in.receive()? {
+                v.plan(s.user_header(), s.payload());
+            }
+            windows_in.clear_events();
+            while let Some(s) = windows_in.receive()? {
+                v.windows(s.user_header(), s.payload());
+            }
+        }
         alerts_in.clear_events();
-        while alerts_in.receive()?.is_some() {
+        while let Some(s) = alerts_in.receive()? {
             since.alerts += 1;
+            if let Some(v) = &mut view {
+                v.alert(&s);
+            }
         }
         decisions_in.clear_events();
         while let Some(d) = decisions_in.receive()? {
             if d.repeat == 1 {
                 continue;
+            }
+            if let Some(v) = &mut view {
+                v.decision(&d);
             }
             if d.accepted() {
                 since.accepted += 1;
@@ -101,12 +146,21 @@ fn run(a: &Args) -> Result<()> {
             }
         }
         updates_in.clear_events();
-        while updates_in.receive()?.is_some() {
+        while let Some(s) = updates_in.receive()? {
             since.updates += 1;
+            if let Some(v) = &mut view {
+                v.update(s.user_header(), s.payload());
+            }
         }
         fleet_in.clear_events();
         while let Some(s) = fleet_in.receive()? {
             let h = *s.user_header();
+            if mission_over {
+                continue;
+            }
+            if let Some(v) = &mut view {
+                v.frame(&h, s.payload());
+            }
             let mut doing: BTreeMap<&str, usize> = BTreeMap::new();
             let mut energy_left = 0.0;
             for u in s.payload() {
@@ -161,7 +215,12 @@ fn run(a: &Args) -> Result<()> {
             }
             since = Since::default();
             if h.phase == phase::DONE {
-                return Ok(());
+                if view.is_none() {
+                    return Ok(());
+                }
+                // The page stays up with the final figures until the
+                // operator stops the monitor (or --max-s).
+                mission_over = true;
             }
         }
     }
