@@ -11,6 +11,7 @@ mod bench;
 mod experiment;
 mod forecast;
 mod plot;
+mod replay;
 mod up;
 mod vrp;
 
@@ -106,6 +107,11 @@ enum Cmd {
     /// paths and the altitude over time of the four UAVs with the most collecting time.
     #[command(after_help = UNITS)]
     Plot(plot::PlotArgs),
+    /// Play a mission record in the operator's web page (the page of `fortune-monitor --http`):
+    /// `replay RECORD --scenario FILE --http 127.0.0.1:PORT`, with a time slider and speed
+    /// control; runs until interrupted.
+    #[command(after_help = UNITS)]
+    Replay(replay::ReplayArgs),
     /// Module A: evaluate the forecasters on the Basel test split (`forecast eval`).
     #[command(after_help = UNITS)]
     Forecast(forecast::ForecastArgs),
@@ -333,6 +339,7 @@ fn main() -> ExitCode {
         Cmd::Mission(a) => cmd_mission(a),
         Cmd::Forecast(a) => forecast::run(a),
         Cmd::Plot(a) => plot::run(a),
+        Cmd::Replay(a) => replay::run(a),
         Cmd::Vrp(a) => vrp::run(a),
     };
     match r {
