@@ -169,7 +169,10 @@ fn http(port: u16, method: &str, path: &str, body: Option<&Value>) -> Value {
     let mut chunked = false;
     loop {
         let mut line = String::new();
-        assert!(r.read_line(&mut line).unwrap() > 0, "{method} {path}: connection closed");
+        assert!(
+            r.read_line(&mut line).unwrap() > 0,
+            "{method} {path}: connection closed"
+        );
         let l = line.trim_end().to_ascii_lowercase();
         if l.is_empty() {
             break;
@@ -338,7 +341,11 @@ impl Browser {
                      uavs_text: document.getElementById('n-uavs').textContent,
                      prc_nr_text: document.getElementById('m-prc-nr').textContent,
                      rows, feed };"#;
-        self.cmd("POST", "/execute/sync", Some(json!({"script": script, "args": []})))
+        self.cmd(
+            "POST",
+            "/execute/sync",
+            Some(json!({"script": script, "args": []})),
+        )
     }
 
     /// Poll the page until `ok` holds (or fail after `limit`).
@@ -350,7 +357,10 @@ impl Browser {
             if ok(&s) {
                 return s;
             }
-            assert!(t.elapsed() < limit, "timed out waiting for {what}; page: {s}");
+            assert!(
+                t.elapsed() < limit,
+                "timed out waiting for {what}; page: {s}"
+            );
             std::thread::sleep(Duration::from_millis(100));
         }
     }
@@ -540,7 +550,13 @@ fn expected_positions(sc: &Value, rec: &Value, slot: u32) -> Vec<[f64; 3]> {
         .as_array()
         .unwrap()
         .iter()
-        .map(|u| [u["start"][0].as_f64().unwrap(), u["start"][1].as_f64().unwrap(), 0.0])
+        .map(|u| {
+            [
+                u["start"][0].as_f64().unwrap(),
+                u["start"][1].as_f64().unwrap(),
+                0.0,
+            ]
+        })
         .collect();
     for up in rec["realised"]["uavs"].as_array().unwrap() {
         let id = up["uav"].as_u64().unwrap() as usize;

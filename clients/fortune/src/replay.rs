@@ -93,8 +93,8 @@ pub fn run(a: ReplayArgs) -> Result<ExitCode> {
         )));
     }
     let view = replay_view(&sc, &rec).map_err(|e| bad(format!("{}: {e}", a.record.display())))?;
-    let addr = fortune_view::parse_addr(&a.http, a.http_allow_remote)
-        .map_err(|e| bad(e.to_string()))?;
+    let addr =
+        fortune_view::parse_addr(&a.http, a.http_allow_remote).map_err(|e| bad(e.to_string()))?;
     let map = MapView::new(&sc, "replay");
     let server = fortune_view::serve(addr, &map, fortune_view::Source::Replay(Box::new(view)))?;
     println!("fortune replay: web view on http://{}/", server.addr);
@@ -218,7 +218,12 @@ fn replay_view(sc: &Scenario, rec: &Record) -> Result<ReplayView, String> {
             },
             group: v["group"]
                 .as_array()
-                .map(|g| g.iter().filter_map(|u| u.as_u64()).map(|u| u as u32).collect())
+                .map(|g| {
+                    g.iter()
+                        .filter_map(|u| u.as_u64())
+                        .map(|u| u as u32)
+                        .collect()
+                })
                 .unwrap_or_default(),
             delta_j: v["delta_j"].as_f64(),
             latency_ms: None,

@@ -32,7 +32,8 @@ pub struct View {
 impl View {
     pub fn start(addr: &str, allow_remote: bool, scenario: &Path) -> Result<Self> {
         let loaded = common::load_scenario(scenario)?;
-        let at = fortune_view::parse_addr(addr, allow_remote).map_err(|e| common::bad(e.to_string()))?;
+        let at =
+            fortune_view::parse_addr(addr, allow_remote).map_err(|e| common::bad(e.to_string()))?;
         let hub = Arc::new(Hub::new());
         let map = MapView::new(&loaded.scenario, "live");
         let server = fortune_view::serve(at, &map, Source::Live(hub.clone()))

@@ -107,7 +107,12 @@ impl Progress {
         let truth = self.truth();
         let plan = self.current();
         let ev = evaluate(&truth, &plan);
-        so_far(&truth.params, &ev.tasks, &eco_by_slot(&truth.params, &plan), slot)
+        so_far(
+            &truth.params,
+            &ev.tasks,
+            &eco_by_slot(&truth.params, &plan),
+            slot,
+        )
     }
 
     /// The record's figures of the whole mission (once a plan was heard).

@@ -264,10 +264,8 @@ mod tests {
     #[test]
     fn a_late_subscriber_gets_the_history_then_the_rest() {
         let hub = Hub::new();
-        let done = |n| {
-            Event::Services {
-                states: [("n".to_string(), format!("{n}"))].into(),
-            }
+        let done = |n| Event::Services {
+            states: [("n".to_string(), format!("{n}"))].into(),
         };
         hub.send(&done(1));
         let (h, mut rx) = hub.subscribe();
