@@ -676,3 +676,76 @@ fn the_replay_slider_shows_the_record_at_that_slot_in_a_real_browser() {
         .count();
     assert_eq!(end["accepted"].as_u64(), Some(accepted as u64));
 }
+
+#[test]
+fn the_web_views_refuse_bad_input_with_exit_code_2() {
+    let tmp = Tmp::new("bad");
+    let sc = s1(&tmp);
+    let sc_s = sc.to_str().unwrap();
+    let no_auth = Command::new(bin_dir().join("fortune-monitor"))
+        .args([
+            "--deployment",
+            &format!("t-view-bad-{}", std::process::id()),
+        ])
+        .args(["--scenario", sc_s, "--http", "0.0.0.0:0"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&no_auth.stderr);
+    assert_eq!(no_auth.status.code(), Some(2), "{err}");
+    assert!(err.contains("not a loopback address"), "{err}");
+    let rec = tmp.path("mission.json");
+    run_ok(
+        fortune(&[
+            "mission",
+            "--scenario",
+            sc_s,
+            "--offline",
+            "es2a",
+            "--online",
+            "greedy",
+            "--seed",
+            "1",
+            "--forecast",
+            "oracle",
+            "-o",
+            rec.to_str().unwrap(),
+        ]),
+        "fortune mission",
+    );
+    let replay = |record: &Path, scenario: &str| {
+        let out = fortune(&["replay", record.to_str().unwrap(), "--scenario", scenario])
+            .args(["--http", "127.0.0.1:0", "--max-s", "5"])
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let other = tmp.path("s1-seed2.json");
+    run_ok(
+        fortune(&[
+            "scenario",
+            "--preset",
+            "s1",
+            "--seed",
+            "2",
+            "-o",
+            other.to_str().unwrap(),
+        ]),
+        "fortune scenario",
+    );
+    let (code, err) = replay(&rec, other.to_str().unwrap());
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("is a record of scenario 's1-seed1'"), "{err}");
+    let mut v = record(&rec);
+    v["version"] = json!(99);
+    let newer = tmp.path("newer.json");
+    std::fs::write(&newer, v.to_string()).unwrap();
+    let (code, err) = replay(&newer, sc_s);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("version 99"), "{err}");
+    let (code, err) = replay(&sc, sc_s);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("not a mission record"), "{err}");
+}

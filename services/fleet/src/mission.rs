@@ -103,7 +103,8 @@ pub struct AlertRecord {
     pub data_mbit: f64,
     pub reward: f64,
     /// Where it is: `[x, y, h]` (h: lowest sensing altitude), metres.
-    /// Absent in version-1 records.
+    /// Absent in version-1 records and for alerts with a coordinate that
+    /// is not finite (rejected as malformed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pos: Option<[f64; 3]>,
     /// Whether the realised mission completed it.
@@ -308,7 +309,12 @@ pub fn finish_record(
             end: a.end,
             data_mbit: a.data_mbit,
             reward: a.reward,
-            pos: Some([a.x, a.y, a.h]),
+            // A malformed alert's NaN would be written as null, which no
+            // reader of an f64 accepts: such an alert has no position.
+            pos: [a.x, a.y, a.h]
+                .iter()
+                .all(|v| v.is_finite())
+                .then_some([a.x, a.y, a.h]),
         })
         .collect();
     let accepted = alerts.iter().filter(|a| a.decision.accepted()).count();
