@@ -18,7 +18,9 @@ use std::time::Instant;
 use thiserror::Error;
 
 pub const MISSION_SCHEMA: &str = "fortune-mission";
-pub const MISSION_VERSION: u32 = 1;
+/// 2: alerts carry their position (`pos`), so a record can be replayed
+/// on its map without the alert stream it was run with.
+pub const MISSION_VERSION: u32 = 2;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct MissionConfig {
@@ -100,6 +102,11 @@ pub struct AlertRecord {
     pub end: u32,
     pub data_mbit: f64,
     pub reward: f64,
+    /// Where it is: `[x, y, h]` (h: lowest sensing altitude), metres.
+    /// Absent in version-1 records and for alerts with a coordinate that
+    /// is not finite (rejected as malformed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pos: Option<[f64; 3]>,
     /// Whether the realised mission completed it.
     pub completed: bool,
 }
@@ -316,6 +323,12 @@ pub fn finish_record(
             end: a.end,
             data_mbit: a.data_mbit,
             reward: a.reward,
+            // A malformed alert's NaN would be written as null, which no
+            // reader of an f64 accepts: such an alert has no position.
+            pos: [a.x, a.y, a.h]
+                .iter()
+                .all(|v| v.is_finite())
+                .then_some([a.x, a.y, a.h]),
         })
         .collect();
     let accepted = alerts.iter().filter(|a| a.decision.accepted()).count();
