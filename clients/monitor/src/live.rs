@@ -3,8 +3,8 @@
 
 use anyhow::{Context, Result};
 use fortune_interfaces::{
-    AlertMsg, DecisionMsg, FleetHeader, PlanHeader, PoiWindowMsg, SegmentMsg, UavStateMsg,
-    UpdateHeader, WindowsHeader, activity, phase, reason, role, source, state, target,
+    AlertMsg, DecisionMsg, FleetHeader, PlanHeader, PoiWindowMsg, ReplanHeader, SegmentMsg,
+    UavStateMsg, UpdateHeader, WindowsHeader, activity, phase, reason, role, source, state, target,
 };
 use fortune_model::{Scenario, UavId};
 use fortune_view::page::{AlertView, DecisionView, Event, FinalView, FrameView, MapView, UavView};
@@ -99,7 +99,13 @@ impl View {
         }
         self.hub.send(&Event::Windows {
             source: source::name(h.source).to_string(),
-            windows: w.iter().map(|w| [w.poi, w.start, w.end]).collect(),
+            // Set 0: the windows planned on (the others are sampled
+            // realisations of the same forecast).
+            windows: w
+                .iter()
+                .filter(|w| w.set == 0)
+                .map(|w| [w.poi, w.start, w.end])
+                .collect(),
         });
     }
 
@@ -168,6 +174,33 @@ impl View {
                 .map(|(_, s)| s.clone())
                 .unwrap_or_default();
             self.progress.update(UavId(u), segs);
+        }
+    }
+
+    /// A closed-loop re-plan: every UAV's complete path from its boundary
+    /// on (the fleet adopts it there, before that boundary's updates).
+    pub fn replan(&mut self, h: &ReplanHeader, bytes: &[u8]) {
+        if !h.header.schema_ok() || h.scenario_hash != self.hash {
+            return;
+        }
+        let paths = serde_json::from_slice::<serde_json::Value>(bytes)
+            .ok()
+            .and_then(|v| {
+                serde_json::from_value::<Vec<Vec<fortune_model::plan::Segment>>>(
+                    v.get("segments")?.clone(),
+                )
+                .ok()
+            });
+        match paths {
+            Some(paths) if paths.len() == self.sc.uavs.len() => {
+                for (m, segs) in paths.into_iter().enumerate() {
+                    self.progress.update(UavId(m as u32), segs);
+                }
+            }
+            _ => eprintln!(
+                "warning: re-plan for boundary {} not shown: malformed",
+                h.slot
+            ),
         }
     }
 

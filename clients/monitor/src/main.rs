@@ -83,6 +83,7 @@ fn run(a: &Args) -> Result<()> {
     let hb_in = ports.heartbeat_in().map_err(&refused)?;
     let plan_in = ports.plan_in().map_err(&refused)?;
     let windows_in = ports.windows_in().map_err(&refused)?;
+    let replans_in = ports.replans_in().map_err(&refused)?;
     let ws = fortune_interfaces::waitset::<ipc::Service>()?;
     let _g = [
         ipc::Service::attach(&ws, fleet_in.listener())?,
@@ -91,6 +92,7 @@ fn run(a: &Args) -> Result<()> {
         ipc::Service::attach(&ws, updates_in.listener())?,
         ipc::Service::attach(&ws, plan_in.listener())?,
         ipc::Service::attach(&ws, windows_in.listener())?,
+        ipc::Service::attach(&ws, replans_in.listener())?,
     ];
     let mut mission_over = false;
     let mut file = match &a.out {
@@ -146,11 +148,29 @@ fn run(a: &Args) -> Result<()> {
                 *since.rejected.entry(reason::name(d.code)).or_default() += 1;
             }
         }
+        // Paths change in boundary order, and at a boundary the re-plan
+        // comes before the updates decided on it: a pass may read both.
+        let mut replans = Vec::new();
+        replans_in.clear_events();
+        while let Some(s) = replans_in.receive()? {
+            replans.push((*s.user_header(), s.payload().to_vec()));
+        }
+        let mut updates = Vec::new();
         updates_in.clear_events();
         while let Some(s) = updates_in.receive()? {
             since.updates += 1;
-            if let Some(v) = &mut view {
-                v.update(s.user_header(), s.payload());
+            updates.push((*s.user_header(), s.payload().to_vec()));
+        }
+        if let Some(v) = &mut view {
+            let mut replans = replans.into_iter().peekable();
+            for (h, segs) in &updates {
+                while let Some((r, bytes)) = replans.next_if(|(r, _)| r.slot <= h.slot) {
+                    v.replan(&r, &bytes);
+                }
+                v.update(h, segs);
+            }
+            for (r, bytes) in replans {
+                v.replan(&r, &bytes);
             }
         }
         fleet_in.clear_events();
