@@ -218,8 +218,8 @@ fn publish_plan<S: Transport>(
     out: &PlanOutcome,
     revision: u64,
     windows_revision: u64,
-    routes_out: &mut fortune_interfaces::Out<S, [fortune_interfaces::RouteStepMsg], RoutesHeader>,
-    plan_out: &mut fortune_interfaces::Out<S, [fortune_interfaces::SegmentMsg], PlanHeader>,
+    routes_out: &mut RoutesOut<S>,
+    plan_out: &mut PlanOut<S>,
 ) -> Result<()> {
     let sc = &loaded.scenario;
     let closed = cfg.replan_every > 0 && cfg.method.sees_forecast();
@@ -264,6 +264,9 @@ fn publish_plan<S: Transport>(
     );
     Ok(())
 }
+
+type RoutesOut<S> = fortune_interfaces::Out<S, [fortune_interfaces::RouteStepMsg], RoutesHeader>;
+type PlanOut<S> = fortune_interfaces::Out<S, [fortune_interfaces::SegmentMsg], PlanHeader>;
 
 struct LoopPorts<S: Transport> {
     alerts_in: fortune_interfaces::In<S, AlertMsg, ()>,
@@ -313,10 +316,7 @@ fn closed_loop<S: Transport>(
     receive_windows: &ReceiveWindows<'_>,
     control: &fortune_interfaces::In<S, fortune_interfaces::ControlMsg, ()>,
     hb: &mut Heartbeat<S>,
-    (routes_out, plan_out): (
-        &fortune_interfaces::Out<S, [fortune_interfaces::RouteStepMsg], RoutesHeader>,
-        &fortune_interfaces::Out<S, [fortune_interfaces::SegmentMsg], PlanHeader>,
-    ),
+    (routes_out, plan_out): (&RoutesOut<S>, &PlanOut<S>),
 ) -> Result<()> {
     let sc = &loaded.scenario;
     let labels = RecordLabels {
