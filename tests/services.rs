@@ -265,6 +265,18 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
 
     let rec = tmp.path("up.json");
     let dep = deployment("closed");
+    // The operator's live view beside it: its figures must follow the
+    // re-plans too.
+    let port = free_port();
+    let addr = format!("127.0.0.1:{port}");
+    let monitor = Command::new(bin_dir().join("fortune-monitor"))
+        .args(["--deployment", &dep, "--scenario", sc.to_str().unwrap()])
+        .args(["--http", &addr, "--max-s", "600"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let monitor = KillOnDrop(monitor);
     let mut args = vec![
         "up",
         "--scenario",
@@ -314,6 +326,75 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
         up, inproc,
         "the closed loop as processes and in process differ"
     );
+    let events = sse_history(port);
+    let page: Vec<f64> = events
+        .lines()
+        .filter_map(|l| l.strip_prefix("data:"))
+        .filter_map(|d| serde_json::from_str::<Value>(d.trim()).ok())
+        .filter_map(|v| find_prc_nr(&v))
+        .collect();
+    assert!(
+        !page.is_empty(),
+        "no final figures from the live view:\n{events}"
+    );
+    assert_eq!(
+        page.last().copied(),
+        up["metrics"]["prc_nr"].as_f64(),
+        "the live view's final PrcNR is not the record's"
+    );
+    drop(monitor);
+}
+
+/// The `prc_nr` of a view event, wherever the event nests it.
+fn find_prc_nr(v: &Value) -> Option<f64> {
+    match v {
+        Value::Object(m) => m
+            .get("prc_nr")
+            .and_then(Value::as_f64)
+            .or_else(|| m.values().find_map(find_prc_nr)),
+        _ => None,
+    }
+}
+
+struct KillOnDrop(Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// What the view's event stream holds so far: its history comes first, so
+/// two seconds of reading get every event of a finished mission.
+fn sse_history(port: u16) -> String {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).expect("the view listens");
+    s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    write!(
+        s,
+        "GET /api/events HTTP/1.1\r\nHost: 127.0.0.1\r\nAccept: text/event-stream\r\n\r\n"
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    let mut buf = [0u8; 65536];
+    let until = Instant::now() + Duration::from_secs(2);
+    while Instant::now() < until {
+        match s.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(_) => break,
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
 }
 
 /// Children of `pid` called `name` (from /proc).
