@@ -302,7 +302,11 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
     );
     assert_eq!(v["inject"]["bad_observations_sent"], 5);
     // Every malformed count was refused, with its reason in the log.
-    assert_eq!(err.matches("count refused").count(), 5, "{err}");
+    assert_eq!(
+        err.matches("fortune/observations: refused").count(),
+        5,
+        "{err}"
+    );
     for why in [
         "not a finite number",
         "negative",
@@ -951,4 +955,170 @@ fn walk_dirs(root: &Path) -> Vec<PathBuf> {
         i += 1;
     }
     out
+}
+
+/// The `wire refusals` summary each service logs when it stops (topic →
+/// kind → count), by service name.
+fn refusals(log: &str) -> std::collections::BTreeMap<String, Value> {
+    let mut out = std::collections::BTreeMap::new();
+    for line in log.lines() {
+        let Some(json) = line.split(" wire refusals refused=").nth(1) else {
+            continue;
+        };
+        let name = line
+            .split("svc{name=\"")
+            .nth(1)
+            .and_then(|r| r.split('"').next())
+            .unwrap_or("?");
+        out.insert(name.to_string(), serde_json::from_str(json.trim()).unwrap());
+    }
+    if let Some(json) = log
+        .lines()
+        .find_map(|l| l.strip_prefix("fortune up: wire refusals "))
+    {
+        out.insert("up".into(), serde_json::from_str(json.trim()).unwrap());
+    }
+    out
+}
+
+fn total(v: &Value) -> u64 {
+    v.as_object()
+        .map_or(0, |kinds| kinds.values().filter_map(Value::as_u64).sum())
+}
+
+/// Issue 15 item 3: a fuzzer publishes thousands of messages, each invalid
+/// by construction, on every topic a peer can write, during a paced
+/// lock-step mission. No process panics; every service refuses, counts and
+/// logs each message it hears on a lossless topic; and the record equals
+/// the in-process mission's, as without the fuzzer.
+#[test]
+fn a_fuzzed_wire_is_refused_message_by_message_and_the_mission_is_unchanged() {
+    require_bins();
+    let tmp = Tmp::new("fuzz");
+    let sc = s1(&tmp);
+    let alerts = alert_file();
+    let rec = tmp.path("up.json");
+    let dep = deployment("fuzz");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    // Paced, so that the fuzzer's 4 s end well before the mission does
+    // and every service is still there to hear its last messages.
+    args.extend([
+        "--lockstep",
+        "--alerts",
+        alerts.to_str().unwrap(),
+        "--pace-ms",
+        "100",
+    ]);
+    // A file, not a pipe: the refusals' log lines would fill a pipe.
+    let up_log = tmp.path("up.log");
+    let up = fortune(&args)
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&up_log).unwrap())
+        .spawn()
+        .unwrap();
+    let fuzz_log = tmp.path("fuzz.log");
+    let fuzzer = Command::new(bin_dir().join("fortune-inject"))
+        .args([
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--deployment",
+            &dep,
+            "--fuzz",
+            "7",
+            "--fuzz-rate",
+            "1000",
+            "--fuzz-max-s",
+            "4",
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&fuzz_log).unwrap())
+        .spawn()
+        .unwrap();
+    let (code, out, _) = wait_with_watchdog(fuzzer, Duration::from_secs(240), "the fuzzer");
+    let fuzz_err = std::fs::read_to_string(&fuzz_log).unwrap();
+    assert_eq!(code, 0, "the fuzzer failed:\n{fuzz_err}");
+    let report: Value = serde_json::from_str(out.trim()).unwrap();
+    let (code, _, _) = wait_with_watchdog(up, Duration::from_secs(240), "fortune up");
+    let log = std::fs::read_to_string(&up_log).unwrap();
+    assert_eq!(code, 0, "fortune up failed:\n{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    assert_eq!(
+        report["mission_over"], false,
+        "the mission ended too soon: {report}"
+    );
+    let sent = &report["per_topic"];
+    assert_eq!(
+        sent.as_object().unwrap().len(),
+        14,
+        "every topic is fuzzed: {report}"
+    );
+    assert!(
+        report["sent"].as_u64().unwrap() > 2_000,
+        "too few messages for a test: {report}"
+    );
+    for kinds in sent.as_object().unwrap().values() {
+        assert!(total(kinds) > 0 && kinds["invalid"].as_u64() > Some(0));
+    }
+    // The mission is the one without the fuzzer.
+    let inproc = in_process(&tmp, &sc, Some(&alerts), "fuzz");
+    let up = record_without_timings(&rec);
+    assert_eq!(
+        up["metrics"], inproc["metrics"],
+        "the fuzzer changed the mission"
+    );
+    assert!(up == inproc, "the fuzzer changed the mission's record");
+    // Every message on a lossless topic reaches every subscriber, and each
+    // one refuses it: the counts are equal.
+    let refused = refusals(&log);
+    let lossless = [
+        ("adjust", "fortune/alerts"),
+        ("adjust", "fortune/clock"),
+        ("adjust", "fortune/control"),
+        ("adjust", "fortune/plan/replans"),
+        ("fleet", "fortune/alerts"),
+        ("fleet", "fortune/decisions"),
+        ("fleet", "fortune/adjust/slot-done"),
+        ("fleet", "fortune/plan/updates"),
+        ("fleet", "fortune/plan/update-routes"),
+        ("fleet", "fortune/plan/replans"),
+        ("forecast", "fortune/control"),
+        ("forecast", "fortune/observations"),
+        ("plan", "fortune/control"),
+        ("inject", "fortune/decisions"),
+        ("inject", "fortune/adjust/slot-done"),
+    ];
+    for (service, topic) in lossless {
+        let got = refused.get(service).map_or(0, |r| total(&r[topic]));
+        assert_eq!(
+            got,
+            total(&sent[topic]),
+            "{service} on {topic}: refused {got} of {} ({:?})",
+            sent[topic],
+            refused.get(service)
+        );
+    }
+    // Snapshot topics keep only the latest samples: some are overwritten
+    // before they are read, none is accepted.
+    for (service, topic) in [
+        ("adjust", "fortune/fleet/state"),
+        ("inject", "fortune/fleet/state"),
+        ("up", "fortune/fleet/state"),
+        ("up", "fortune/heartbeat"),
+        ("plan", "fortune/forecast/windows"),
+    ] {
+        let got = refused.get(service).map_or(0, |r| total(&r[topic]));
+        assert!(
+            got > 0 && got <= total(&sent[topic]),
+            "{service} on {topic}: refused {got} of {}",
+            sent[topic]
+        );
+    }
+    let leftovers: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&format!("ft_{dep}_")))
+        .collect();
+    assert!(leftovers.is_empty(), "left in /dev/shm: {leftovers:?}");
 }

@@ -9,7 +9,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// Bumped whenever the meaning of a field changes. iceoryx2 already refuses
 /// to connect ports whose types differ in name, size or alignment; this
 /// catches the same layout with different semantics.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// Largest cooperative group a decision or path update can name. Scenarios
 /// with `max_collectors` above it are refused by the services at start.
@@ -49,7 +49,10 @@ pub struct Header {
     pub sender: u32,
     /// The sender's process id: a restarted service is a new instance.
     pub instance: u32,
-    pub reserved: u32,
+    /// Which of the process's publishers sent it (one process may publish
+    /// on a topic through several): with `sender` and `instance` it names
+    /// the sequence `seq` counts in, so a receiver can refuse a replay.
+    pub port: u32,
     /// Per publisher, from 1, without gaps.
     pub seq: u64,
     /// CLOCK_MONOTONIC at send, ns.
@@ -175,7 +178,11 @@ pub struct DecisionMsg {
     pub alert_seq: u64,
     /// 1 when this repeats an earlier decision (a re-sent alert).
     pub repeat: u32,
-    pub reserved: u32,
+    /// 1 when the alert was refused on the wire (another schema, an id
+    /// already taken, a malformed alert): the sender learns why, but the
+    /// alert never reached the mission, and the mission's other
+    /// participants ignore this answer.
+    pub refused_on_wire: u32,
 }
 
 impl DecisionMsg {

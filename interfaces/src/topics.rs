@@ -65,23 +65,25 @@ const SNAPSHOT: Qos = Qos {
     initial_slice_len: 1,
 };
 
-/// Type-III alerts (injector → adjuster, fleet, monitor). The buffer holds
+/// Type-III alerts (injector → adjuster, fleet, planner, monitor, and a
+/// fuzzer that replays them). The buffer holds
 /// a 10 000-alert burst without back-pressure.
 pub const ALERTS: Topic = Topic {
     name: "fortune/alerts",
     qos: Qos {
         buffer: 16_384,
-        max_subscribers: 4,
+        max_subscribers: 5,
         ..LOSSLESS
     },
 };
 
-/// Alert decisions (adjuster → injector, fleet, monitor, supervisor).
+/// Alert decisions (adjuster → injector, fleet, planner, monitor,
+/// supervisor, and a fuzzer that replays them).
 pub const DECISIONS: Topic = Topic {
     name: "fortune/decisions",
     qos: Qos {
         buffer: 16_384,
-        max_subscribers: 5,
+        max_subscribers: 6,
         ..LOSSLESS
     },
 };
@@ -290,8 +292,13 @@ pub struct Out<S: Service, P: Debug + IceoryxSend + ?Sized + 'static, H: Debug +
     notifier: Notifier<S>,
     role: u32,
     instance: u32,
+    port: u32,
     seq: u64,
 }
+
+/// Publishers created by this process so far: numbers each one's
+/// [`Header::port`].
+static PORTS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
 
 /// A receiver on one topic with its wake-up listener.
 pub struct In<S: Service, P: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend> {
@@ -307,7 +314,7 @@ impl<S: Service, P: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopyS
             schema: SCHEMA_VERSION,
             sender: self.role,
             instance: self.instance,
-            reserved: 0,
+            port: self.port,
             seq: self.seq,
             sent_ns: now_ns(),
         };
@@ -377,6 +384,22 @@ impl<
             .map_err(|e| IpcError::new(self.topic, "send", e))?;
         self.notify()?;
         Ok(h)
+    }
+
+    /// Send `items` under `user` exactly as given (header included): for
+    /// tests and the fuzzer, which send headers and slice lengths that do
+    /// not match.
+    pub fn send_slice_raw(&mut self, user: H, items: &[T]) -> Result<(), IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(items.len())
+            .map_err(|e| IpcError::new(self.topic, "loan", e))?;
+        *sample.user_header_mut() = user;
+        sample
+            .write_from_slice(items)
+            .send()
+            .map_err(|e| IpcError::new(self.topic, "send", e))?;
+        self.notify()
     }
 }
 
@@ -516,6 +539,7 @@ impl<'n, S: Service> Ports<'n, S> {
             notifier,
             role: self.role,
             instance: std::process::id(),
+            port: PORTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
             seq: 0,
         })
     }

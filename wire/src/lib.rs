@@ -10,4 +10,5 @@
 //! neither the planner nor the forecaster.
 
 pub mod convert;
+pub mod gate;
 pub mod service;

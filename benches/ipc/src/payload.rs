@@ -184,7 +184,7 @@ pub fn plan_header(seq: u64, n_uavs: usize, n_segments: usize) -> PlanHeader {
             schema: fortune_interfaces::SCHEMA_VERSION,
             sender: fortune_interfaces::role::PLAN,
             instance: std::process::id(),
-            reserved: 0,
+            port: 0,
             seq,
             sent_ns: 0,
         },
@@ -214,7 +214,7 @@ struct HeaderDef {
     schema: u32,
     sender: u32,
     instance: u32,
-    reserved: u32,
+    port: u32,
     seq: u64,
     sent_ns: u64,
 }

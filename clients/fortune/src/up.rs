@@ -14,6 +14,7 @@ use fortune_interfaces::{Deployment, Ports, phase, role, state};
 use fortune_lab::report::{MissionSummary, UpReport};
 use fortune_services::args::{AdjustArgs, FleetArgs, ForecastArgs, LoopArgs, PlanArgs};
 use fortune_services::common::CommonArgs;
+use fortune_wire::gate::{Gate, check};
 use std::collections::{BTreeMap, HashMap};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -423,6 +424,12 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         &mut procs,
         &mut injector,
         replan_every > 0,
+        &sc,
+    );
+    // The supervisor's log is its own stderr lines, not tracing's.
+    eprintln!(
+        "fortune up: wire refusals {}",
+        fortune_wire::gate::summary_json()
     );
     // Shut down in order: the injector, then the services downstream first.
     injector.terminate(Duration::from_secs(3));
@@ -525,9 +532,12 @@ fn supervise(
     procs: &mut [Proc],
     injector: &mut Proc,
     closed: bool,
+    sc: &fortune_model::Scenario,
 ) -> Result<Outcome> {
     let mut ready: HashMap<u32, u32> = HashMap::new();
     let started = Instant::now();
+    let mut g_hb = Gate::new(hb_in.topic);
+    let mut g_fleet = Gate::new(fleet_in.topic);
     let mut announced = false;
     let mut fleet_done = false;
     let mut inject_out: Option<String> = None;
@@ -540,12 +550,15 @@ fn supervise(
             });
         }
         while let Some(h) = hb_in.receive()? {
-            if h.header.schema_ok() {
+            if g_hb.admit(&h.header, || check::heartbeat(&h)) {
                 ready.insert(h.header.sender, h.state);
             }
         }
         while let Some(s) = fleet_in.receive()? {
-            if s.user_header().phase == phase::DONE {
+            let h = s.user_header();
+            if g_fleet.admit(&h.header, || check::fleet(sc, h, s.payload()))
+                && h.phase == phase::DONE
+            {
                 fleet_done = true;
             }
         }

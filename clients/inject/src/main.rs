@@ -3,6 +3,8 @@
 //! the arrival of its decision; with `--observations` it also replays the
 //! mission day's Type-II counts on the same slot clock.
 
+mod fuzz;
+
 use anyhow::{Context, Result};
 use clap::Parser;
 use fortune_interfaces::iceoryx2::prelude::ipc;
@@ -13,6 +15,7 @@ use fortune_interfaces::{
 use fortune_model::observations::{DueObservation, replay_schedule};
 use fortune_model::{Alert, AlertId, Scenario};
 use fortune_wire::convert::alert_to_msg;
+use fortune_wire::gate::{Gate, check};
 use fortune_wire::service::{self as common, CommonArgs, bad};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -76,6 +79,26 @@ struct Args {
     /// and report how each was answered.
     #[arg(long, conflicts_with_all = ["rate", "alerts", "lockstep"])]
     probe_bad: bool,
+    /// Fuzz the deployment with this seed: publish random messages, each
+    /// invalid by construction (another schema version, slice lengths
+    /// that disagree with their header, NaN and infinities, ids and slots
+    /// out of range, replays of real messages), on every topic a peer can
+    /// write, until the mission is over; print how many of each kind went
+    /// to each topic. A sound deployment refuses, counts and logs every
+    /// one and flies the same mission as without them.
+    #[arg(long, value_name = "SEED", conflicts_with_all = ["rate", "alerts", "lockstep", "observations", "probe_bad"])]
+    fuzz: Option<u64>,
+    /// With --fuzz: messages per second.
+    #[arg(
+        long,
+        default_value_t = 1000.0,
+        value_name = "PER_S",
+        requires = "fuzz"
+    )]
+    fuzz_rate: f64,
+    /// With --fuzz: stop after this many seconds even if the mission goes on.
+    #[arg(long, default_value_t = 600.0, value_name = "S", requires = "fuzz")]
+    fuzz_max_s: f64,
     /// Lock-step: re-send a boundary's undecided alerts and its close after
     /// this long without an answer (an adjuster may have restarted).
     #[arg(long, default_value_t = 1000, value_name = "MS")]
@@ -117,6 +140,9 @@ struct Inputs {
 
 struct Injector<'i> {
     inp: &'i Inputs,
+    sc: &'i Scenario,
+    /// Gates of the decisions, fleet state and slot-done inputs.
+    gates: [Gate; 3],
     alerts_out: fortune_interfaces::Out<ipc::Service, AlertMsg, ()>,
     clock_out: fortune_interfaces::Out<ipc::Service, ClockMsg, ()>,
     /// Only with `--observations` (a publisher takes one of the topic's
@@ -155,10 +181,14 @@ impl Injector<'_> {
     }
 
     fn poll(&mut self) -> Result<()> {
+        let sc = self.sc;
         self.inp.decisions_in.clear_events();
         while let Some(s) = self.inp.decisions_in.receive()? {
             let at = now_ns();
             let d = *s;
+            if !self.gates[0].admit(&d.header, || check::decision(sc, &d)) {
+                continue;
+            }
             let inst = d.header.instance;
             if let Some(&last) = self.seqs.get(&inst)
                 && d.header.seq != last + 1
@@ -169,16 +199,23 @@ impl Injector<'_> {
             match self.sent.get_mut(&d.alert) {
                 Some(e) if e.decision.is_none() => e.decision = Some((d, at)),
                 Some(e) => e.duplicates += 1,
+                // Another sender's alert refused on the wire.
+                None if d.refused_on_wire == 1 => {}
                 None => self.unknown += 1,
             }
         }
         self.inp.fleet_in.clear_events();
         while let Some(s) = self.inp.fleet_in.receive()? {
-            self.fleet = Some(*s.user_header());
+            let h = s.user_header();
+            if self.gates[1].admit(&h.header, || check::fleet(sc, h, s.payload())) {
+                self.fleet = Some(*h);
+            }
         }
         self.inp.done_in.clear_events();
         while let Some(s) = self.inp.done_in.receive()? {
-            self.done_slots.insert(s.slot);
+            if self.gates[2].admit(&s.header, || check::slot_done(sc, &s)) {
+                self.done_slots.insert(s.slot);
+            }
         }
         // The observations topic keeps the counts in its history for a
         // forecaster that subscribes late (or restarts); iceoryx2 hands the
@@ -213,6 +250,15 @@ fn check_flags(a: &Args) -> Result<()> {
         common::seconds("--duration-s", d, common::MAX_WAIT_S)?;
     }
     common::seconds("--drain-s", a.drain_s, common::MAX_WAIT_S)?;
+    if a.fuzz.is_some() {
+        if !(a.fuzz_rate.is_finite() && (1.0..=1e6).contains(&a.fuzz_rate)) {
+            return Err(bad(format!(
+                "--fuzz-rate must be between 1 and 1000000 messages per second, got {}",
+                a.fuzz_rate
+            )));
+        }
+        common::seconds("--fuzz-max-s", a.fuzz_max_s, common::MAX_WAIT_S)?;
+    }
     common::seconds("--connect-s", a.connect_s, common::MAX_WAIT_S)?;
     if a.retry_ms > 86_400_000 {
         return Err(bad(format!(
@@ -243,6 +289,24 @@ fn run(a: &Args) -> Result<()> {
     let refused = common::join_error(&dep);
     let node = dep.node::<ipc::Service>("inject").map_err(&refused)?;
     let ports = fortune_interfaces::Ports::new(&node, role::INJECT);
+    if let Some(seed) = a.fuzz {
+        let cfg = fuzz::FuzzConfig {
+            seed,
+            rate: a.fuzz_rate,
+            max_s: a.fuzz_max_s,
+            connect_s: a.connect_s,
+        };
+        let report = fuzz::run(&cfg, sc, loaded.hash, &ports)?;
+        if a.json {
+            println!("{report}");
+        } else {
+            println!(
+                "fuzz seed {seed}: {} messages sent in {:.1} s (mission over: {})",
+                report["sent"], report["duration_s"], report["mission_over"]
+            );
+        }
+        return Ok(());
+    }
     let inp = Inputs {
         decisions_in: ports.decisions_in().map_err(&refused)?,
         fleet_in: ports.fleet_in().map_err(&refused)?,
@@ -250,6 +314,12 @@ fn run(a: &Args) -> Result<()> {
     };
     let mut inj = Injector {
         inp: &inp,
+        sc,
+        gates: [
+            Gate::new(inp.decisions_in.topic),
+            Gate::new(inp.fleet_in.topic),
+            Gate::new(inp.done_in.topic),
+        ],
         alerts_out: ports.alerts_out().map_err(&refused)?,
         clock_out: ports.clock_out().map_err(&refused)?,
         observations_out: match replay {
@@ -376,6 +446,7 @@ fn run(a: &Args) -> Result<()> {
         std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))?;
     }
     let missing = report["missing"].as_u64().unwrap_or(0);
+    fortune_wire::gate::log_summary();
     if a.json {
         println!("{report}");
     } else {
@@ -717,7 +788,7 @@ fn probe_bad(inj: &mut Injector<'_>, sc: &Scenario) -> Result<()> {
                 schema: SCHEMA_VERSION + 1,
                 sender: role::INJECT,
                 instance: std::process::id(),
-                reserved: 0,
+                port: 0,
                 seq: 0,
                 sent_ns: now_ns(),
             };

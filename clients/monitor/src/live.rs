@@ -30,6 +30,15 @@ pub struct View {
 }
 
 impl View {
+    pub fn scenario(&self) -> &Scenario {
+        &self.sc
+    }
+
+    /// FNV-1a of the scenario file.
+    pub fn hash(&self) -> u64 {
+        self.hash
+    }
+
     pub fn start(addr: &str, allow_remote: bool, scenario: &Path) -> Result<Self> {
         let loaded = common::load_scenario(scenario)?;
         let at =
@@ -129,7 +138,7 @@ impl View {
     }
 
     pub fn decision(&mut self, d: &DecisionMsg) {
-        let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
+        let foreign = d.refused_on_wire == 1;
         if !d.header.schema_ok() {
             return;
         }

@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::{Ports, Transport, Wake, activity, phase, reason, role, state};
+use fortune_wire::gate::{Gate, check};
 use fortune_wire::service as common;
 use serde_json::json;
 use std::collections::{BTreeMap, HashMap};
@@ -104,15 +105,34 @@ fn run(a: &Args) -> Result<()> {
     let mut since = Since::default();
     let mut services: HashMap<u32, (u32, Instant)> = HashMap::new();
     let start = Instant::now();
+    // Checks without the scenario (it is optional here); the web view
+    // checks plans, windows and paths against it again.
+    let mut g = [
+        &hb_in.topic,
+        &plan_in.topic,
+        &windows_in.topic,
+        &alerts_in.topic,
+        &decisions_in.topic,
+        &replans_in.topic,
+        &updates_in.topic,
+        &fleet_in.topic,
+    ]
+    .map(|t| Gate::new(t));
+    let stop = || {
+        fortune_wire::gate::log_summary();
+        Ok(())
+    };
     loop {
         if a.max_s.is_some_and(|m| start.elapsed().as_secs_f64() >= m) {
-            return Ok(());
+            return stop();
         }
         if fortune_interfaces::wait(&ws, Duration::from_millis(200))? == Wake::Terminate {
-            return Ok(());
+            return stop();
         }
         while let Some(h) = hb_in.receive()? {
-            services.insert(h.header.sender, (h.state, Instant::now()));
+            if g[0].admit(&h.header, || check::heartbeat(&h)) {
+                services.insert(h.header.sender, (h.state, Instant::now()));
+            }
         }
         if let Some(v) = &mut view {
             v.services(&services);
@@ -120,15 +140,25 @@ fn run(a: &Args) -> Result<()> {
             // read against them.
             plan_in.clear_events();
             while let Some(s) = plan_in.receive()? {
-                v.plan(s.user_header(), s.payload());
+                if g[1].admit(&s.user_header().header, || Ok(())) {
+                    v.plan(s.user_header(), s.payload());
+                }
             }
             windows_in.clear_events();
             while let Some(s) = windows_in.receive()? {
-                v.windows(s.user_header(), s.payload());
+                let h = s.user_header();
+                if g[2].admit(&h.header, || {
+                    check::windows(v.scenario(), v.hash(), h, s.payload())
+                }) {
+                    v.windows(h, s.payload());
+                }
             }
         }
         alerts_in.clear_events();
         while let Some(s) = alerts_in.receive()? {
+            if !g[3].admit(&s.header, || check::alert_shape(&s)) {
+                continue;
+            }
             since.alerts += 1;
             if let Some(v) = &mut view {
                 v.alert(&s);
@@ -136,7 +166,7 @@ fn run(a: &Args) -> Result<()> {
         }
         decisions_in.clear_events();
         while let Some(d) = decisions_in.receive()? {
-            if d.repeat == 1 {
+            if !g[4].admit(&d.header, || check::decision_shape(&d)) || d.repeat == 1 {
                 continue;
             }
             if let Some(v) = &mut view {
@@ -153,11 +183,16 @@ fn run(a: &Args) -> Result<()> {
         let mut replans = Vec::new();
         replans_in.clear_events();
         while let Some(s) = replans_in.receive()? {
-            replans.push((*s.user_header(), s.payload().to_vec()));
+            if g[5].admit(&s.user_header().header, || Ok(())) {
+                replans.push((*s.user_header(), s.payload().to_vec()));
+            }
         }
         let mut updates = Vec::new();
         updates_in.clear_events();
         while let Some(s) = updates_in.receive()? {
+            if !g[6].admit(&s.user_header().header, || Ok(())) {
+                continue;
+            }
             since.updates += 1;
             updates.push((*s.user_header(), s.payload().to_vec()));
         }
@@ -176,7 +211,7 @@ fn run(a: &Args) -> Result<()> {
         fleet_in.clear_events();
         while let Some(s) = fleet_in.receive()? {
             let h = *s.user_header();
-            if mission_over {
+            if !g[7].admit(&h.header, || check::fleet_shape(&h, s.payload())) || mission_over {
                 continue;
             }
             if let Some(v) = &mut view {
@@ -237,7 +272,7 @@ fn run(a: &Args) -> Result<()> {
             since = Since::default();
             if h.phase == phase::DONE {
                 if view.is_none() {
-                    return Ok(());
+                    return stop();
                 }
                 // The page stays up with the final figures until the
                 // operator stops the monitor (or --max-s).

@@ -26,10 +26,11 @@ use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_due};
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, Header, MAX_GROUP, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
-    SlotDoneMsg, Transport, UpdateHeader, Wake, clock, opt_to_wire, phase, reason, role, state,
+    SlotDoneMsg, Transport, UpdateHeader, Wake, opt_to_wire, phase, reason, role, state,
 };
 use fortune_model::AlertId;
 use fortune_plan::Problem;
+use fortune_wire::gate::{Gate, Refusal, check};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::io::{BufRead, Write};
@@ -192,6 +193,15 @@ pub fn serve<S: Transport>(
         S::attach(&ws, replans_in.listener())?,
     ];
 
+    let mut g_windows = Gate::new(windows_in.topic);
+    let mut g_routes = Gate::new(routes_in.topic);
+    let mut g_plan = Gate::new(plan_in.topic);
+    let mut g_fleet = Gate::new(fleet_in.topic);
+    let mut g_alerts = Gate::new(alerts_in.topic);
+    let mut g_clock = Gate::new(clock_in.topic);
+    let mut g_control = Gate::new(control.topic);
+    let mut g_replans = Gate::new(replans_in.topic);
+
     // Phase 1: wait for a plan revision that fits. Alerts wait in their
     // (lossless) queue.
     let mut inp = Inputs::default();
@@ -200,7 +210,9 @@ pub fn serve<S: Transport>(
         windows_in.clear_events();
         while let Some(s) = windows_in.receive()? {
             let h = s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+            if g_windows.admit(&h.header, || {
+                check::windows(sc, loaded.hash, h, s.payload())
+            }) {
                 inp.windows
                     .insert(h.revision, msgs_to_windows(sc, s.payload()));
             }
@@ -208,18 +220,16 @@ pub fn serve<S: Transport>(
         routes_in.clear_events();
         while let Some(s) = routes_in.receive()? {
             let h = s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+            if g_routes.admit(&h.header, || check::routes(sc, loaded.hash, h, s.payload())) {
                 inp.routes.insert(h.revision, s.payload().to_vec());
             }
         }
         plan_in.clear_events();
         while let Some(s) = plan_in.receive()? {
             let h = *s.user_header();
-            if !h.header.schema_ok() || h.scenario_hash != loaded.hash {
-                tracing::error!("plan for another schema or scenario ignored");
-                continue;
+            if g_plan.admit(&h.header, || check::plan(sc, loaded.hash, &h, s.payload())) {
+                inp.plan = Some((h, s.payload().to_vec()));
             }
-            inp.plan = Some((h, s.payload().to_vec()));
         }
         if let Some((h, segs)) = &inp.plan
             && let Some(w) = inp.windows.get(&h.windows_revision)
@@ -235,6 +245,7 @@ pub fn serve<S: Transport>(
             }
         }
         if fortune_interfaces::wait(&ws, Duration::from_millis(50))? == Wake::Terminate {
+            fortune_wire::gate::log_summary();
             return Ok(());
         }
         hb.tick()?;
@@ -359,23 +370,33 @@ pub fn serve<S: Transport>(
     loop {
         replans_in.clear_events();
         while let Some(s) = replans_in.receive()? {
-            match crate::routes::replan_from_msg(
-                sc,
-                loaded.hash,
-                Some(&pb),
-                s.user_header(),
-                s.payload(),
-            ) {
-                Ok(r) => {
-                    replans.insert(r.slot, r);
-                }
-                Err(e) => tracing::error!("re-plan refused: {e}"),
+            let mut replan = None;
+            let _ = g_replans.judge(
+                &s.user_header().header,
+                || match crate::routes::replan_from_msg(
+                    sc,
+                    loaded.hash,
+                    Some(&pb),
+                    s.user_header(),
+                    s.payload(),
+                ) {
+                    Ok(r) => {
+                        replan = Some(r);
+                        Ok(())
+                    }
+                    Err(e) => Err(Refusal::invalid(format!("re-plan: {e}"))),
+                },
+            );
+            if let Some(r) = replan {
+                replans.insert(r.slot, r);
             }
         }
         fleet_in.clear_events();
         while let Some(s) = fleet_in.receive()? {
             let h = s.user_header();
-            if h.header.schema_ok() && h.phase != phase::DONE {
+            if g_fleet.admit(&h.header, || check::fleet(sc, h, s.payload()))
+                && h.phase != phase::DONE
+            {
                 open = open.max(h.open);
             }
         }
@@ -384,9 +405,26 @@ pub fn serve<S: Transport>(
         while let Some(s) = alerts_in.receive()? {
             any = true;
             let m = *s;
-            if !m.header.schema_ok() {
-                ctx.reject(&m, open, reason::SCHEMA_MISMATCH)?;
-                continue;
+            let mut code = None;
+            let verdict = g_alerts.judge(&m.header, || {
+                check::alert(sc, &m).map_err(|(c, r)| {
+                    code = Some(c);
+                    r
+                })
+            });
+            match verdict {
+                Ok(()) => {}
+                // The sender learns why; the mission never sees it.
+                Err(Refusal::Schema { .. }) => {
+                    ctx.reject(&m, open, reason::SCHEMA_MISMATCH)?;
+                    continue;
+                }
+                Err(Refusal::Invalid(_)) if code.is_some() => {
+                    ctx.reject(&m, open, code.unwrap_or(reason::BAD_VALUE))?;
+                    continue;
+                }
+                // A replay was answered when it was new.
+                Err(_) => continue,
             }
             match seen.get(&m.id) {
                 Some(prev) if !same_alert(prev, &m) => ctx.reject(&m, open, reason::ID_CONFLICT)?,
@@ -428,7 +466,7 @@ pub fn serve<S: Transport>(
         clock_in.clear_events();
         while let Some(c) = clock_in.receive()? {
             any = true;
-            if c.header.schema_ok() && c.kind == clock::CLOSE {
+            if g_clock.admit(&c.header, || check::clock(sc, &c)) {
                 closes.push(*c);
             }
         }
@@ -487,12 +525,7 @@ pub fn serve<S: Transport>(
             })?;
             hb.slot = open;
         }
-        control.clear_events();
-        let mut stop = false;
-        while let Some(c) = control.receive()? {
-            stop |= c.header.schema_ok() && c.command == fortune_interfaces::command::SHUTDOWN;
-        }
-        if stop {
+        if fortune_wire::gate::control_requests(&control, &mut g_control)?.shutdown {
             break;
         }
         if any {
@@ -514,6 +547,7 @@ pub fn serve<S: Transport>(
         }
     }
     hb.set(state::STOPPING)?;
+    fortune_wire::gate::log_summary();
     tracing::info!("stopped");
     Ok(())
 }
@@ -540,6 +574,7 @@ impl<S: Transport> Ctx<'_, S> {
             delta_j: opt_to_wire(None),
             alert_sent_ns: m.header.sent_ns,
             alert_seq: m.header.seq,
+            refused_on_wire: 1,
             ..Default::default()
         })?;
         Ok(())

@@ -18,9 +18,10 @@ use fortune_fleet::mission::{
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
     AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
-    Transport, UpdateHeader, Wake, clock, phase, reason, role, state,
+    Transport, UpdateHeader, Wake, clock, phase, role, state,
 };
 use fortune_model::{Scenario, UavId};
+use fortune_wire::gate::{Gate, Refusal, check};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -53,6 +54,7 @@ pub struct FleetConfig {
 /// Everything heard on the wire and not yet applied.
 #[derive(Default)]
 struct Heard {
+    gates: Gates,
     alerts: BTreeMap<u32, AlertMsg>,
     /// Decisions in arrival order, first one per alert.
     decisions: Vec<DecisionMsg>,
@@ -62,6 +64,30 @@ struct Heard {
     done: HashSet<u32>,
     /// Closed-loop re-plans by the boundary they are for.
     replans: BTreeMap<u32, Replanned>,
+}
+
+/// The checks of what the fleet hears during the mission.
+struct Gates {
+    alerts: Gate,
+    decisions: Gate,
+    updates: Gate,
+    update_routes: Gate,
+    done: Gate,
+    replans: Gate,
+}
+
+impl Default for Gates {
+    fn default() -> Self {
+        use fortune_interfaces::topics::*;
+        Self {
+            alerts: Gate::new(ALERTS.name),
+            decisions: Gate::new(DECISIONS.name),
+            updates: Gate::new(UPDATES.name),
+            update_routes: Gate::new(UPDATE_ROUTES.name),
+            done: Gate::new(SLOT_DONE.name),
+            replans: Gate::new(REPLANS.name),
+        }
+    }
 }
 
 /// What the fleet has done with the decisions.
@@ -132,20 +158,20 @@ pub fn serve<S: Transport>(
     let mut plan: Option<(PlanHeader, Vec<SegmentMsg>)> = None;
     let mut routes: HashMap<u64, Vec<RouteStepMsg>> = HashMap::new();
     let mut refused: Option<u64> = None;
+    let mut g_plan = Gate::new(plan_in.topic);
+    let mut g_routes = Gate::new(routes_in.topic);
     let revision = loop {
         plan_in.clear_events();
         while let Some(s) = received(plan_in.receive()) {
             let h = *s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+            if g_plan.admit(&h.header, || check::plan(sc, loaded.hash, &h, s.payload())) {
                 plan = Some((h, s.payload().to_vec()));
-            } else {
-                tracing::error!("plan for another schema or scenario ignored");
             }
         }
         routes_in.clear_events();
         while let Some(s) = received(routes_in.receive()) {
             let h = s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+            if g_routes.admit(&h.header, || check::routes(sc, loaded.hash, h, s.payload())) {
                 routes.insert(h.revision, s.payload().to_vec());
             }
         }
@@ -162,6 +188,7 @@ pub fn serve<S: Transport>(
             }
         }
         if fortune_interfaces::wait(&ws, Duration::from_millis(50))? == Wake::Terminate {
+            fortune_wire::gate::log_summary();
             return Ok(None);
         }
         hb.tick()?;
@@ -191,56 +218,65 @@ pub fn serve<S: Transport>(
     hb.set(state::READY)?;
 
     let drain = |heard: &mut Heard| -> Result<()> {
+        let g = &mut heard.gates;
         alerts_in.clear_events();
         while let Some(s) = received(alerts_in.receive()) {
-            if s.header.schema_ok() {
+            if g.alerts
+                .admit(&s.header, || check::alert(sc, &s).map_err(|(_, r)| r))
+            {
                 heard.alerts.entry(s.id).or_insert(*s);
             }
         }
         update_routes_in.clear_events();
         while let Some(s) = received(update_routes_in.receive()) {
-            if s.user_header().header.schema_ok() {
+            let h = s.user_header();
+            if g.update_routes
+                .admit(&h.header, || check::update_routes(sc, h, s.payload()))
+            {
                 heard
                     .update_routes
-                    .entry(s.user_header().alert)
+                    .entry(h.alert)
                     .or_insert_with(|| s.payload().to_vec());
             }
         }
         updates_in.clear_events();
         while let Some(s) = received(updates_in.receive()) {
-            if s.user_header().header.schema_ok() {
+            let h = s.user_header();
+            if g.updates
+                .admit(&h.header, || check::update(sc, h, s.payload()))
+            {
                 heard
                     .updates
-                    .entry(s.user_header().alert)
-                    .or_insert_with(|| (*s.user_header(), s.payload().to_vec()));
+                    .entry(h.alert)
+                    .or_insert_with(|| (*h, s.payload().to_vec()));
             }
         }
         decisions_in.clear_events();
         while let Some(s) = received(decisions_in.receive()) {
             let d = *s;
-            let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
-            if d.header.schema_ok() && !foreign && heard.first.insert(d.alert) {
+            // Refusals on the wire never reached the mission.
+            if g.decisions.admit(&d.header, || check::decision(sc, &d))
+                && d.refused_on_wire == 0
+                && heard.first.insert(d.alert)
+            {
                 heard.decisions.push(d);
             }
         }
         replans_in.clear_events();
         while let Some(s) = replans_in.receive()? {
-            match crate::routes::replan_from_msg(
-                sc,
-                loaded.hash,
-                None,
-                s.user_header(),
-                s.payload(),
-            ) {
-                Ok(r) => {
-                    heard.replans.entry(r.slot).or_insert(r);
-                }
-                Err(e) => tracing::error!("re-plan refused: {e}"),
+            let mut replan = None;
+            let _ = g.replans.judge(&s.user_header().header, || {
+                crate::routes::replan_from_msg(sc, loaded.hash, None, s.user_header(), s.payload())
+                    .map(|r| replan = Some(r))
+                    .map_err(|e| Refusal::invalid(format!("re-plan: {e}")))
+            });
+            if let Some(r) = replan {
+                heard.replans.entry(r.slot).or_insert(r);
             }
         }
         done_in.clear_events();
         while let Some(s) = received(done_in.receive()) {
-            if s.header.schema_ok() {
+            if g.done.admit(&s.header, || check::slot_done(sc, &s)) {
                 heard.done.insert(s.slot);
             }
         }
@@ -422,6 +458,7 @@ pub fn serve<S: Transport>(
     if terminated {
         hb.set(state::STOPPING)?;
         tracing::warn!("terminated before the mission ended; no record written");
+        fortune_wire::gate::log_summary();
         return Ok(None);
     }
     // Every alert heard should be decided; give stragglers a moment.
@@ -490,6 +527,7 @@ pub fn serve<S: Transport>(
         hb.tick()?;
     }
     hb.set(state::STOPPING)?;
+    fortune_wire::gate::log_summary();
     Ok(Some(record))
 }
 

@@ -20,6 +20,7 @@ use fortune_forecast::{Observed, live};
 use fortune_interfaces::{Ports, Transport, Wake, WindowsHeader, role, source, state};
 use fortune_model::observations::check_observation;
 use fortune_model::{PoiId, PoiKind, Scenario};
+use fortune_wire::gate::{Gate, Refusal};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -69,7 +70,7 @@ fn forecast(
 /// The counts heard so far, each PoI's in step order.
 struct Counts {
     per_poi: BTreeMap<PoiId, Vec<f64>>,
-    refused: u64,
+    gate: Gate,
 }
 
 impl Counts {
@@ -81,7 +82,7 @@ impl Counts {
                 .filter(|p| p.kind == PoiKind::TypeII)
                 .map(|p| (p.id, Vec::new()))
                 .collect(),
-            refused: 0,
+            gate: Gate::new(fortune_interfaces::topics::OBSERVATIONS.name),
         }
     }
 
@@ -109,33 +110,15 @@ impl Counts {
             .get(&poi)
             .and_then(|c| c.len().checked_sub(1))
             .map(|l| l as u32);
-        let verdict = if !m.header.schema_ok() {
-            Err(format!(
-                "schema {} (expected {})",
-                m.header.schema,
-                fortune_interfaces::SCHEMA_VERSION
-            ))
-        } else if m.scenario_hash != 0 && m.scenario_hash != hash {
-            Err("made for another scenario file".to_string())
-        } else {
-            check_observation(sc, poi, m.step, m.count, last).map_err(|e| e.to_string())
-        };
-        match verdict {
-            Ok(()) => {
-                if let Some(c) = self.per_poi.get_mut(&poi) {
-                    c.push(m.count);
-                }
+        let admitted = self.gate.admit(&m.header, || {
+            if m.scenario_hash != 0 && m.scenario_hash != hash {
+                return Err(Refusal::Scenario);
             }
-            Err(why) => {
-                self.refused += 1;
-                tracing::warn!(
-                    poi = m.poi,
-                    step = m.step,
-                    count = m.count,
-                    refused = self.refused,
-                    "count refused: {why}"
-                );
-            }
+            check_observation(sc, poi, m.step, m.count, last)
+                .map_err(|e| Refusal::invalid(format!("count: {e}")))
+        });
+        if admitted && let Some(c) = self.per_poi.get_mut(&poi) {
+            c.push(m.count);
         }
     }
 }
@@ -150,6 +133,7 @@ pub fn serve<S: Transport>(
     let mut hb = Heartbeat::new(&ports)?;
     hb.tick()?;
     let control = ports.control_in()?;
+    let mut g_control = Gate::new(control.topic);
     let observations = ports.observations_in()?;
     let sees = cfg.forecast != ForecasterKind::Oracle;
     if sees && !fortune_forecast::choice::has_histories(sc) {
@@ -240,12 +224,7 @@ pub fn serve<S: Transport>(
                 continue;
             }
         }
-        control.clear_events();
-        let mut stop = false;
-        while let Some(c) = control.receive()? {
-            stop |= c.header.schema_ok() && c.command == fortune_interfaces::command::SHUTDOWN;
-        }
-        if stop {
+        if fortune_wire::gate::control_requests(&control, &mut g_control)?.shutdown {
             break;
         }
         if fortune_interfaces::wait(&ws, Duration::from_millis(200))? == Wake::Terminate {
@@ -255,6 +234,7 @@ pub fn serve<S: Transport>(
         hb.tick()?;
     }
     hb.set(state::STOPPING)?;
-    tracing::info!(refused = counts.refused, "stopped");
+    fortune_wire::gate::log_summary();
+    tracing::info!(refused = counts.gate.refused(), "stopped");
     Ok(())
 }

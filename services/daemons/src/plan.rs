@@ -27,12 +27,13 @@ use fortune_fleet::{Mission, PlanRevision};
 use fortune_forecast::live::{slots_per_step, steps_seen};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, PlanHeader, Ports, ReplanHeader, RoutesHeader, Transport, Wake,
-    WindowsHeader, command, reason, role, state,
+    WindowsHeader, role, state,
 };
 use fortune_model::Scenario;
 use fortune_plan::opt::Stopping;
 use fortune_plan::route::Route;
 use fortune_plan::{Context, Method, PlanOutcome, Problem, Realisations};
+use fortune_wire::gate::{Gate, check};
 use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::time::Duration;
 
@@ -116,6 +117,7 @@ pub fn serve<S: Transport>(
     let mut revision = 0u64;
     let mut replan = false;
     let receive_windows = receive_windows_fn(&windows_in, loaded);
+    let mut g_control = Gate::new(control.topic);
     loop {
         if let Some(w) = receive_windows()?
             && w.header.revision != windows_revision
@@ -129,17 +131,13 @@ pub fn serve<S: Transport>(
             windows = Some(w);
             replan = true;
         }
-        control.clear_events();
-        let mut stop = false;
-        while let Some(c) = control.receive()? {
-            if c.header.schema_ok() && c.command == command::REPLAN {
-                tracing::info!("re-plan requested");
-                replan = true;
-            }
-            stop |= c.header.schema_ok() && c.command == command::SHUTDOWN;
-        }
-        if stop {
+        let asked = fortune_wire::gate::control_requests(&control, &mut g_control)?;
+        if asked.shutdown {
             break;
+        }
+        if asked.replan {
+            tracing::info!("re-plan requested");
+            replan = true;
         }
         if replan && let Some(w) = &windows {
             replan = false;
@@ -175,11 +173,17 @@ pub fn serve<S: Transport>(
             hb.plan_revision = revision;
             hb.set(state::READY)?;
             if let Some((alerts_in, decisions_in, done_in, replans_out)) = loop_ports {
+                let gates = [
+                    Gate::new(alerts_in.topic),
+                    Gate::new(decisions_in.topic),
+                    Gate::new(done_in.topic),
+                ];
                 let lp = LoopPorts {
                     alerts_in,
                     decisions_in,
                     done_in,
                     replans_out,
+                    gates,
                 };
                 return closed_loop(
                     loaded,
@@ -191,7 +195,7 @@ pub fn serve<S: Transport>(
                     lp,
                     windows.take().expect("windows planned on"),
                     &receive_windows,
-                    &control,
+                    (&control, &mut g_control),
                     &mut hb,
                     (&routes_out, &plan_out),
                 );
@@ -206,6 +210,7 @@ pub fn serve<S: Transport>(
         hb.tick()?;
     }
     hb.set(state::STOPPING)?;
+    fortune_wire::gate::log_summary();
     tracing::info!("stopped");
     Ok(())
 }
@@ -273,6 +278,8 @@ struct LoopPorts<S: Transport> {
     decisions_in: fortune_interfaces::In<S, DecisionMsg, ()>,
     done_in: fortune_interfaces::In<S, fortune_interfaces::SlotDoneMsg, ()>,
     replans_out: fortune_interfaces::Out<S, [u8], ReplanHeader>,
+    /// The gates of the three inputs, in their order.
+    gates: [Gate; 3],
 }
 
 /// Reads the windows topic: the newest revision, if a new one came.
@@ -282,18 +289,22 @@ fn receive_windows_fn<'a, S: Transport>(
     windows_in: &'a fortune_interfaces::In<S, [fortune_interfaces::PoiWindowMsg], WindowsHeader>,
     loaded: &'a Loaded,
 ) -> impl Fn() -> Result<Option<Heard>> + 'a {
+    // A `Fn` for the closed loop to share: the gate's sequence state lives
+    // in a cell.
+    let gate = std::cell::RefCell::new(Gate::new(windows_in.topic));
     move || {
         let mut newest = None;
+        let mut gate = gate.borrow_mut();
         windows_in.clear_events();
         while let Some(s) = windows_in.receive()? {
             let h = *s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+            if gate.admit(&h.header, || {
+                check::windows(&loaded.scenario, loaded.hash, &h, s.payload())
+            }) {
                 newest = Some(Heard {
                     header: h,
                     payload: s.payload().to_vec(),
                 });
-            } else {
-                tracing::error!("windows for another schema or scenario ignored");
             }
         }
         Ok(newest)
@@ -314,7 +325,10 @@ fn closed_loop<S: Transport>(
     mut lp: LoopPorts<S>,
     take_off: Heard,
     receive_windows: &ReceiveWindows<'_>,
-    control: &fortune_interfaces::In<S, fortune_interfaces::ControlMsg, ()>,
+    (control, g_control): (
+        &fortune_interfaces::In<S, fortune_interfaces::ControlMsg, ()>,
+        &mut Gate,
+    ),
     hb: &mut Heartbeat<S>,
     (routes_out, plan_out): (&RoutesOut<S>, &PlanOut<S>),
 ) -> Result<()> {
@@ -347,11 +361,11 @@ fn closed_loop<S: Transport>(
                  decisions: &mut VecDeque<DecisionMsg>,
                  seen: &mut HashSet<u32>,
                  done: &mut HashSet<u32>,
-                 lp: &LoopPorts<S>|
+                 lp: &mut LoopPorts<S>|
      -> Result<()> {
         lp.alerts_in.clear_events();
         while let Some(s) = lp.alerts_in.receive()? {
-            if s.header.schema_ok() {
+            if lp.gates[0].admit(&s.header, || check::alert(sc, &s).map_err(|(_, r)| r)) {
                 alerts.entry(s.id).or_insert(*s);
             }
         }
@@ -360,21 +374,24 @@ fn closed_loop<S: Transport>(
             let d = *s;
             // Refusals on the wire never reached the mission; a repeat is
             // an earlier decision sent again.
-            let foreign = matches!(d.code, reason::SCHEMA_MISMATCH | reason::ID_CONFLICT);
-            if d.header.schema_ok() && !foreign && d.repeat == 0 && seen.insert(d.alert) {
+            if lp.gates[1].admit(&d.header, || check::decision(sc, &d))
+                && d.refused_on_wire == 0
+                && d.repeat == 0
+                && seen.insert(d.alert)
+            {
                 decisions.push_back(d);
             }
         }
         lp.done_in.clear_events();
         while let Some(s) = lp.done_in.receive()? {
-            if s.header.schema_ok() {
+            if lp.gates[2].admit(&s.header, || check::slot_done(sc, &s)) {
                 done.insert(s.slot);
             }
         }
         Ok(())
     };
     loop {
-        drain(&mut alerts, &mut decisions, &mut seen, &mut done, &lp)?;
+        drain(&mut alerts, &mut decisions, &mut seen, &mut done, &mut lp)?;
         if let Some(w) = receive_windows()? {
             newest = w;
         }
@@ -418,7 +435,7 @@ fn closed_loop<S: Transport>(
             if done.contains(&(b - 1)) && newest.header.steps == steps {
                 // The adjuster sends a boundary's decisions before its done;
                 // this pass may have read the decisions first.
-                drain(&mut alerts, &mut decisions, &mut seen, &mut done, &lp)?;
+                drain(&mut alerts, &mut decisions, &mut seen, &mut done, &mut lp)?;
                 if decisions.front().is_some_and(|d| d.slot < b) {
                     continue;
                 }
@@ -468,12 +485,7 @@ fn closed_loop<S: Transport>(
                 continue;
             }
         }
-        control.clear_events();
-        let mut stop = false;
-        while let Some(c) = control.receive()? {
-            stop |= c.header.schema_ok() && c.command == command::SHUTDOWN;
-        }
-        if stop {
+        if fortune_wire::gate::control_requests(control, g_control)?.shutdown {
             break;
         }
         match fortune_interfaces::wait(ws, Duration::from_millis(200))? {
@@ -485,6 +497,7 @@ fn closed_loop<S: Transport>(
         hb.tick()?;
     }
     hb.set(state::STOPPING)?;
+    fortune_wire::gate::log_summary();
     tracing::info!(diverged, "stopped");
     Ok(())
 }

@@ -57,6 +57,9 @@ pub const MAX_UAVS: usize = 1000;
 pub const MAX_POIS: usize = 2000;
 pub const MAX_BUILDINGS: usize = 2000;
 pub const MAX_ALERTS: usize = 1_000_000;
+/// Sampled window realisations a forecast may carry (the expected-reward
+/// planner evaluates every plan on each).
+pub const MAX_SAMPLES: usize = 4096;
 /// Windows per Type-II PoI (at most one per slot anyway).
 pub const MAX_WINDOWS: usize = MAX_SLOTS as usize;
 /// History days per Type-II PoI (ten years).
