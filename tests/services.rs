@@ -988,24 +988,64 @@ fn total(v: &Value) -> u64 {
 
 /// Issue 15 item 3: a fuzzer publishes thousands of messages, each invalid
 /// by construction, on every topic a peer can write, during a paced
-/// lock-step mission. No process panics; every service refuses, counts and
+/// closed-loop mission (re-plans, live counts, the planner's replica: the
+/// most receivers). No process panics; every service refuses, counts and
 /// logs each message it hears on a lossless topic; and the record equals
 /// the in-process mission's, as without the fuzzer.
 #[test]
 fn a_fuzzed_wire_is_refused_message_by_message_and_the_mission_is_unchanged() {
     require_bins();
     let tmp = Tmp::new("fuzz");
-    let sc = s1(&tmp);
-    let alerts = alert_file();
+    let sc = tmp.path("city.json");
+    run_ok(
+        fortune(&[
+            "scenario",
+            "--preset",
+            "city",
+            "--seed",
+            "2",
+            "-o",
+            sc.to_str().unwrap(),
+        ]),
+        Duration::from_secs(60),
+        "fortune scenario",
+    );
+    let loop_args = [
+        "--offline",
+        "fortune",
+        "--online",
+        "greedy",
+        "--seed",
+        "3",
+        "--budget",
+        "1500",
+        "--samples",
+        "8",
+        "--replan-every",
+        "5",
+        "--replan-budget",
+        "150",
+    ];
+    let inproc_rec = tmp.path("inproc.json");
+    let mut args = vec!["mission", "--scenario", sc.to_str().unwrap()];
+    args.extend(loop_args);
+    args.extend(["-o", inproc_rec.to_str().unwrap(), "--json"]);
+    run_ok(fortune(&args), Duration::from_secs(300), "fortune mission");
+    let inproc = record_without_timings(&inproc_rec);
+
     let rec = tmp.path("up.json");
     let dep = deployment("fuzz");
-    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
+    args.extend(loop_args);
     // Paced, so that the fuzzer's 4 s end well before the mission does
     // and every service is still there to hear its last messages.
     args.extend([
+        "--deployment",
+        &dep,
+        "-o",
+        rec.to_str().unwrap(),
+        "--json",
         "--lockstep",
-        "--alerts",
-        alerts.to_str().unwrap(),
         "--pace-ms",
         "100",
     ]);
@@ -1061,8 +1101,11 @@ fn a_fuzzed_wire_is_refused_message_by_message_and_the_mission_is_unchanged() {
         assert!(total(kinds) > 0 && kinds["invalid"].as_u64() > Some(0));
     }
     // The mission is the one without the fuzzer.
-    let inproc = in_process(&tmp, &sc, Some(&alerts), "fuzz");
     let up = record_without_timings(&rec);
+    assert!(
+        !log.contains("the replica"),
+        "the planner's replica diverged"
+    );
     assert_eq!(
         up["metrics"], inproc["metrics"],
         "the fuzzer changed the mission"
@@ -1085,6 +1128,9 @@ fn a_fuzzed_wire_is_refused_message_by_message_and_the_mission_is_unchanged() {
         ("forecast", "fortune/control"),
         ("forecast", "fortune/observations"),
         ("plan", "fortune/control"),
+        ("plan", "fortune/alerts"),
+        ("plan", "fortune/decisions"),
+        ("plan", "fortune/adjust/slot-done"),
         ("inject", "fortune/decisions"),
         ("inject", "fortune/adjust/slot-done"),
     ];
