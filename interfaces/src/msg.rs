@@ -173,6 +173,12 @@ pub struct DecisionMsg {
     pub delta_j: f64,
     /// Time spent deciding, ns (excludes transport).
     pub compute_ns: u64,
+    /// CLOCK_MONOTONIC at which the adjuster took the alert off the wire
+    /// (0: not known, e.g. a refusal), ns.
+    pub received_ns: u64,
+    /// From then until its decision started (waiting behind other alerts
+    /// or for its boundary's close), ns.
+    pub queued_ns: u64,
     /// The alert's `Header::sent_ns` and `seq`, echoed for latency.
     pub alert_sent_ns: u64,
     pub alert_seq: u64,
@@ -591,7 +597,7 @@ mod tests {
         // contents would differ between senders.
         assert_eq!(size_of::<Header>(), 32);
         assert_eq!(size_of::<AlertMsg>(), 32 + 16 + 40);
-        assert_eq!(size_of::<DecisionMsg>(), 32 + 16 + 4 * MAX_GROUP + 32 + 8);
+        assert_eq!(size_of::<DecisionMsg>(), 32 + 16 + 4 * MAX_GROUP + 48 + 8);
         assert_eq!(size_of::<UavStateMsg>(), 16 + 24 + 24);
         assert_eq!(size_of::<SegmentMsg>(), 16 + 16 + 48 + 8);
         assert_eq!(size_of::<PlanHeader>(), 32 + 24 + 16 + 8 + 8 + 8 + 16);

@@ -349,8 +349,13 @@ pub struct AlertsRun {
     pub accepted: serde_json::Value,
     pub rejected: serde_json::Value,
     pub latency_us: serde_json::Value,
+    /// Both hops on the wire: alert to adjuster, decision back.
     pub transport_us: serde_json::Value,
+    /// On the adjuster, before its decision started.
+    pub queueing_us: serde_json::Value,
     pub compute_us: serde_json::Value,
+    /// From the decision's end to its send (its path updates go first).
+    pub publish_us: serde_json::Value,
     pub mean_compute_us: f64,
     pub adjuster_utilisation: f64,
     pub saturated: bool,

@@ -207,7 +207,9 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
                 rejected: inj["rejected"].clone(),
                 latency_us: inj["latency_us"].clone(),
                 transport_us: inj["transport_us"].clone(),
+                queueing_us: inj["queueing_us"].clone(),
                 compute_us: inj["compute_us"].clone(),
+                publish_us: inj["publish_us"].clone(),
                 mean_compute_us,
                 adjuster_utilisation: utilisation,
                 saturated: utilisation >= 0.8,
@@ -275,6 +277,9 @@ fn print_table(rows: &[AlertsRun]) {
         "comp p50",
         "util"
     );
+    eprintln!(
+        "  p50 / p99 µs of each part: transport (both hops), queueing, compute (rejected), publish"
+    );
     for r in rows {
         let l = &r.latency_us["all"];
         let f = |v: &Value| {
@@ -297,6 +302,14 @@ fn print_table(rows: &[AlertsRun]) {
             f(&r.latency_us["rejected"]["p99"]),
             format!("{:.0}", r.mean_compute_us),
             r.adjuster_utilisation,
+        );
+        let part = |v: &Value| format!("{} / {}", f(&v["p50"]), f(&v["p99"]));
+        eprintln!(
+            "  transport {}, queueing {}, compute {}, publish {}",
+            part(&r.transport_us),
+            part(&r.queueing_us),
+            part(&r.compute_us["rejected"]),
+            part(&r.publish_us)
         );
     }
 }

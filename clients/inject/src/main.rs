@@ -29,8 +29,9 @@ use std::time::{Duration, Instant};
 /// alert per line: id, x, y, h, start, end, data, reward), the scenario's
 /// own alerts, or a seeded Poisson stream — waits for every decision and
 /// prints a JSON report: counts, missing or duplicate decisions, and
-/// latency percentiles (µs) split into transport and decision compute, for
-/// accepted and rejected alerts separately.
+/// latency percentiles (µs), and their split into transport (the alert's hop
+/// and the decision's), queueing on the adjuster, decision compute (for
+/// accepted and rejected alerts separately) and publishing.
 #[derive(Parser)]
 #[command(name = "fortune-inject", version)]
 struct Args {
@@ -818,9 +819,14 @@ fn percentiles(mut v: Vec<f64>) -> Value {
 fn report(inj: &Injector, sending_s: f64) -> Value {
     let mut lat = (Vec::new(), Vec::new(), Vec::new());
     let mut comp = (Vec::new(), Vec::new());
+    // Where the latency went: the two hops on the wire (alert in, decision
+    // back), waiting on the adjuster (behind other alerts, or for the
+    // boundary's close), deciding, and publishing the decision's paths.
+    // All on CLOCK_MONOTONIC, which every process of the host shares.
     let mut transport = Vec::new();
-    // Split of the latency at the decision's send time: alert hop +
-    // queueing + compute on the adjuster side, and the return hop.
+    let mut alert_hop = Vec::new();
+    let mut queueing = Vec::new();
+    let mut publish = Vec::new();
     let mut inbound = Vec::new();
     let mut back = Vec::new();
     let mut by_reason: BTreeMap<&str, u64> = BTreeMap::new();
@@ -836,9 +842,18 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         let l = at.saturating_sub(e.header.sent_ns) as f64 / 1e3;
         let c = d.compute_ns as f64 / 1e3;
         lat.0.push(l);
-        transport.push((l - c).max(0.0));
-        inbound.push(d.header.sent_ns.saturating_sub(e.header.sent_ns) as f64 / 1e3);
-        back.push(at.saturating_sub(d.header.sent_ns) as f64 / 1e3);
+        let us = |ns: u64| ns as f64 / 1e3;
+        let hop_back = at.saturating_sub(d.header.sent_ns);
+        if d.received_ns > 0 {
+            let hop_in = d.received_ns.saturating_sub(e.header.sent_ns);
+            alert_hop.push(us(hop_in));
+            transport.push(us(hop_in + hop_back));
+            queueing.push(us(d.queued_ns));
+            let decided = d.received_ns + d.queued_ns + d.compute_ns;
+            publish.push(us(d.header.sent_ns.saturating_sub(decided)));
+        }
+        inbound.push(us(d.header.sent_ns.saturating_sub(e.header.sent_ns)));
+        back.push(us(hop_back));
         if d.accepted() {
             lat.1.push(l);
             comp.0.push(c);
@@ -869,6 +884,9 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         "probes": probes,
         "latency_us": {"all": percentiles(lat.0), "accepted": percentiles(lat.1), "rejected": percentiles(lat.2)},
         "transport_us": percentiles(transport),
+        "alert_hop_us": percentiles(alert_hop),
+        "queueing_us": percentiles(queueing),
+        "publish_us": percentiles(publish),
         "to_decision_sent_us": percentiles(inbound),
         "return_hop_us": percentiles(back),
         "compute_us": {"accepted": percentiles(comp.0), "rejected": percentiles(comp.1)},

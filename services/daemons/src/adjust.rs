@@ -26,7 +26,7 @@ use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_due};
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, Header, MAX_GROUP, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
-    SlotDoneMsg, Transport, UpdateHeader, Wake, opt_to_wire, phase, reason, role, state,
+    SlotDoneMsg, Transport, UpdateHeader, Wake, now_ns, opt_to_wire, phase, reason, role, state,
 };
 use fortune_model::AlertId;
 use fortune_plan::Problem;
@@ -350,6 +350,7 @@ pub fn serve<S: Transport>(
     let mut pending: Vec<AlertMsg> = Vec::new();
     let mut per_slot: HashMap<u32, (u32, u32)> = HashMap::new();
     let mut ctx = Ctx {
+        arrived: HashMap::new(),
         decisions_out: &mut decisions_out,
         updates_out: &mut updates_out,
         update_routes_out: &mut update_routes_out,
@@ -441,7 +442,7 @@ pub fn serve<S: Transport>(
                             record: rec,
                             repeat: true,
                         };
-                        ctx.publish(&again, &m.header, 0)?;
+                        ctx.publish(&again, &m.header, Timing::default())?;
                     } // else: still pending (a duplicate send); one decision follows.
                 }
                 None => {
@@ -450,6 +451,7 @@ pub fn serve<S: Transport>(
                         .entry(msg_to_alert(&m).due_slot(sc.params.t0))
                         .or_default()
                         .insert(m.id);
+                    ctx.arrived.insert(m.id, now_ns());
                     pending.push(m);
                 }
             }
@@ -552,7 +554,18 @@ pub fn serve<S: Transport>(
     Ok(())
 }
 
+/// Where a decision's time went on the adjuster (the injector splits the
+/// end-to-end latency with it).
+#[derive(Clone, Copy, Debug, Default)]
+struct Timing {
+    received_ns: u64,
+    queued_ns: u64,
+    compute_ns: u64,
+}
+
 struct Ctx<'a, S: Transport> {
+    /// When each pending alert was taken off the wire.
+    arrived: HashMap<u32, u64>,
     decisions_out: &'a mut fortune_interfaces::Out<S, DecisionMsg, ()>,
     updates_out: &'a mut fortune_interfaces::Out<S, [SegmentMsg], UpdateHeader>,
     update_routes_out: &'a mut fortune_interfaces::Out<S, [RouteStepMsg], UpdateHeader>,
@@ -601,11 +614,17 @@ impl<S: Transport> Ctx<'_, S> {
                 break;
             }
             let m = &batch[&a.id.0];
+            let received_ns = self.arrived.remove(&m.id).unwrap_or(0);
+            let started_ns = now_ns();
             let clock = Instant::now();
             let d = mission
                 .decide(a)
                 .map_err(|e| anyhow::anyhow!("deciding alert {}: {e}", m.id))?;
-            let compute_ns = clock.elapsed().as_nanos() as u64;
+            let timing = Timing {
+                received_ns,
+                queued_ns: started_ns.saturating_sub(received_ns),
+                compute_ns: clock.elapsed().as_nanos() as u64,
+            };
             self.journal.append(&Entry::Decide {
                 id: m.id,
                 x: m.x,
@@ -621,14 +640,14 @@ impl<S: Transport> Ctx<'_, S> {
             if d.record.accepted() {
                 n.1 += 1;
             }
-            self.publish(&d, &m.header, compute_ns)?;
+            self.publish(&d, &m.header, timing)?;
         }
         Ok(n)
     }
 
     /// Publish a decision (an accepted one's new routes and paths first, so
     /// the fleet has them when it sees the decision).
-    fn publish(&mut self, d: &Decided, alert: &Header, compute_ns: u64) -> Result<()> {
+    fn publish(&mut self, d: &Decided, alert: &Header, t: Timing) -> Result<()> {
         let rec = &d.record;
         if !d.updates.is_empty() {
             let mut uavs = [0u32; MAX_GROUP];
@@ -654,7 +673,9 @@ impl<S: Transport> Ctx<'_, S> {
             self.updates_out.send_slice(header, &segs)?;
         }
         let mut m = decision_to_msg(rec);
-        m.compute_ns = compute_ns;
+        m.compute_ns = t.compute_ns;
+        m.received_ns = t.received_ns;
+        m.queued_ns = t.queued_ns;
         m.alert_sent_ns = alert.sent_ns;
         m.alert_seq = alert.seq;
         m.repeat = d.repeat as u32;
@@ -663,7 +684,7 @@ impl<S: Transport> Ctx<'_, S> {
             alert = rec.alert.0,
             slot = rec.slot,
             accepted = rec.accepted(),
-            compute_us = compute_ns as f64 / 1e3,
+            compute_us = t.compute_ns as f64 / 1e3,
             "decided"
         );
         Ok(())
