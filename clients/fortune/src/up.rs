@@ -3,6 +3,11 @@
 //! feeds the alert stream through the injector, restarts a service that
 //! dies, and at the end prints the metrics of the mission record the fleet
 //! wrote (the same JSON as `fortune mission`).
+//!
+//! A restarted fleet resumes from its journal (`--resume`). In lock-step
+//! the injector is restarted with it: what the fleet had heard for the
+//! boundary it was at died with it, and a new injector re-sends the alerts
+//! up to the fleet's boundary, which the adjuster answers again.
 
 use crate::bad;
 use anyhow::{Context, Result};
@@ -297,6 +302,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         .with_context(|| format!("creating {}", state_dir.display()))?;
     let record_path = state_dir.join("record.json");
     let journal = state_dir.join("adjust.journal");
+    let fleet_journal = state_dir.join("fleet.journal");
     let dir = bin_dir()?;
 
     // The services' command lines, from the structs they parse them into.
@@ -339,6 +345,8 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         min_slot_ms: if a.realtime { 0 } else { a.pace_ms },
         // The supervisor stops it once the injector is done.
         linger_s: 600.0,
+        journal: Some(fleet_journal),
+        resume: false,
     };
     // fortune-inject is a client with a command line of its own.
     let s = |x: &str| x.to_string();
@@ -531,6 +539,7 @@ fn supervise(
     let mut announced = false;
     let mut fleet_done = false;
     let mut inject_out: Option<String> = None;
+    let mut reattach = false;
     let tick = Duration::from_millis(50);
     loop {
         if node.wait(tick).is_err() {
@@ -565,11 +574,10 @@ fn supervise(
                     describe(st)
                 )));
             }
-            if p.role == role::FLEET {
-                return Err(anyhow::anyhow!(
-                    "fortune-fleet died ({}): the fleet holds the mission state and is not restarted",
-                    describe(st)
-                ));
+            if p.role == role::FLEET && fleet_done {
+                // It died after the mission: the record is written.
+                p.child = None;
+                continue;
             }
             if p.restarts >= a.max_restarts {
                 return Err(anyhow::anyhow!(
@@ -591,7 +599,23 @@ fn supervise(
             // The new node of the restarted service removes the dead one's
             // resources; do it here too so ports are free before it starts.
             let _ = node.try_cleanup_dead_nodes();
+            if p.role == role::FLEET {
+                // Its journal holds the mission.
+                if !p.args.iter().any(|x| x == "--resume") {
+                    p.args.push("--resume".into());
+                }
+                reattach = !a.realtime && injector.child.is_some();
+            }
             p.spawn(dir, dep)?;
+        }
+        if std::mem::take(&mut reattach) {
+            // Not a failure of the injector: not counted as its restart.
+            eprintln!(
+                "fortune up: restarting fortune-inject so that it re-sends the alerts up to the fleet's boundary"
+            );
+            injector.terminate(Duration::from_secs(3));
+            injector.child = None;
+            injector.spawn(dir, dep)?;
         }
         let all_ready = procs.iter().all(|p| {
             // A fleet that already finished counts as ready.

@@ -356,6 +356,9 @@ pub fn serve<S: Transport>(
     let mut closes: Vec<fortune_interfaces::ClockMsg> = Vec::new();
     let mut replans: BTreeMap<u32, Replanned> = BTreeMap::new();
     let due = |b: u32| replan_due(sc, replan_every, b);
+    // The boundary the fleet last said it is at: a restarted fleet resumes
+    // at a boundary this adjuster may have closed already.
+    let mut fleet_open = open;
     loop {
         replans_in.clear_events();
         while let Some(s) = replans_in.receive()? {
@@ -377,6 +380,7 @@ pub fn serve<S: Transport>(
             let h = s.user_header();
             if h.header.schema_ok() && h.phase != phase::DONE {
                 open = open.max(h.open);
+                fleet_open = h.open;
             }
         }
         alerts_in.clear_events();
@@ -393,9 +397,10 @@ pub fn serve<S: Transport>(
                 Some(_) => {
                     if let Some(rec) = mission.decided(AlertId(m.id)).cloned() {
                         // A re-send: the same decision again, and its paths
-                        // while its boundary is still open.
+                        // while its boundary is still open or not yet flown
+                        // by the fleet (one that restarted from its journal).
                         let again = Decided {
-                            updates: if rec.slot >= open {
+                            updates: if rec.slot >= open.min(fleet_open) {
                                 mission.path_updates(&rec)
                             } else {
                                 Vec::new()

@@ -231,6 +231,14 @@ pub struct FleetArgs {
     /// earlier).
     #[arg(long, default_value_t = 2.0, value_name = "S")]
     pub linger_s: f64,
+    /// Journal of the mission's state changes (JSON lines), synced at every
+    /// slot boundary. Refused if the file exists, unless --resume.
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
+    /// Resume the mission of --journal at the boundary after its last
+    /// synced one (a missing or empty journal starts afresh).
+    #[arg(long, requires = "journal")]
+    pub resume: bool,
 }
 
 impl FleetArgs {
@@ -247,7 +255,9 @@ impl FleetArgs {
             .path("--record", self.record.as_ref())
             .display("--boundary-timeout-ms", self.boundary_timeout_ms)
             .display("--min-slot-ms", self.min_slot_ms)
-            .display("--linger-s", self.linger_s);
+            .display("--linger-s", self.linger_s)
+            .path("--journal", self.journal.as_ref())
+            .switch("--resume", self.resume);
         a.0
     }
 }
@@ -370,6 +380,8 @@ mod tests {
                 boundary_timeout_ms: 2000,
                 min_slot_ms: 0,
                 linger_s: 2.0,
+                journal: None,
+                resume: false,
             },
             FleetArgs {
                 common: common("up-7"),
@@ -379,6 +391,8 @@ mod tests {
                 boundary_timeout_ms: 17,
                 min_slot_ms: 5,
                 linger_s: 0.1,
+                journal: Some("/tmp/fleet journal".into()),
+                resume: true,
             },
         ] {
             assert_eq!(parse::<FleetArgs>(x.to_args()), x);

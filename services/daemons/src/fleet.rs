@@ -7,22 +7,39 @@
 //! updates and flies slot `b`. Real time: boundary `b` comes at
 //! `(b − t0)·dt / speedup` of wall-clock; the fleet closes it, waits briefly
 //! for the adjuster, applies the updates and flies on.
+//!
+//! With `--journal` every state change of the mission is journalled
+//! ([`fortune_fleet::journal`]) and synced before the boundary it leads to
+//! is announced. A restarted fleet (`--resume`) replays the journal through
+//! the same state machine and is at the boundary after the last synced
+//! one. What it had heard for that boundary died with it: its peers answer
+//! again (the supervisor restarts the injector, which re-sends the alerts
+//! up to the fleet's boundary; the adjuster answers each re-sent alert with
+//! its decision, and with its paths while the fleet has not flown its
+//! boundary), and the adjuster's "boundary decided" names how many
+//! decisions to wait for. Decisions for alerts already journalled are not
+//! applied twice.
 
 use crate::common::{Heartbeat, Loaded, received};
 use crate::routes::{code_method, msgs_to_routes};
+use crate::wire::alert_to_msg;
 use crate::wire::{msg_to_alert, msg_to_decision, msgs_to_paths, msgs_to_plan, state_to_msg};
 use anyhow::{Context, Result};
+use fortune_adjust::OnlineMethod;
+use fortune_fleet::journal::{JournalHeader, JournalWriter, TakeOff};
 use fortune_fleet::mission::{
     DecisionTiming, MissionRecord, OfflineSummary, RecordLabels, Timings,
 };
-use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
+use fortune_fleet::{
+    Decided, JournalError, JournaledMission, PathUpdate, PlanRevision, Replanned, StepError,
+};
 use fortune_interfaces::{
     AlertMsg, ClockMsg, DecisionMsg, FleetHeader, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
     Transport, UpdateHeader, Wake, clock, phase, reason, role, state,
 };
 use fortune_model::{Scenario, UavId};
 use std::collections::{BTreeMap, HashMap, HashSet};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 #[derive(Clone, Debug)]
@@ -37,8 +54,9 @@ pub enum Clock {
 #[derive(Clone, Debug)]
 pub struct FleetConfig {
     pub clock: Clock,
-    /// Online method name (labels the record and the realised plan).
-    pub online: String,
+    /// The online method whose decisions the fleet executes (labels the
+    /// record; orders a boundary's decisions in lock-step).
+    pub online: OnlineMethod,
     pub record: Option<PathBuf>,
     /// How long a boundary waits for the adjuster in real time.
     pub boundary_timeout: Duration,
@@ -48,6 +66,11 @@ pub struct FleetConfig {
     /// How long to stay up after the mission (so late subscribers see the
     /// final state), unless terminated earlier.
     pub linger: Duration,
+    /// Journal of the mission's state changes.
+    pub journal: Option<PathBuf>,
+    /// Resume the mission of `journal` (a missing or empty one starts
+    /// afresh); without it an existing journal is refused.
+    pub resume: bool,
 }
 
 /// Everything heard on the wire and not yet applied.
@@ -59,18 +82,57 @@ struct Heard {
     first: HashSet<u32>,
     updates: HashMap<u32, (UpdateHeader, Vec<SegmentMsg>)>,
     update_routes: HashMap<u32, Vec<RouteStepMsg>>,
-    done: HashSet<u32>,
+    /// "Boundary decided" by boundary: how many decisions it took there,
+    /// and how many of them were accepted.
+    done: HashMap<u32, (u32, u32)>,
     /// Closed-loop re-plans by the boundary they are for.
     replans: BTreeMap<u32, Replanned>,
 }
 
-/// What the fleet has done with the decisions.
-#[derive(Default)]
-struct Applied {
-    /// Path updates flown.
-    updates: u32,
-    /// Compute time of every decision logged, in the mission's order.
-    timings: Vec<DecisionTiming>,
+impl Heard {
+    /// Whether everything boundary `b` needs was heard: the adjuster's
+    /// "boundary decided", as many of its decisions as that names, the
+    /// paths of every accepted one, and its re-plan where one is due.
+    fn boundary_complete(&self, b: u32, replan_due: bool) -> bool {
+        let Some(&(decided, accepted)) = self.done.get(&b) else {
+            return false;
+        };
+        if replan_due && !self.replans.contains_key(&b) {
+            return false;
+        }
+        let here = || self.decisions.iter().filter(|d| d.slot == b);
+        let yes = || here().filter(|d| d.accepted());
+        here().count() >= decided as usize
+            && yes().count() >= accepted as usize
+            && yes().all(|d| {
+                self.updates.contains_key(&d.alert) && self.update_routes.contains_key(&d.alert)
+            })
+    }
+}
+
+/// How long a lock-step boundary whose "boundary decided" was heard waits
+/// for the decisions and paths it names before flying on without them.
+const COMPLETE_WAIT: Duration = Duration::from_secs(10);
+
+/// A journal the fleet cannot resume from is the user's input error (exit
+/// 2), unless the file system failed.
+fn journal_error(e: JournalError) -> anyhow::Error {
+    match e {
+        JournalError::Io { .. } => anyhow::Error::new(e),
+        e => crate::common::bad(e.to_string()),
+    }
+}
+
+/// The journal of a fresh mission, refused if one is there already.
+fn new_journal(path: &Path, loaded: &Loaded, online: OnlineMethod) -> Result<JournalWriter> {
+    if std::fs::metadata(path).is_ok_and(|m| m.len() > 0) {
+        return Err(crate::common::bad(format!(
+            "{}: a fleet journal is already there: pass --resume to continue its mission, or remove it",
+            path.display()
+        )));
+    }
+    JournalWriter::create(path, &JournalHeader::new(loaded.hash, online.name()))
+        .map_err(journal_error)
 }
 
 /// A plan revision from its wire parts, checked; `Err` says why it is
@@ -94,6 +156,58 @@ fn revision_of(
             generations: h.generations,
         },
     })
+}
+
+type PlanIn<S> = fortune_interfaces::In<S, [SegmentMsg], PlanHeader>;
+type RoutesIn<S> = fortune_interfaces::In<S, [RouteStepMsg], fortune_interfaces::RoutesHeader>;
+
+/// Wait for a plan revision that fits the scenario, with its routes;
+/// `None` on SIGTERM.
+fn wait_for_plan<S: Transport>(
+    loaded: &Loaded,
+    plan_in: &PlanIn<S>,
+    routes_in: &RoutesIn<S>,
+    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<S>,
+    hb: &mut Heartbeat<S>,
+) -> Result<Option<(PlanRevision, PlanHeader)>> {
+    let sc = &loaded.scenario;
+    let mut plan: Option<(PlanHeader, Vec<SegmentMsg>)> = None;
+    let mut routes: HashMap<u64, Vec<RouteStepMsg>> = HashMap::new();
+    let mut refused: Option<u64> = None;
+    loop {
+        plan_in.clear_events();
+        while let Some(s) = received(plan_in.receive()) {
+            let h = *s.user_header();
+            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+                plan = Some((h, s.payload().to_vec()));
+            } else {
+                tracing::error!("plan for another schema or scenario ignored");
+            }
+        }
+        routes_in.clear_events();
+        while let Some(s) = received(routes_in.receive()) {
+            let h = s.user_header();
+            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
+                routes.insert(h.revision, s.payload().to_vec());
+            }
+        }
+        if let Some((h, segs)) = &plan
+            && refused != Some(h.revision)
+            && let Some(steps) = routes.get(&h.revision)
+        {
+            match revision_of(sc, h, segs, steps) {
+                Ok(r) => return Ok(Some((r, *h))),
+                Err(e) => {
+                    tracing::error!(revision = h.revision, "plan revision refused: {e}");
+                    refused = Some(h.revision);
+                }
+            }
+        }
+        if fortune_interfaces::wait(ws, Duration::from_millis(50))? == Wake::Terminate {
+            return Ok(None);
+        }
+        hb.tick()?;
+    }
 }
 
 pub fn serve<S: Transport>(
@@ -128,46 +242,59 @@ pub fn serve<S: Transport>(
         S::attach(&ws, replans_in.listener())?,
     ];
 
-    // The plan: a revision's segments and its routes.
-    let mut plan: Option<(PlanHeader, Vec<SegmentMsg>)> = None;
-    let mut routes: HashMap<u64, Vec<RouteStepMsg>> = HashMap::new();
-    let mut refused: Option<u64> = None;
-    let revision = loop {
-        plan_in.clear_events();
-        while let Some(s) = received(plan_in.receive()) {
-            let h = *s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
-                plan = Some((h, s.payload().to_vec()));
-            } else {
-                tracing::error!("plan for another schema or scenario ignored");
-            }
+    // A restarted fleet resumes from its journal; a fresh one waits for the
+    // plan.
+    let resumed = match &cfg.journal {
+        Some(path) if cfg.resume => {
+            JournaledMission::resume(sc, path, loaded.hash, cfg.online.name())
+                .map_err(journal_error)?
         }
-        routes_in.clear_events();
-        while let Some(s) = received(routes_in.receive()) {
-            let h = s.user_header();
-            if h.header.schema_ok() && h.scenario_hash == loaded.hash {
-                routes.insert(h.revision, s.payload().to_vec());
-            }
-        }
-        if let Some((h, segs)) = &plan
-            && refused != Some(h.revision)
-            && let Some(steps) = routes.get(&h.revision)
-        {
-            match revision_of(sc, h, segs, steps) {
-                Ok(r) => break r,
-                Err(e) => {
-                    tracing::error!(revision = h.revision, "plan revision refused: {e}");
-                    refused = Some(h.revision);
-                }
-            }
-        }
-        if fortune_interfaces::wait(&ws, Duration::from_millis(50))? == Wake::Terminate {
-            return Ok(None);
-        }
-        hb.tick()?;
+        _ => None,
     };
-    let mut plan_revision = revision.revision;
-    let replan_every = plan.as_ref().map_or(0, |(h, _)| h.replan_every);
+    let mut mission = match resumed {
+        Some((m, contents)) => {
+            tracing::info!(
+                slot = m.mission().slot(),
+                decisions = m.mission().decisions().len(),
+                entries = contents.entries.len(),
+                dropped = contents.dropped,
+                torn = contents.torn,
+                "mission resumed from the journal"
+            );
+            m
+        }
+        None => {
+            let writer = match &cfg.journal {
+                // Nothing to resume (the fleet died before take-off).
+                Some(path) if cfg.resume => Some(
+                    JournalWriter::create(
+                        path,
+                        &JournalHeader::new(loaded.hash, cfg.online.name()),
+                    )
+                    .map_err(journal_error)?,
+                ),
+                Some(path) => Some(new_journal(path, loaded, cfg.online)?),
+                None => None,
+            };
+            let Some((revision, header)) =
+                wait_for_plan(loaded, &plan_in, &routes_in, &ws, &mut hb)?
+            else {
+                return Ok(None);
+            };
+            tracing::info!(revision = revision.revision, method = %revision.summary.method, "plan adopted");
+            let take_off = TakeOff {
+                labels: RecordLabels {
+                    offline: revision.summary.method.clone(),
+                    online: cfg.online.to_string(),
+                    seed: revision.plan.seed.unwrap_or_default(),
+                },
+                replan_every: header.replan_every,
+                offline_plan_s: header.runtime_ns as f64 / 1e9,
+            };
+            JournaledMission::start(sc, revision, take_off, writer).map_err(journal_error)?
+        }
+    };
+    let replan_every = mission.take_off().replan_every;
     if replan_every > 0 && matches!(cfg.clock, Clock::Realtime { .. }) {
         return Err(crate::common::bad(
             "the plan is re-planned in closed loop, which runs in lock-step only; \
@@ -175,19 +302,20 @@ pub fn serve<S: Transport>(
         ));
     }
     let due = |b: u32| fortune_fleet::mission::replan_due(sc, replan_every, b);
-    tracing::info!(revision = plan_revision, method = %revision.summary.method, "plan adopted");
-    let labels = RecordLabels {
-        offline: revision.summary.method.clone(),
-        online: cfg.online.clone(),
-        seed: revision.plan.seed.unwrap_or_default(),
-    };
-    let offline_plan_s = plan
-        .as_ref()
-        .map_or(0.0, |(h, _)| h.runtime_ns as f64 / 1e9);
-    let mut mission = Mission::executor(sc, revision, labels);
+    let offline_plan_s = mission.take_off().offline_plan_s;
+    let mut plan_revision = mission.mission().revision();
     let mut heard = Heard::default();
-    let mut applied = Applied::default();
+    // What the journal logged is decided: a decision heard again for it
+    // (a re-sent alert's) is not applied twice.
+    for a in mission.alerts() {
+        heard.alerts.insert(a.id.0, alert_to_msg(a));
+        heard.first.insert(a.id.0);
+    }
+    // Lock-step: a boundary's decisions are applied in the order the
+    // adjuster took them, its method's, whatever order they were heard in.
+    let order = matches!(cfg.clock, Clock::Lockstep).then_some(cfg.online);
     hb.plan_revision = plan_revision;
+    hb.slot = mission.mission().slot();
     hb.set(state::READY)?;
 
     let drain = |heard: &mut Heard| -> Result<()> {
@@ -241,7 +369,9 @@ pub fn serve<S: Transport>(
         done_in.clear_events();
         while let Some(s) = received(done_in.receive()) {
             if s.header.schema_ok() {
-                heard.done.insert(s.slot);
+                // A restarted adjuster answers a retry without the counts.
+                let e = heard.done.entry(s.slot).or_default();
+                *e = (e.0.max(s.decided), e.1.max(s.updates));
             }
         }
         Ok(())
@@ -289,30 +419,45 @@ pub fn serve<S: Transport>(
                 ))
             })?,
     };
-    'slots: for b in p.t0..p.slots {
+    // The first boundary this instance flies (later than t0 when resumed).
+    let first = mission.mission().slot();
+    'slots: for b in first..p.slots {
         hb.slot = b;
         match cfg.clock {
             Clock::Lockstep => {
                 let paced = Instant::now() + cfg.min_slot;
                 publish(
                     &mut state_out,
-                    mission.state(),
+                    mission.mission().state(),
                     b,
                     phase::BOUNDARY,
-                    applied.updates,
+                    mission.updates(),
                     plan_revision,
                 )?;
                 let mut since = Instant::now();
+                let mut done_at: Option<Instant> = None;
                 loop {
                     drain(&mut heard)?;
                     // The adjuster decides a re-plan boundary on the
                     // re-plan, which the planner published before.
-                    if heard.done.contains(&b) && (!due(b) || heard.replans.contains_key(&b)) {
+                    if heard.done.contains_key(&b) && (!due(b) || heard.replans.contains_key(&b)) {
                         // The adjuster sends a boundary's decisions and
                         // paths before its done, but this pass read their
                         // topics before the done's: read them once more.
                         drain(&mut heard)?;
-                        break;
+                        // After a restart they are answers to re-sent
+                        // alerts, which may come after a retry's done.
+                        if heard.boundary_complete(b, due(b)) {
+                            break;
+                        }
+                        let t = *done_at.get_or_insert_with(Instant::now);
+                        if t.elapsed() > COMPLETE_WAIT {
+                            tracing::error!(
+                                slot = b,
+                                "not every decision or path the adjuster named for this boundary arrived; flying on without them"
+                            );
+                            break;
+                        }
                     }
                     match fortune_interfaces::wait(&ws, Duration::from_millis(200))? {
                         Wake::Terminate => {
@@ -324,10 +469,10 @@ pub fn serve<S: Transport>(
                             if since.elapsed() > Duration::from_secs(1) {
                                 publish(
                                     &mut state_out,
-                                    mission.state(),
+                                    mission.mission().state(),
                                     b,
                                     phase::BOUNDARY,
-                                    applied.updates,
+                                    mission.updates(),
                                     plan_revision,
                                 )?;
                                 since = Instant::now();
@@ -347,7 +492,7 @@ pub fn serve<S: Transport>(
                 }
             }
             Clock::Realtime { .. } => {
-                let at = t_mission + slot_len * (b - p.t0); // checked above
+                let at = t_mission + slot_len * (b - first); // checked above
                 loop {
                     drain(&mut heard)?;
                     let now = Instant::now();
@@ -370,7 +515,7 @@ pub fn serve<S: Transport>(
                 let deadline = Instant::now() + cfg.boundary_timeout;
                 loop {
                     drain(&mut heard)?;
-                    if heard.done.contains(&b) {
+                    if heard.done.contains_key(&b) {
                         // The adjuster sends a boundary's decisions and
                         // paths before its done, but this pass read their
                         // topics before the done's: read them once more.
@@ -401,21 +546,22 @@ pub fn serve<S: Transport>(
                     hb.plan_revision = r.revision;
                     tracing::info!(slot = b, revision = r.revision, "re-plan adopted");
                 }
-                Err(e) => tracing::error!(slot = b, "re-plan not adopted: {e}"),
+                Err(StepError::Refused(e)) => tracing::error!(slot = b, "re-plan not adopted: {e}"),
+                Err(StepError::Journal(e)) => return Err(journal_error(e)),
             }
         }
-        apply(sc, &mut mission, &mut heard, &mut applied);
+        apply(sc, order, &mut mission, &mut heard)?;
         if let Clock::Realtime { .. } = cfg.clock {
             publish(
                 &mut state_out,
-                mission.state(),
+                mission.mission().state(),
                 b + 1,
                 phase::RUNNING,
-                applied.updates,
+                mission.updates(),
                 plan_revision,
             )?;
         }
-        mission.advance();
+        mission.advance().map_err(journal_error)?;
         hb.tick()?;
     }
     let mission_s = t_mission.elapsed().as_secs_f64();
@@ -447,14 +593,14 @@ pub fn serve<S: Transport>(
         }
     }
     // Decided after the last boundary: part of what happened, flown by none.
-    apply(sc, &mut mission, &mut heard, &mut applied);
+    apply(sc, order, &mut mission, &mut heard)?;
     let truth = scoring_scenario(sc, heard.alerts.values().map(msg_to_alert));
-    let record = mission.finish(
+    let record = mission.mission().finish(
         &truth,
         Timings {
             offline_plan_s,
             mission_s,
-            decisions: applied.timings,
+            decisions: mission.timings().to_vec(),
             replans_s: Vec::new(),
         },
     );
@@ -467,10 +613,10 @@ pub fn serve<S: Transport>(
     }
     publish(
         &mut state_out,
-        mission.state(),
+        mission.mission().state(),
         p.slots,
         phase::DONE,
-        applied.updates,
+        mission.updates(),
         plan_revision,
     )?;
     tracing::info!(
@@ -528,15 +674,40 @@ fn scoring_scenario(sc: &Scenario, heard: impl Iterator<Item = fortune_model::Al
 /// order they were taken, each with its paths; decisions for a later
 /// boundary wait. A decision that is late (its boundary was flown) or that
 /// the mission refuses is logged with its reason and recorded as not flown:
-/// a bad message from a peer never stops the fleet.
-fn apply(sc: &Scenario, mission: &mut Mission<'_>, heard: &mut Heard, applied: &mut Applied) {
-    let b = mission.slot();
-    let over = mission.is_over();
-    for d in std::mem::take(&mut heard.decisions) {
-        if d.slot > b && !over {
-            heard.decisions.push(d);
-            continue;
-        }
+/// a bad message from a peer never stops the fleet. With `order` (lock-step)
+/// the boundary's own decisions are applied in that method's order, the
+/// order the adjuster took them in, even when they were heard in another
+/// (answers to alerts re-sent after a restart). Errs only when the journal
+/// cannot be written.
+fn apply(
+    sc: &Scenario,
+    order: Option<OnlineMethod>,
+    mission: &mut JournaledMission<'_>,
+    heard: &mut Heard,
+) -> Result<()> {
+    let b = mission.mission().slot();
+    let over = mission.mission().is_over();
+    let (mut now, later): (Vec<DecisionMsg>, Vec<DecisionMsg>) =
+        std::mem::take(&mut heard.decisions)
+            .into_iter()
+            .partition(|d| d.slot <= b || over);
+    heard.decisions = later;
+    if let Some(online) = order {
+        let mut alerts: Vec<fortune_model::Alert> = (now.iter())
+            .filter(|d| d.slot == b)
+            .filter_map(|d| heard.alerts.get(&d.alert).map(msg_to_alert))
+            .collect();
+        online.decision_order(&mut alerts);
+        let rank: HashMap<u32, usize> = (alerts.iter().enumerate())
+            .map(|(k, a)| (a.id.0, k))
+            .collect();
+        // Stable: late decisions first, as heard; unknown alerts last.
+        now.sort_by_key(|d| match d.slot == b {
+            false => (0, 0),
+            true => (1, rank.get(&d.alert).copied().unwrap_or(usize::MAX)),
+        });
+    }
+    for d in now {
         let Some(alert) = heard.alerts.get(&d.alert).map(msg_to_alert) else {
             tracing::error!(
                 alert = d.alert,
@@ -551,36 +722,51 @@ fn apply(sc: &Scenario, mission: &mut Mission<'_>, heard: &mut Heard, applied: &
                 continue;
             }
         };
-        applied.timings.push(DecisionTiming {
+        let timing = DecisionTiming {
             alert: d.alert,
             accepted: d.accepted(),
             compute_us: d.compute_ns as f64 / 1e3,
-        });
+        };
         let updates = if d.accepted() {
             match path_updates(sc, heard, d.alert) {
                 Ok(u) => u,
                 Err(e) => {
                     tracing::error!(alert = d.alert, "path update refused: {e}");
-                    mission.record_late(&alert, record);
+                    late(mission, &alert, record, timing)?;
                     continue;
                 }
             }
         } else {
             Vec::new()
         };
-        let n = updates.len() as u32;
         let decided = Decided {
             record,
             updates,
             repeat: false,
         };
-        match mission.apply(&alert, &decided) {
-            Ok(()) => applied.updates += n,
-            Err(e) => {
+        match mission.apply(&alert, &decided, timing.clone()) {
+            Ok(()) => {}
+            Err(StepError::Refused(e)) => {
                 tracing::error!(alert = d.alert, now = b, "decision not flown: {e}");
-                mission.record_late(&alert, decided.record);
+                late(mission, &alert, decided.record, timing)?;
             }
+            Err(StepError::Journal(e)) => return Err(journal_error(e)),
         }
+    }
+    Ok(())
+}
+
+fn late(
+    mission: &mut JournaledMission<'_>,
+    alert: &fortune_model::Alert,
+    record: fortune_adjust::DecisionRecord,
+    timing: DecisionTiming,
+) -> Result<()> {
+    match mission.record_late(alert, record, timing) {
+        Ok(()) => Ok(()),
+        // record_late refuses nothing; only the journal can fail.
+        Err(StepError::Refused(e)) => Err(anyhow::Error::new(e)),
+        Err(StepError::Journal(e)) => Err(journal_error(e)),
     }
 }
 

@@ -91,11 +91,13 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
         let node = d.node::<local::Service>("fleet").unwrap();
         let cfg = FleetConfig {
             clock: Clock::Lockstep,
-            online: online.to_string(),
+            online,
             record: None,
             boundary_timeout: Duration::from_secs(2),
             linger: Duration::ZERO,
             min_slot: Duration::ZERO,
+            journal: None,
+            resume: false,
         };
         crate::fleet::serve(&node, &loaded(), &cfg).unwrap()
     });

@@ -7,14 +7,17 @@
 //! offline plan (Module B), then for every slot the alerts that appear are
 //! decided by the online adjuster (Module C) before the slot runs, in the
 //! method's order; the realised trajectories are scored against ground
-//! truth (true Type-II windows and Type-III arrivals).
+//! truth (true Type-II windows and Type-III arrivals). The fleet service
+//! journals its mission ([`journal`]) and a restarted fleet resumes from it.
 
 mod executor;
+pub mod journal;
 pub mod machine;
 pub mod mission;
 
 pub use executor::{Fleet, UpdateError};
 pub use fortune_model::state::{Activity, FleetState, UavState};
+pub use journal::{JournalError, JournaledMission, StepError};
 pub use machine::{
     Decided, LoggedDecision, Mission, MissionSnapshot, PathUpdate, PlanRevision, ReplanSummary,
     Replanned,

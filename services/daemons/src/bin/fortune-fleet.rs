@@ -36,11 +36,13 @@ fn main() -> ExitCode {
         }
         let cfg = FleetConfig {
             clock,
-            online: a.online.to_string(),
+            online: a.online,
             record: a.record.clone(),
             boundary_timeout: Duration::from_millis(a.boundary_timeout_ms),
             linger,
             min_slot: Duration::from_millis(a.min_slot_ms),
+            journal: a.journal.clone(),
+            resume: a.resume,
         };
         let node = dep.node::<ipc::Service>("fleet")?;
         match fortune_services::fleet::serve(&node, &loaded, &cfg)? {
