@@ -612,3 +612,385 @@ impl<'a> JournaledMission<'a> {
         Ok(st)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::{MissionRecord, Timings};
+    use fortune_adjust::{AdjusterConfig, OnlineMethod};
+    use fortune_model::presets::{Preset, generate};
+    use fortune_plan::opt::Stopping;
+    use fortune_plan::{Method, Problem};
+
+    const HASH: u64 = 0xfeed_beef;
+
+    /// A finished mission's inputs, slot by slot: what the fleet service
+    /// hears (the re-plan adopted at a boundary, then its decisions).
+    struct Flown {
+        sc: Scenario,
+        revision: PlanRevision,
+        labels: RecordLabels,
+        replans: Vec<Replanned>,
+        decided: Vec<(Alert, Decided)>,
+        record: MissionRecord,
+    }
+
+    /// Boundary where the test mission adopts a re-plan.
+    const REPLAN_AT: u32 = 60;
+
+    fn fly(seed: u64) -> Flown {
+        let sc = generate(Preset::S1, seed, None).unwrap();
+        let pb = Problem::for_replanning(&sc, sc.offline_tasks()).unwrap();
+        let off = fortune_plan::run(&pb, Method::Disg, seed, &Default::default(), &mut |_| {});
+        let revision = PlanRevision::from_outcome(&pb, &off, 1);
+        let labels = RecordLabels {
+            offline: "disg".into(),
+            online: "greedy".into(),
+            seed,
+        };
+        let mut dec = Mission::with_decider(
+            &sc,
+            &pb,
+            revision.clone(),
+            labels.clone(),
+            OnlineMethod::Greedy,
+            AdjusterConfig::default(),
+            seed,
+        );
+        let stop = Stopping::with_limits(Some(300), None).unwrap();
+        let (mut replans, mut decided) = (Vec::new(), Vec::new());
+        while !dec.is_over() {
+            if dec.slot() == REPLAN_AT {
+                let (r, _) = dec
+                    .replan(&pb, sc.offline_tasks(), None, Method::Disg, 7, &stop)
+                    .unwrap();
+                dec.adopt(&r).unwrap();
+                replans.push(r);
+            }
+            for a in dec.due_in_order(&sc.alerts) {
+                let d = dec.decide(&a).unwrap();
+                decided.push((a, d));
+            }
+            dec.advance();
+        }
+        let record = dec.finish(&sc, Timings::default());
+        drop(dec);
+        Flown {
+            sc,
+            revision,
+            labels,
+            replans,
+            decided,
+            record,
+        }
+    }
+
+    fn timing(d: &Decided) -> DecisionTiming {
+        DecisionTiming {
+            alert: d.record.alert.0,
+            accepted: d.record.accepted(),
+            compute_us: 1.0,
+        }
+    }
+
+    /// Feed the fleet's inputs to `m` from its boundary until boundary
+    /// `until` (exclusive) or the end; `partial` more decisions of the
+    /// boundary it stops at are applied without advancing (a crash in the
+    /// middle of a boundary).
+    fn feed(f: &Flown, m: &mut JournaledMission<'_>, until: u32, partial: usize) {
+        while !m.mission().is_over() {
+            let b = m.mission().slot();
+            let mut here = f.decided.iter().filter(|(_, d)| d.record.slot == b);
+            if b >= until {
+                for (a, d) in here.take(partial) {
+                    m.apply(a, d, timing(d)).unwrap();
+                }
+                return;
+            }
+            for r in f.replans.iter().filter(|r| r.slot == b) {
+                m.adopt(r).unwrap();
+            }
+            for (a, d) in &mut here {
+                m.apply(a, d, timing(d)).unwrap();
+            }
+            m.advance().unwrap();
+        }
+    }
+
+    struct TmpFile(PathBuf);
+
+    impl TmpFile {
+        fn new(tag: &str) -> Self {
+            let p = std::env::temp_dir().join(format!(
+                "fortune-fleet-journal-{tag}-{}.jsonl",
+                std::process::id()
+            ));
+            let _ = std::fs::remove_file(&p);
+            TmpFile(p)
+        }
+    }
+
+    impl Drop for TmpFile {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+
+    fn start<'a>(f: &'a Flown, path: &Path) -> JournaledMission<'a> {
+        let w = JournalWriter::create(path, &JournalHeader::new(HASH, "greedy")).unwrap();
+        let take_off = TakeOff {
+            labels: f.labels.clone(),
+            replan_every: 0,
+            offline_plan_s: 0.25,
+        };
+        JournaledMission::start(&f.sc, f.revision.clone(), take_off, Some(w)).unwrap()
+    }
+
+    fn resume<'a>(f: &'a Flown, path: &Path) -> (JournaledMission<'a>, Contents) {
+        JournaledMission::resume(&f.sc, path, HASH, "greedy")
+            .unwrap()
+            .expect("a mission to resume")
+    }
+
+    fn finish(m: &JournaledMission<'_>, f: &Flown) -> MissionRecord {
+        m.mission().finish(&f.sc, Timings::default())
+    }
+
+    /// Killed at boundary 90 (after the re-plan), resumed, killed again and
+    /// resumed at 150: the journal rebuilds exactly the mission it
+    /// recorded each time, and the end is the uninterrupted mission's.
+    #[test]
+    fn a_resumed_journal_is_the_mission_it_recorded() {
+        let f = fly(2);
+        assert!(
+            f.record.metrics.accepted > 0,
+            "the test needs accepted alerts"
+        );
+        assert_eq!(f.replans.len(), 1);
+        let tmp = TmpFile::new("replay");
+        let mut live = start(&f, &tmp.0);
+        feed(&f, &mut live, 90, 0);
+        let before = (live.mission().snapshot(), live.timings().to_vec());
+        let alerts = live.alerts().to_vec();
+        drop(live);
+
+        let (mut m, c) = resume(&f, &tmp.0);
+        assert_eq!((c.dropped, c.torn), (0, false));
+        assert_eq!(m.mission().slot(), 90);
+        assert_eq!((m.mission().snapshot(), m.timings().to_vec()), before);
+        assert_eq!(m.alerts(), &alerts[..]);
+        assert_eq!(m.mission().revision(), 2, "the re-plan was not replayed");
+        assert_eq!(
+            m.take_off(),
+            &TakeOff {
+                labels: f.labels.clone(),
+                replan_every: 0,
+                offline_plan_s: 0.25,
+            }
+        );
+        feed(&f, &mut m, 150, 0);
+        drop(m);
+        let (mut m, _) = resume(&f, &tmp.0);
+        assert_eq!(m.mission().slot(), 150);
+        feed(&f, &mut m, u32::MAX, 0);
+        assert!(m.mission().is_over());
+        assert_eq!(finish(&m, &f), f.record);
+        // The journal of the whole mission replays to its end.
+        let (m, _) = resume(&f, &tmp.0);
+        assert_eq!(finish(&m, &f), f.record);
+    }
+
+    /// What was journalled after the last synced boundary is dropped and
+    /// cut from the file; the mission goes on from that boundary.
+    #[test]
+    fn entries_after_the_last_boundary_are_dropped_and_cut() {
+        let f = fly(2);
+        let b = (f.decided.iter())
+            .map(|(_, d)| d.record.slot)
+            .find(|&s| s > 20 && f.decided.iter().filter(|(_, d)| d.record.slot == s).count() >= 2)
+            .expect("a boundary with two decisions");
+        let tmp = TmpFile::new("cut");
+        let mut live = start(&f, &tmp.0);
+        feed(&f, &mut live, b, 0);
+        let at_boundary = live.mission().snapshot();
+        let synced = std::fs::metadata(&tmp.0).unwrap().len();
+        feed(&f, &mut live, b, 2);
+        assert_eq!(
+            live.mission().decisions().len(),
+            at_boundary.decisions.len() + 2
+        );
+        drop(live);
+        assert!(std::fs::metadata(&tmp.0).unwrap().len() > synced);
+
+        let (mut m, c) = resume(&f, &tmp.0);
+        assert_eq!(c.dropped, 2);
+        assert_eq!(c.keep, synced);
+        assert_eq!(std::fs::metadata(&tmp.0).unwrap().len(), synced, "not cut");
+        assert_eq!(m.mission().snapshot(), at_boundary);
+        // The boundary's decisions, heard again, are applied once.
+        feed(&f, &mut m, u32::MAX, 0);
+        drop(m);
+        let (m, c) = resume(&f, &tmp.0);
+        assert_eq!(c.dropped, 0);
+        assert_eq!(finish(&m, &f), f.record);
+    }
+
+    /// A crash in the middle of a write leaves a torn last line: dropped,
+    /// not a panic and not an error. A torn header leaves nothing to
+    /// resume.
+    #[test]
+    fn a_torn_last_line_is_dropped() {
+        let f = fly(2);
+        let tmp = TmpFile::new("torn");
+        let mut live = start(&f, &tmp.0);
+        feed(&f, &mut live, 40, 0);
+        let at_boundary = live.mission().snapshot();
+        drop(live);
+        let whole = std::fs::read(&tmp.0).unwrap();
+        // Half of the next advance, as a killed write would leave it.
+        let next = serde_json::to_string(&Entry::Advance { slot: 41 }).unwrap();
+        let mut torn = whole.clone();
+        torn.extend_from_slice(&next.as_bytes()[..next.len() / 2]);
+        std::fs::write(&tmp.0, &torn).unwrap();
+        let (m, c) = resume(&f, &tmp.0);
+        assert!(c.torn);
+        assert_eq!(m.mission().snapshot(), at_boundary);
+        assert_eq!(
+            std::fs::read(&tmp.0).unwrap(),
+            whole,
+            "the torn tail is not cut"
+        );
+        drop(m);
+        // Even a torn line that happens to parse is not trusted.
+        let mut torn = whole.clone();
+        torn.extend_from_slice(next.as_bytes());
+        std::fs::write(&tmp.0, &torn).unwrap();
+        let (m, c) = resume(&f, &tmp.0);
+        assert!(c.torn);
+        assert_eq!(m.mission().slot(), 40);
+        drop(m);
+
+        let header = serde_json::to_string(&JournalHeader::new(HASH, "greedy")).unwrap();
+        std::fs::write(&tmp.0, &header.as_bytes()[..10]).unwrap();
+        assert!(read(&tmp.0).unwrap().is_none());
+        assert!(
+            JournaledMission::resume(&f.sc, &tmp.0, HASH, "greedy")
+                .unwrap()
+                .is_none()
+        );
+        std::fs::write(&tmp.0, b"").unwrap();
+        assert!(read(&tmp.0).unwrap().is_none());
+        let _ = std::fs::remove_file(&tmp.0);
+        assert!(read(&tmp.0).unwrap().is_none());
+    }
+
+    /// A bad line that is not the last, a journal of another mission or
+    /// version, or entries the mission refuses: errors that say where,
+    /// never a guess.
+    #[test]
+    fn a_journal_that_does_not_fit_is_refused_with_its_line() {
+        let f = fly(2);
+        let tmp = TmpFile::new("bad");
+        let mut live = start(&f, &tmp.0);
+        feed(&f, &mut live, 30, 0);
+        drop(live);
+        let good = std::fs::read_to_string(&tmp.0).unwrap();
+        let lines: Vec<&str> = good.lines().collect();
+        let with = |k: usize, line: &str| {
+            let mut v = lines.clone();
+            v[k] = line;
+            let mut s = v.join("\n");
+            s.push('\n');
+            std::fs::write(&tmp.0, s).unwrap();
+        };
+        with(3, "{\"advance\":");
+        match read(&tmp.0) {
+            Err(JournalError::Corrupt { line: 4, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        with(
+            0,
+            "{\"schema\":\"fortune-mission\",\"version\":1,\"scenario_hash\":1,\"online\":\"x\"}",
+        );
+        assert!(matches!(
+            read(&tmp.0),
+            Err(JournalError::NotAJournal { .. })
+        ));
+        let v9 = serde_json::to_string(&JournalHeader {
+            version: 9,
+            ..JournalHeader::new(HASH, "greedy")
+        })
+        .unwrap();
+        with(0, &v9);
+        assert!(matches!(
+            read(&tmp.0),
+            Err(JournalError::Version { found: 9, .. })
+        ));
+        std::fs::write(&tmp.0, &good).unwrap();
+        let other = JournaledMission::resume(&f.sc, &tmp.0, HASH + 1, "greedy");
+        assert!(matches!(other, Err(JournalError::Mismatch { .. })));
+        let other = JournaledMission::resume(&f.sc, &tmp.0, HASH, "dist");
+        assert!(matches!(other, Err(JournalError::Mismatch { .. })));
+        // An advance that skips a boundary.
+        let skip = serde_json::to_string(&Entry::Advance { slot: 99 }).unwrap();
+        with(lines.len() - 1, &skip);
+        match JournaledMission::resume(&f.sc, &tmp.0, HASH, "greedy") {
+            Err(JournalError::Order { line, .. }) => assert_eq!(line, lines.len()),
+            other => panic!("{:?}", other.map(|_| ())),
+        }
+        // A decision the mission refuses on replay (a second time).
+        let apply = lines
+            .iter()
+            .position(|l| l.starts_with("{\"apply\""))
+            .expect("an applied decision by slot 30");
+        let mut v = lines.clone();
+        v.insert(apply + 1, lines[apply]);
+        std::fs::write(&tmp.0, v.join("\n") + "\n").unwrap();
+        match JournaledMission::resume(&f.sc, &tmp.0, HASH, "greedy") {
+            Err(JournalError::Replay { line, source, .. }) => {
+                assert_eq!(line, apply + 2);
+                assert!(matches!(source, MissionError::Duplicate { .. }));
+            }
+            other => panic!("{:?}", other.map(|_| ())),
+        }
+    }
+
+    /// A malformed alert's NaN and infinities come back bit for bit.
+    #[test]
+    fn alerts_round_trip_bit_for_bit() {
+        let a = Alert {
+            id: AlertId(7),
+            x: f64::NAN,
+            y: f64::INFINITY,
+            h: -0.0,
+            start: 3,
+            end: 2,
+            data_mbit: f64::NEG_INFINITY,
+            reward: 1e-300,
+        };
+        let e = Entry::Late {
+            alert: (&a).into(),
+            record: DecisionRecord::new(
+                a.id,
+                4,
+                fortune_adjust::Decision::Rejected {
+                    code: fortune_model::decision::RejectReason::SchemaMismatch,
+                    delta_j: None,
+                },
+            ),
+            timing: DecisionTiming {
+                alert: 7,
+                accepted: false,
+                compute_us: 0.5,
+            },
+        };
+        let back: Entry = serde_json::from_str(&serde_json::to_string(&e).unwrap()).unwrap();
+        assert_eq!(back, e);
+        let Entry::Late { alert, .. } = back else {
+            unreachable!()
+        };
+        let b = Alert::from(&alert);
+        assert!(b.x.is_nan() && b.y == f64::INFINITY && b.h.to_bits() == (-0.0f64).to_bits());
+        assert_eq!(AlertBits::from(&b), AlertBits::from(&a));
+    }
+}
