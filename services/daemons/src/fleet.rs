@@ -244,14 +244,15 @@ pub fn serve<S: Transport>(
 
     // A restarted fleet resumes from its journal; a fresh one waits for the
     // plan.
-    let resumed = match &cfg.journal {
+    let resumed_mission = match &cfg.journal {
         Some(path) if cfg.resume => {
             JournaledMission::resume(sc, path, loaded.hash, cfg.online.name())
                 .map_err(journal_error)?
         }
         _ => None,
     };
-    let mut mission = match resumed {
+    let resumed = resumed_mission.is_some();
+    let mut mission = match resumed_mission {
         Some((m, contents)) => {
             tracing::info!(
                 slot = m.mission().slot(),
@@ -436,6 +437,7 @@ pub fn serve<S: Transport>(
                 )?;
                 let mut since = Instant::now();
                 let mut done_at: Option<Instant> = None;
+                let mut waited = 0u32;
                 loop {
                     drain(&mut heard)?;
                     // The adjuster decides a re-plan boundary on the
@@ -476,6 +478,17 @@ pub fn serve<S: Transport>(
                                     plan_revision,
                                 )?;
                                 since = Instant::now();
+                                waited += 1;
+                                if b == first && resumed && waited % 10 == 0 {
+                                    // Its answers died with the fleet
+                                    // before it: only re-sent alerts get
+                                    // them again.
+                                    tracing::warn!(
+                                        slot = b,
+                                        waited_s = waited,
+                                        "resumed at a boundary with no answer yet; the injector must re-send its alerts (fortune up restarts it)"
+                                    );
+                                }
                             }
                         }
                     }
