@@ -579,6 +579,14 @@ fn supervise(
                 p.child = None;
                 continue;
             }
+            if p.role == role::FLEET && closed {
+                return Err(anyhow::anyhow!(
+                    "fortune-fleet died ({}): a closed-loop mission cannot be resumed yet \
+                     (a re-plan the fleet had not heard is not published again); \
+                     run with --replan-every 0 for a mission that survives it",
+                    describe(st)
+                ));
+            }
             if p.restarts >= a.max_restarts {
                 return Err(anyhow::anyhow!(
                     "{} died ({}) {} times; giving up",

@@ -296,6 +296,16 @@ pub fn serve<S: Transport>(
         }
     };
     let replan_every = mission.take_off().replan_every;
+    if resumed && replan_every > 0 {
+        // The planner publishes each re-plan once, ahead of its boundary:
+        // one the fleet had not heard when it died would be waited for
+        // forever.
+        return Err(anyhow::anyhow!(
+            "a restarted fleet cannot resume a closed-loop mission yet: a re-plan it had not \
+             heard is not published again (journal {})",
+            cfg.journal.as_deref().unwrap_or(Path::new("?")).display()
+        ));
+    }
     if replan_every > 0 && matches!(cfg.clock, Clock::Realtime { .. }) {
         return Err(crate::common::bad(
             "the plan is re-planned in closed loop, which runs in lock-step only; \
@@ -479,7 +489,7 @@ pub fn serve<S: Transport>(
                                 )?;
                                 since = Instant::now();
                                 waited += 1;
-                                if b == first && resumed && waited % 10 == 0 {
+                                if b == first && resumed && waited.is_multiple_of(10) {
                                     // Its answers died with the fleet
                                     // before it: only re-sent alerts get
                                     // them again.
