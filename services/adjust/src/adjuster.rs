@@ -3,7 +3,7 @@
 use fortune_model::alerts::check_alert;
 use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
 use fortune_model::{Alert, AlertId, Target, UavId, physics};
-use fortune_plan::leg::LegEnd;
+use fortune_plan::leg::{self, LegEnd};
 use fortune_plan::problem::{Leg, Problem, Stop};
 use fortune_plan::route::{LegSource, Place, Route, RouteVisit, TaskRef};
 use nalgebra::Point2;
@@ -11,7 +11,7 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::str::FromStr;
 
@@ -169,14 +169,43 @@ pub struct Adjuster<'a> {
     alert_supply: HashMap<AlertId, (f64, f64, f64)>,
     /// Least propulsion energy per metre over the speed levels, J/m.
     j_per_m_min: f64,
+    /// Least power of any piece of flight, hovering or at a speed level, W:
+    /// every airborne second costs at least this much.
+    p_min_w: f64,
 
     legs: HashMap<(Place, Place), Leg>,
+    /// Legs from an alert to a screened-out UAV's next visit, not laid out.
+    /// The exact check lays out that leg for every UAV it looks at, and a
+    /// later trial whose route drops a visit flies on to the next one if
+    /// its leg is known; so a trial lays out the deferred legs it could look
+    /// up, and sees the same legs as without the screen.
+    deferred: HashSet<(Place, Place)>,
     stops: HashMap<Place, Stop>,
+    /// The place of each (alert, collection altitude bits).
+    alert_places: HashMap<(u32, u64), Place>,
     rng: ChaCha8Rng,
     decided: HashMap<AlertId, DecisionRecord>,
     /// Legs to alerts by A* alone (the reference the stops' trees are
     /// tested against).
     a_star_legs: bool,
+    /// Discard UAVs by [`Adjuster::cannot_take`] before their legs are
+    /// laid out (off only to test that it changes nothing).
+    prune: bool,
+    /// Test hook: check every discarded UAV exactly and count those the
+    /// exact trial would have kept (must stay 0).
+    audit: Option<PruneAudit>,
+}
+
+/// What the screen discarded, checked exactly ([`Adjuster::with_prune_audit`]).
+#[doc(hidden)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PruneAudit {
+    /// UAVs discarded before their legs were laid out.
+    pub pruned: usize,
+    /// UAVs that went through the exact check.
+    pub checked: usize,
+    /// Discarded UAVs whose exact one-slot trial is feasible (unsound).
+    pub wrongly_pruned: usize,
 }
 
 impl<'a> Adjuster<'a> {
@@ -202,11 +231,21 @@ impl<'a> Adjuster<'a> {
                 .iter()
                 .map(|&v| physics::power_w(pb.params(), v) / v)
                 .fold(f64::INFINITY, f64::min),
+            p_min_w: pb
+                .params()
+                .speeds
+                .iter()
+                .map(|&v| physics::power_w(pb.params(), v))
+                .fold(physics::hover_power_w(pb.params()), f64::min),
             legs: HashMap::new(),
+            deferred: HashSet::new(),
             stops: HashMap::new(),
+            alert_places: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
             decided: HashMap::new(),
             a_star_legs: false,
+            prune: true,
+            audit: None,
         };
         a.refresh_supply();
         a
@@ -218,6 +257,28 @@ impl<'a> Adjuster<'a> {
     pub fn with_a_star_legs(mut self) -> Self {
         self.a_star_legs = true;
         self
+    }
+
+    /// Lay out every prescreened UAV's legs, as before the screen by
+    /// bounds: the reference the screen is tested against.
+    #[doc(hidden)]
+    pub fn without_pruning(mut self) -> Self {
+        self.prune = false;
+        self
+    }
+
+    /// Check every UAV the screen discards exactly (legs, one-slot trial)
+    /// and count the ones it should not have discarded; see
+    /// [`Adjuster::prune_audit`].
+    #[doc(hidden)]
+    pub fn with_prune_audit(mut self) -> Self {
+        self.audit = Some(PruneAudit::default());
+        self
+    }
+
+    #[doc(hidden)]
+    pub fn prune_audit(&self) -> Option<&PruneAudit> {
+        self.audit.as_ref()
     }
 
     pub fn method(&self) -> OnlineMethod {
@@ -415,6 +476,7 @@ impl<'a> Adjuster<'a> {
             pre.push(Pre {
                 est,
                 dist,
+                used,
                 uav: m,
                 k,
                 prev,
@@ -479,6 +541,9 @@ impl<'a> Adjuster<'a> {
             if cands.len() >= self.config.candidates.max(1) {
                 break;
             }
+            if self.screened_out(a, now, pr) {
+                continue;
+            }
             if let Some(c) = self.exact(a, now, pr) {
                 cands.push(c);
                 let i = cands.len() - 1;
@@ -497,21 +562,17 @@ impl<'a> Adjuster<'a> {
     /// computed once (UAVs often start from the same depot or PoI).
     fn alert_place(&mut self, a: &Alert, m: usize) -> Place {
         let h = self.pb.collection_altitude_for(m, a.h);
-        let existing = self
-            .stops
-            .iter()
-            .filter(|(pl, s)| {
-                matches!(pl, Place::Alert { alert, .. } if *alert == a.id.0) && s.h == h
-            })
-            .map(|(pl, _)| *pl)
-            .min();
-        if let Some(pl) = existing {
-            return pl;
+        // One place per alert and altitude: the first UAV names it.
+        let place = *self
+            .alert_places
+            .entry((a.id.0, h.to_bits()))
+            .or_insert(Place::Alert {
+                alert: a.id.0,
+                uav: m as u32,
+            });
+        if self.stops.contains_key(&place) {
+            return place;
         }
-        let place = Place::Alert {
-            alert: a.id.0,
-            uav: m as u32,
-        };
         self.stops.insert(
             place,
             Stop {
@@ -549,6 +610,7 @@ impl<'a> Adjuster<'a> {
         if let Some(t) = &cands[ci].trials[n as usize - 1] {
             return t.clone();
         }
+        self.lay_out_deferred(cands[ci].uav, cands[ci].k, cands[ci].place);
         let c = &cands[ci];
         let pb = self.pb;
         let view = self.view();
@@ -601,6 +663,136 @@ impl<'a> Adjuster<'a> {
         })();
         cands[ci].trials[n as usize - 1] = Some(result.clone());
         result
+    }
+
+    /// Lay out the deferred legs a trial of inserting `place` before visit
+    /// `k` of `uav`'s route could look up: from the alert or a later visit
+    /// to a visit after it (re-timing flies on past a dropped visit).
+    fn lay_out_deferred(&mut self, uav: usize, k: usize, place: Place) {
+        if self.deferred.is_empty() {
+            return;
+        }
+        let tail: Vec<Place> = self.routes[uav].visits[k..]
+            .iter()
+            .map(|v| v.place)
+            .collect();
+        for (i, &to) in tail.iter().enumerate() {
+            for from in std::iter::once(place).chain(tail[..i].iter().copied()) {
+                if self.deferred.remove(&(from, to)) {
+                    self.ensure_leg(from, to, LegEnd::Hover);
+                }
+            }
+        }
+    }
+
+    /// Screen by sound bounds, before any leg of UAV `pr` is laid out: true
+    /// if it certainly cannot reach the alert in time or cannot take even
+    /// one collecting slot within its battery (what [`Adjuster::exact`] and
+    /// the one-slot trial would find). Nothing here decides between UAVs
+    /// that pass, so the decisions are those without the screen.
+    fn screened_out(&mut self, a: &Alert, now: u32, pr: &Pre) -> bool {
+        if !self.prune {
+            return false;
+        }
+        // The alert's place is made in the order the exact check makes it
+        // (places are shared by UAVs at one altitude, named by the first).
+        let place = self.alert_place(a, pr.uav);
+        if !self.cannot_take(a, now, pr, place) {
+            return false;
+        }
+        if let Some(next) = self.routes[pr.uav].visits.get(pr.k).map(|v| v.place) {
+            self.deferred.insert((place, next));
+        }
+        if self.audit.is_some() {
+            let wrong = match self.exact(a, now, pr) {
+                Some(c) => {
+                    let mut one = vec![c];
+                    self.trial(a, 0, &mut one, 1).is_some()
+                }
+                None => false,
+            };
+            let audit = self.audit.as_mut().expect("audit on");
+            audit.checked += 1;
+            audit.wrongly_pruned += usize::from(wrong);
+        }
+        if let Some(audit) = self.audit.as_mut() {
+            audit.pruned += 1;
+        }
+        true
+    }
+
+    /// The bounds of [`Adjuster::screened_out`]. Time: the leg to the alert
+    /// takes at least [`leg::min_slots`] of the straight line. Energy: from
+    /// when it is free (or takes off) until it leaves for home the UAV is
+    /// airborne, and every airborne second costs at least `p_min_w` (a leg
+    /// that ends hovering fills its last slot); it climbs to the alert's
+    /// altitude; and if its next visit is certainly kept (even leaving the
+    /// alert at its window's end, the fastest leg there arrives in that
+    /// visit's window: [`Problem::adhoc_fastest_slots_bound`]), it stays up
+    /// until that visit's slots are collected, then flies home from some
+    /// visit of its route.
+    fn cannot_take(&mut self, a: &Alert, now: u32, pr: &Pre, place: Place) -> bool {
+        // Round-off allowance: the bounds are sums in another order.
+        const SLACK: f64 = 1.0 - 1e-9;
+        let pb = self.pb;
+        let p = pb.params();
+        let m = pr.uav;
+        let (here, from) = {
+            let v = self.view();
+            (v.stop(place), v.stop(pr.prev))
+        };
+        let Some(s1) = leg::min_slots(p, pr.dist * SLACK) else {
+            return true; // no leg to the alert
+        };
+        let (depart_lb, airborne_from) = match pr.free {
+            Some(f) => (f.max(now), f),
+            None => {
+                let d = now.max(p.t0);
+                (d, d.max(a.start.saturating_sub(s1)))
+            }
+        };
+        let arrive_lb = depart_lb + s1;
+        if arrive_lb > a.end {
+            return true;
+        }
+        let c0_lb = arrive_lb.max(a.start);
+        let battery = pb.scenario.uavs[m].battery_j;
+        let exceeds = |until: u32, home_j: f64| {
+            let airborne_s = until.saturating_sub(airborne_from) as f64 * p.dt_s;
+            let lb = pr.used
+                + self.p_min_w * airborne_s
+                + physics::climb_energy_j(p, here.h - from.h)
+                + home_j;
+            lb * SLACK > battery + 1e-6
+        };
+        // Whatever happens to its later visits.
+        if exceeds(c0_lb + 1, 0.0) {
+            return true;
+        }
+        let r = &self.routes[m];
+        let Some(v0) = r.visits.get(pr.k) else {
+            return false;
+        };
+        let view = self.view();
+        let next = view.stop(v0.place);
+        let s_next = leg::min_slots(p, (next.pos - here.pos).norm() * SLACK).unwrap_or(0);
+        let first = (c0_lb + 1 + s_next).max(v0.window.0);
+        let until = (first + v0.slots().max(1) - 1).min(v0.window.1) + 1;
+        let end = Place::Stop(pb.end_stop[m]);
+        let home_j = r.visits[pr.k..]
+            .iter()
+            .filter_map(|v| {
+                let l = view.leg(v.place, end)?;
+                Some(l.profiles[l.cheapest].as_ref()?.energy_j)
+            })
+            .fold(f64::INFINITY, f64::min);
+        // If it keeps its next visit; whether it certainly does is the
+        // dearer question, asked only when the answer would discard it.
+        if !exceeds(until, home_j) {
+            return false;
+        }
+        pb.adhoc_fastest_slots_bound(&here, &next, LegEnd::Hover)
+            .is_some_and(|k| a.end + 1 + k <= v0.window.1)
     }
 
     /// Collecting slots per member when `members` collect together (counted
@@ -739,34 +931,54 @@ impl<'a> Adjuster<'a> {
         let kmax = self.pb.max_collectors as usize;
         let pres = self.prescreen(a, now);
         let mut members: Vec<usize> = Vec::new();
-        for pr in &pres {
-            if members.len() >= kmax {
-                break;
+        let mut screened: Vec<&Pre> = Vec::new();
+        let found = 'found: {
+            for pr in &pres {
+                if members.len() >= kmax {
+                    break;
+                }
+                if self.screened_out(a, now, pr) {
+                    screened.push(pr);
+                    continue;
+                }
+                let Some(c) = self.exact(a, now, pr) else {
+                    continue;
+                };
+                cands.push(c);
+                let ci = cands.len() - 1;
+                let keeps_plan = self
+                    .trial(a, ci, cands, 1)
+                    .is_some_and(|t| t.lost.is_empty());
+                if !keeps_plan {
+                    continue;
+                }
+                members.push(ci);
+                if let Some(n) = Self::simulate(a, cands, &members) {
+                    let ok = members.iter().zip(&n).all(|(&c, &k)| {
+                        self.trial(a, c, cands, k)
+                            .is_some_and(|t| t.lost.is_empty())
+                    });
+                    if ok {
+                        break 'found self
+                            .group_value(a, cands, &members, &n)
+                            .map(|v| (members.iter().copied().zip(n).collect(), v));
+                    }
+                }
             }
-            let Some(c) = self.exact(a, now, pr) else {
-                continue;
-            };
-            cands.push(c);
-            let ci = cands.len() - 1;
-            let keeps_plan = self
-                .trial(a, ci, cands, 1)
-                .is_some_and(|t| t.lost.is_empty());
-            if !keeps_plan {
-                continue;
-            }
-            members.push(ci);
-            if let Some(n) = Self::simulate(a, cands, &members) {
-                let ok = members.iter().zip(&n).all(|(&c, &k)| {
-                    self.trial(a, c, cands, k)
-                        .is_some_and(|t| t.lost.is_empty())
-                });
-                if ok {
-                    let v = self.group_value(a, cands, &members, &n)?;
-                    return Some((members.iter().copied().zip(n).collect(), v));
+            None
+        };
+        // Without a group, the reason depends on whether any UAV could reach
+        // the alert at all (an empty `cands` is "no feasible UAV"): the
+        // screen skipped the discarded UAVs' legs, so look at them now.
+        if found.is_none() && cands.is_empty() {
+            for pr in screened {
+                if let Some(c) = self.exact(a, now, pr) {
+                    cands.push(c);
+                    break;
                 }
             }
         }
-        None
+        found
     }
 }
 
@@ -775,6 +987,8 @@ impl<'a> Adjuster<'a> {
 struct Pre {
     est: u32,
     dist: f64,
+    /// Energy used when free after visit `k − 1`, J.
+    used: f64,
     uav: usize,
     k: usize,
     prev: Place,

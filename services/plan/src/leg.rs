@@ -173,6 +173,31 @@ pub fn layout_cost(
     Some((k, energy_j, eco))
 }
 
+/// A lower bound on the slots of any leg whose path is at least `length`
+/// metres long, at any speed level and altitude; `None` if no such leg can
+/// be flown at all. These are the two tests [`slot_distances`] skips a slot
+/// count on, at the fastest level: they only get harder to pass with a
+/// longer path or a slower level, so the real count is never below this.
+/// Screening (Module C) uses it to discard a UAV before laying out its legs.
+pub fn min_slots(p: &Params, length: f64) -> Option<u32> {
+    if length <= 1e-9 {
+        return Some(0);
+    }
+    let v = p.v_max();
+    let dt = p.dt_s;
+    let step = p.max_dv_xy * dt * C5_SAFETY;
+    (1..=MAX_LEG_SLOTS).find(|&kk| {
+        kk as f64 * (v * dt) * (1.0 + 1e-9) >= length
+            && ramp_sum(kk) * step * (1.0 + 1e-9) >= length
+    })
+}
+
+/// Slots of the leg `g` at speed `v`, as [`layout_cost`] counts them, without
+/// laying it out; `None` where [`layout_cost`] gives `None`.
+pub fn slots_at(p: &Params, g: &LegGeometry, v: f64, scratch: &mut Scratch) -> Option<u32> {
+    slot_distances(p, g, v, &mut scratch.caps, &mut scratch.dists)
+}
+
 /// The distance flown in each slot of the leg (into `dists`) and the number
 /// of slots; `Some(0)` for a leg with nothing to fly, `None` if it cannot
 /// be flown.

@@ -393,6 +393,16 @@ impl Problem {
         best_leg(self.params(), from, to, end, &mut geo, Search::Trees)
     }
 
+    /// An upper bound on the fewest slots [`Problem::adhoc_leg`]'s leg
+    /// takes (over its speed levels), found from the candidate altitudes'
+    /// paths without pricing them; `None` if the leg may not exist. With
+    /// [`leg::min_slots`] of the straight line below, a screen can tell a
+    /// late arrival from an early one before the leg is laid out.
+    pub fn adhoc_fastest_slots_bound(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<u32> {
+        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        fastest_slots_bound(self.params(), from, to, end, &mut geo)
+    }
+
     /// [`Problem::adhoc_leg`] by A* alone, without the stops' trees: the
     /// reference the trees are tested against.
     #[doc(hidden)]
@@ -499,6 +509,12 @@ impl GeometryCache {
         if !blocked {
             return Some(Path2::straight(a, b));
         }
+        self.detour(a, b, h, search)
+    }
+
+    /// [`GeometryCache::path`] where the straight segment is known to be
+    /// blocked at `h`.
+    fn detour(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
         let band = self.band(h);
         let (obstacles, bounds) = (&self.obstacles, self.bounds);
         let g = self.graphs.entry(band).or_insert_with(|| {
@@ -542,6 +558,88 @@ impl GeometryCache {
     }
 }
 
+/// Strategy 1's candidate cruise altitudes {h_ct, h_limit, h_eco, h_mid}
+/// between two places that are not at the same spot.
+/// `tallest` is the tallest obstacle top the straight segment crosses.
+fn cruise_candidates(p: &Params, from: &Stop, to: &Stop, tallest: Option<f64>) -> Vec<f64> {
+    let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
+    // h_ct is rounded up to whole CT_STEP_M metres: at most a few metres of
+    // extra climb, but few distinct altitude bands, so the visibility graphs
+    // of the bands are built once and shared by every leg (online legs too).
+    let h_ct = ((from.h.max(to.h) / CT_STEP_M).ceil() * CT_STEP_M).min(p.h_max);
+    let mut cands = vec![clamp(h_ct)];
+    if let Some(top) = tallest {
+        let h = top + OVERFLY_MARGIN;
+        if h <= p.h_max {
+            cands.push(clamp(h));
+        }
+    }
+    cands.push(clamp(physics::h_eco(p)));
+    cands.push(clamp(physics::h_mid(p)));
+    cands.dedup();
+    cands
+}
+
+/// An upper bound on the fewest slots of [`best_leg`]'s leg (its fastest
+/// level), without pricing any altitude: the chosen leg flies one of the
+/// candidate altitudes on that altitude's path, and the fastest level never
+/// takes more slots than a slower one, so the most slots over the
+/// candidates' fastest layouts bounds it. `None` if no candidate can be
+/// flown (then there may be no leg at all).
+fn fastest_slots_bound(
+    p: &Params,
+    from: &Stop,
+    to: &Stop,
+    end: LegEnd,
+    geo: &mut GeometryCache,
+) -> Option<u32> {
+    let v = p.v_max();
+    if (to.pos - from.pos).norm() <= 1e-9 {
+        let path = [from.pos, to.pos];
+        let g = LegGeometry {
+            path: &path,
+            length: 0.0,
+            h_from: from.h,
+            h_cruise: to.h,
+            h_to: to.h,
+            end,
+        };
+        return leg::slots_at(p, &g, p.speeds[0], &mut geo.scratch);
+    }
+    // One pass over the obstacles for every candidate: the straight
+    // segment is blocked at `h` by those it crosses that reach above `h`.
+    let crossed: Vec<f64> = geo
+        .obstacles
+        .iter()
+        .filter(|o| segment_hits_rect(from.pos, to.pos, &o.rect, 0.0))
+        .map(|o| o.top)
+        .collect();
+    let mut bound: Option<u32> = None;
+    let tallest = crossed.iter().copied().reduce(f64::max);
+    for h in cruise_candidates(p, from, to, tallest) {
+        let path = if crossed.iter().any(|&top| top > h) {
+            geo.detour(from.pos, to.pos, h, Search::Trees)
+        } else {
+            Some(Path2::straight(from.pos, to.pos))
+        };
+        let Some(path) = path else {
+            continue;
+        };
+        let g = LegGeometry {
+            path: &path.points,
+            length: path.length,
+            h_from: from.h,
+            h_cruise: h,
+            h_to: to.h,
+            end,
+        };
+        if let Some(k) = leg::slots_at(p, &g, v, &mut geo.scratch) {
+            bound = Some(bound.map_or(k, |b| b.max(k)));
+        }
+    }
+    bound
+}
+
 /// Strategy 1: among {h_ct, h_limit, h_eco, h_mid}, the cruise altitude
 /// minimising `γ1·eco + γ2·energy` (over the speed levels) of the leg, with a
 /// real obstacle-free path at that altitude.
@@ -575,21 +673,7 @@ fn best_leg(
             cheapest: 0,
         });
     }
-    let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
-    // h_ct is rounded up to whole CT_STEP_M metres: at most a few metres of
-    // extra climb, but few distinct altitude bands, so the visibility graphs
-    // of the bands are built once and shared by every leg (online legs too).
-    let h_ct = ((from.h.max(to.h) / CT_STEP_M).ceil() * CT_STEP_M).min(p.h_max);
-    let mut cands = vec![clamp(h_ct)];
-    if let Some(top) = geo.tallest_on(from.pos, to.pos) {
-        let h = top + OVERFLY_MARGIN;
-        if h <= p.h_max {
-            cands.push(clamp(h));
-        }
-    }
-    cands.push(clamp(physics::h_eco(p)));
-    cands.push(clamp(physics::h_mid(p)));
-    cands.dedup();
+    let cands = cruise_candidates(p, from, to, geo.tallest_on(from.pos, to.pos));
     let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
         let g = LegGeometry {
             path,
