@@ -53,7 +53,7 @@ fn check(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig::with_cases(96))]
 
     #[test]
     fn the_screen_never_discards_a_uav_the_exact_search_keeps(
@@ -79,4 +79,18 @@ fn the_screen_discards_many_uavs_on_s3() {
     eprintln!("s3 greedy: {pruned} UAVs discarded, {accepted} alerts accepted");
     assert!(pruned >= 60, "{pruned} discarded");
     assert!(accepted >= 3, "{accepted} accepted");
+}
+
+/// A UAV whose next visit would be dropped after the alert: the screen may
+/// not count on that visit (found by the property above when the screen
+/// took every next visit as kept).
+#[test]
+fn a_uav_that_would_drop_its_next_visit_is_not_discarded() {
+    check(
+        Preset::S1,
+        OnlineMethod::Greedy,
+        11_204_376_910_458_157_900,
+        30,
+    )
+    .expect("sound screen");
 }

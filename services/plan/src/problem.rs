@@ -890,6 +890,63 @@ mod tests {
         }
     }
 
+    /// The screen's bounds on a leg's slots hold for the leg it would get:
+    /// no profile takes fewer slots than [`leg::min_slots`] of the straight
+    /// line, the fastest takes no more than
+    /// [`Problem::adhoc_fastest_slots_bound`], and without that bound there
+    /// is no leg.
+    #[test]
+    fn slot_bounds_hold_for_adhoc_legs() {
+        for (preset, seed) in [(Preset::S1, 5), (Preset::S3, 2), (Preset::Stress, 1)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let p = pb.params();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut legs, mut tight) = (0, 0);
+            for _ in 0..300 {
+                let here = Stop {
+                    pos: Point2::new(
+                        rng.random_range(0.0..sc.map.width_m),
+                        rng.random_range(0.0..sc.map.height_m),
+                    ),
+                    h: rng.random_range(p.h_min..p.h_max),
+                    poi: None,
+                };
+                let stop = pb.stops[rng.random_range(0..pb.stops.len())];
+                let end = if stop.poi.is_none() {
+                    LegEnd::Land
+                } else {
+                    LegEnd::Hover
+                };
+                for (from, to, end) in [(&stop, &here, LegEnd::Hover), (&here, &stop, end)] {
+                    let leg = pb.adhoc_leg(from, to, end);
+                    let upper = pb.adhoc_fastest_slots_bound(from, to, end);
+                    let lower = leg::min_slots(p, (to.pos - from.pos).norm());
+                    let Some(leg) = leg else {
+                        continue;
+                    };
+                    let slots: Vec<u32> =
+                        leg.profiles.iter().flatten().map(|pr| pr.slots).collect();
+                    let fewest = *slots.iter().min().expect("a leg has a profile");
+                    let lower = lower.expect("a leg that exists has a lower bound");
+                    assert!(
+                        slots.iter().all(|&k| k >= lower),
+                        "{preset}: {slots:?} < {lower}"
+                    );
+                    let upper = upper.expect("a leg that exists has an upper bound");
+                    assert!(fewest <= upper, "{preset}: fewest {fewest} > bound {upper}");
+                    legs += 1;
+                    tight += usize::from(fewest == upper);
+                }
+            }
+            assert!(legs >= 300, "{preset}: {legs} legs");
+            assert!(
+                tight * 2 >= legs,
+                "{preset}: bound tight on {tight} of {legs} legs"
+            );
+        }
+    }
+
     /// Legs between random points and the stops, through the stops' trees,
     /// equal A*'s legs and those of `best_leg` before this change, field for
     /// field; many of them detour, so the trees are what is tested.
