@@ -174,13 +174,17 @@ pub struct Adjuster<'a> {
     p_min_w: f64,
 
     legs: HashMap<(Place, Place), Leg>,
-    /// Legs from an alert to a screened-out UAV's next visit, not laid out.
-    /// The exact check lays out that leg for every UAV it looks at, and a
-    /// later trial whose route drops a visit flies on to the next one if
-    /// its leg is known; so a trial lays out the deferred legs it could look
-    /// up, and sees the same legs as without the screen.
+    /// Legs the exact check would have laid out and did not: from an alert
+    /// to a screened-out UAV's next visit, and from an alert to a UAV's
+    /// depot. The exact check lays out those legs for every UAV it looks
+    /// at, and a trial whose route drops a visit flies on to the next one
+    /// (or home) if that leg is known; so a trial lays out the deferred legs
+    /// it could look up, and sees the same legs as without the deferral.
     deferred: HashSet<(Place, Place)>,
     stops: HashMap<Place, Stop>,
+    /// [`Problem::adhoc_fastest_slots_bound`] from an alert's place to a
+    /// visit's, as the screen asked it (UAVs share places and next visits).
+    fastest_bounds: HashMap<(Place, Place), Option<u32>>,
     /// The place of each (alert, collection altitude bits).
     alert_places: HashMap<(u32, u64), Place>,
     rng: ChaCha8Rng,
@@ -189,7 +193,8 @@ pub struct Adjuster<'a> {
     /// tested against).
     a_star_legs: bool,
     /// Discard UAVs by [`Adjuster::cannot_take`] before their legs are
-    /// laid out (off only to test that it changes nothing).
+    /// laid out, and defer legs a trial may never look up (off only to test
+    /// that this changes nothing).
     prune: bool,
     /// Test hook: check every discarded UAV exactly and count those the
     /// exact trial would have kept (must stay 0).
@@ -241,6 +246,7 @@ impl<'a> Adjuster<'a> {
             deferred: HashSet::new(),
             stops: HashMap::new(),
             alert_places: HashMap::new(),
+            fastest_bounds: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
             decided: HashMap::new(),
             a_star_legs: false,
@@ -259,8 +265,9 @@ impl<'a> Adjuster<'a> {
         self
     }
 
-    /// Lay out every prescreened UAV's legs, as before the screen by
-    /// bounds: the reference the screen is tested against.
+    /// Lay out every prescreened UAV's legs when it is looked at, as before
+    /// the screen by bounds and the deferred legs: the reference they are
+    /// tested against.
     #[doc(hidden)]
     pub fn without_pruning(mut self) -> Self {
         self.prune = false;
@@ -506,7 +513,13 @@ impl<'a> Adjuster<'a> {
         if let Some(n) = self.routes[m].visits.get(pr.k).map(|v| v.place) {
             self.ensure_leg(place, n, LegEnd::Hover);
         }
-        self.ensure_leg(place, Place::Stop(pb.end_stop[m]), LegEnd::Land);
+        // Needed only if the trial drops every later visit.
+        let home = Place::Stop(pb.end_stop[m]);
+        if self.prune {
+            self.defer(place, home);
+        } else {
+            self.ensure_leg(place, home, LegEnd::Land);
+        }
         let view = self.view();
         let (speed, depart, arrive) =
             Route::leg_timing(&view, pr.prev, place, pr.free, now, (a.start, a.end))?;
@@ -613,10 +626,8 @@ impl<'a> Adjuster<'a> {
         self.lay_out_deferred(cands[ci].uav, cands[ci].k, cands[ci].place);
         let c = &cands[ci];
         let pb = self.pb;
-        let view = self.view();
-        let old = &self.routes[c.uav];
         let old_cost = c.old_cost;
-        let mut r = old.clone();
+        let mut r = self.routes[c.uav].clone();
         let tail = r.visits.split_off(c.k);
         let wanted: Vec<u32> = tail.iter().map(|v| v.slots()).collect();
         r.visits.push(RouteVisit {
@@ -631,7 +642,17 @@ impl<'a> Adjuster<'a> {
             last: c.c0 + n - 1,
         });
         r.visits.extend(tail.iter().copied());
-        let ok = r.retime_tail(&view, c.k + 1, &wanted, 0);
+        let mut ok = r.retime_tail(&self.view(), c.k + 1, &wanted, 0);
+        // The flight home is planned last, from the last visit kept; if its
+        // leg was deferred, lay it out and plan it again (nothing before it
+        // depends on it).
+        let end = Place::Stop(pb.end_stop[c.uav]);
+        let last = r.visits.last().map_or(c.place, |v| v.place);
+        if self.deferred.remove(&(last, end)) {
+            self.ensure_leg(last, end, LegEnd::Land);
+            ok = r.plan_home(&self.view(), 0);
+        }
+        let view = self.view();
         let result = (|| {
             if !ok {
                 return None;
@@ -663,6 +684,14 @@ impl<'a> Adjuster<'a> {
         })();
         cands[ci].trials[n as usize - 1] = Some(result.clone());
         result
+    }
+
+    /// Remember a leg the exact check lays out, to lay it out only when a
+    /// trial could look it up.
+    fn defer(&mut self, from: Place, to: Place) {
+        if !self.legs.contains_key(&(from, to)) {
+            self.deferred.insert((from, to));
+        }
     }
 
     /// Lay out the deferred legs a trial of inserting `place` before visit
@@ -701,8 +730,9 @@ impl<'a> Adjuster<'a> {
             return false;
         }
         if let Some(next) = self.routes[pr.uav].visits.get(pr.k).map(|v| v.place) {
-            self.deferred.insert((place, next));
+            self.defer(place, next);
         }
+        self.defer(place, Place::Stop(self.pb.end_stop[pr.uav]));
         if self.audit.is_some() {
             let wrong = match self.exact(a, now, pr) {
                 Some(c) => {
@@ -791,8 +821,13 @@ impl<'a> Adjuster<'a> {
         if !exceeds(until, home_j) {
             return false;
         }
-        pb.adhoc_fastest_slots_bound(&here, &next, LegEnd::Hover)
-            .is_some_and(|k| a.end + 1 + k <= v0.window.1)
+        let next_place = v0.place;
+        let window_end = v0.window.1;
+        let bound = *self
+            .fastest_bounds
+            .entry((place, next_place))
+            .or_insert_with(|| pb.adhoc_fastest_slots_bound(&here, &next, LegEnd::Hover));
+        bound.is_some_and(|k| a.end + 1 + k <= window_end)
     }
 
     /// Collecting slots per member when `members` collect together (counted
