@@ -106,6 +106,14 @@ pub struct Scratch {
     slots: Vec<(f64, f64)>,
 }
 
+impl Scratch {
+    /// Swap the segments the last [`layout_cost`] left here with `into`
+    /// (keeps a priced layout without copying it).
+    pub fn swap_segments(&mut self, into: &mut Vec<Segment>) {
+        std::mem::swap(&mut self.segments, into);
+    }
+}
+
 /// What a leg costs at speed `v`, without its segments: `(slots,
 /// energy_j, eco)` as [`layout`] gives them, or `None` where [`layout`]
 /// gives `None`; the segments are left in `scratch`. Planners compare many

@@ -452,6 +452,30 @@ enum Search {
     Trees,
 }
 
+/// One candidate's layouts at every speed level, as priced.
+#[derive(Default)]
+struct Priced {
+    costs: Vec<Option<(u32, f64, f64)>>,
+    segments: Vec<Vec<fortune_model::plan::Segment>>,
+}
+
+impl Priced {
+    fn profiles(&self) -> Vec<Option<LegProfile>> {
+        self.costs
+            .iter()
+            .zip(&self.segments)
+            .map(|(c, segs)| {
+                c.map(|(slots, energy_j, eco)| LegProfile {
+                    slots,
+                    energy_j,
+                    eco,
+                    segments: segs.clone(),
+                })
+            })
+            .collect()
+    }
+}
+
 /// Planner-side obstacles and visibility graphs, per altitude band.
 struct GeometryCache {
     obstacles: Vec<Obstacle>,
@@ -460,6 +484,8 @@ struct GeometryCache {
     bounds: Rect,
     graphs: HashMap<usize, VisibilityGraph>,
     scratch: leg::Scratch,
+    /// Buffers of `best_leg`'s pricing, kept between legs.
+    priced: Vec<Priced>,
     /// Horizontal positions (bit patterns) of the problem's stops: the
     /// places that get shortest-path trees.
     fixed: HashSet<(u64, u64)>,
@@ -491,6 +517,7 @@ impl GeometryCache {
             bounds: Rect::new(0.0, 0.0, sc.map.width_m, sc.map.height_m),
             graphs: HashMap::new(),
             scratch: leg::Scratch::default(),
+            priced: Vec::new(),
             fixed: stops.iter().map(|s| pos_key(s.pos)).collect(),
             trees: HashMap::new(),
         }
@@ -674,7 +701,22 @@ fn best_leg(
         });
     }
     let cands = cruise_candidates(p, from, to, geo.tallest_on(from.pos, to.pos));
-    let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
+    // Every layout priced is kept (slots, energy, eco, segments) in
+    // `priced[i]` for candidate `i` on the straight line, `priced[n]` for
+    // the detour being priced, so the chosen leg's profiles are these
+    // layouts, not laid out a second time. `leg::layout` is `layout_cost`
+    // plus its segments, so the profiles are the same bit for bit.
+    let n = cands.len();
+    let n_speeds = p.speeds.len();
+    let mut priced = std::mem::take(&mut geo.priced);
+    priced.resize_with(n + 1, Priced::default);
+    // The least `γ1·eco + γ2·energy` over the speed levels; the first level
+    // of equal ones, as a `min_by` over the profiles would pick it.
+    let price = |path: &[Point2<f64>],
+                 length: f64,
+                 h: f64,
+                 scratch: &mut leg::Scratch,
+                 out: &mut Priced| {
         let g = LegGeometry {
             path,
             length,
@@ -683,24 +725,22 @@ fn best_leg(
             h_to: to.h,
             end,
         };
-        p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect()
-    };
-    // The least `γ1·eco + γ2·energy` over the speed levels, priced without
-    // building the profiles (only the chosen leg keeps them); the first
-    // level of equal ones, as a `min_by` over the profiles would pick it.
-    let best_cost = |path: &[Point2<f64>], length: f64, h: f64, scratch: &mut leg::Scratch| {
-        let g = LegGeometry {
-            path,
-            length,
-            h_from: from.h,
-            h_cruise: h,
-            h_to: to.h,
-            end,
-        };
-        p.speeds
+        out.costs.clear();
+        out.segments.resize_with(n_speeds, Vec::new);
+        for (i, &v) in p.speeds.iter().enumerate() {
+            let c = leg::layout_cost(p, &g, v, scratch);
+            match c {
+                // Nothing to fly: `layout_cost` built no segments.
+                Some((0, _, _)) => out.segments[i].clear(),
+                Some(_) => scratch.swap_segments(&mut out.segments[i]),
+                None => {}
+            }
+            out.costs.push(c);
+        }
+        out.costs
             .iter()
-            .filter_map(|&v| leg::layout_cost(p, &g, v, scratch))
-            .map(|(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
+            .flatten()
+            .map(|&(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
             .min_by(|a, b| a.total_cmp(b))
     };
     // A detour is never shorter than the straight line, so the straight-line
@@ -711,12 +751,12 @@ fn best_leg(
         .iter()
         .enumerate()
         .filter_map(|(i, &h)| {
-            best_cost(&straight, straight_m, h, &mut geo.scratch).map(|j| (j, i, h))
+            price(&straight, straight_m, h, &mut geo.scratch, &mut priced[i]).map(|j| (j, i, h))
         })
         .collect();
     bounded.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut best: Option<(f64, Leg)> = None;
-    for (bound, _, h) in bounded {
+    for (bound, i, h) in bounded {
         if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
             continue;
         }
@@ -724,16 +764,22 @@ fn best_leg(
             continue;
         };
         // On the straight line the bound is the cost itself.
-        let j = if path.points[..] == straight[..] && path.length == straight_m {
-            bound
+        let (j, at) = if path.points[..] == straight[..] && path.length == straight_m {
+            (bound, i)
         } else {
-            match best_cost(&path.points, path.length, h, &mut geo.scratch) {
-                Some(j) => j,
+            match price(
+                &path.points,
+                path.length,
+                h,
+                &mut geo.scratch,
+                &mut priced[n],
+            ) {
+                Some(j) => (j, n),
                 None => continue,
             }
         };
         if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
-            let profiles = layouts(&path.points, path.length, h);
+            let profiles: Vec<Option<LegProfile>> = priced[at].profiles();
             // Least energy (not least cost) is what the flight home uses.
             let cheapest = profiles
                 .iter()
@@ -754,6 +800,7 @@ fn best_leg(
             ));
         }
     }
+    geo.priced = priced;
     best.map(|(_, l)| l)
 }
 
