@@ -2,7 +2,8 @@
 //! mid-mission fleet state (ES²A plan, every alert before slot 60 already
 //! decided), for the next 10 pending alerts; accepted and rejected alerts
 //! reported separately (a rejection can be cheap). Target: ≤ 200 µs median
-//! for an accepted one.
+//! for an accepted one. Only the decision is timed: cloning the state
+//! before it and freeing it after are not.
 //!
 //! Run: `cargo bench -p fortune-benches --bench adjust`.
 
@@ -58,12 +59,15 @@ fn decision(c: &mut Criterion) {
         }
         let mut i = 0;
         g.bench_function(name, |b| {
-            b.iter_batched(
+            // By reference: criterion frees the cloned state (its legs and
+            // their segments) outside the timing, as it is no part of a
+            // decision.
+            b.iter_batched_ref(
                 || {
                     i = (i + 1) % list.len();
                     (adj.clone(), list[i].clone())
                 },
-                |(mut adj, a)| black_box(adj.decide(&a, a.start)),
+                |(adj, a)| black_box(adj.decide(a, a.start)),
                 BatchSize::SmallInput,
             )
         });
