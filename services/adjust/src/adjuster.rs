@@ -185,6 +185,8 @@ pub struct Adjuster<'a> {
     /// [`Problem::adhoc_fastest_slots_bound`] from an alert's place to a
     /// visit's, as the screen asked it (UAVs share places and next visits).
     fastest_bounds: HashMap<(Place, Place), Option<u32>>,
+    /// Collection altitude per (alert, UAV's `rho` bits).
+    alert_altitudes: HashMap<(u32, u64), f64>,
     /// The place of each (alert, collection altitude bits).
     alert_places: HashMap<(u32, u64), Place>,
     rng: ChaCha8Rng,
@@ -246,6 +248,7 @@ impl<'a> Adjuster<'a> {
             deferred: HashSet::new(),
             stops: HashMap::new(),
             alert_places: HashMap::new(),
+            alert_altitudes: HashMap::new(),
             fastest_bounds: HashMap::new(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
             decided: HashMap::new(),
@@ -574,7 +577,14 @@ impl<'a> Adjuster<'a> {
     /// by every UAV with the same altitude so that legs to and from it are
     /// computed once (UAVs often start from the same depot or PoI).
     fn alert_place(&mut self, a: &Alert, m: usize) -> Place {
-        let h = self.pb.collection_altitude_for(m, a.h);
+        // Strategy 2 is a grid search, the same for every UAV of one
+        // sensing capability: once per alert and capability.
+        let rho = self.pb.scenario.uavs[m].rho;
+        let pb = self.pb;
+        let h = *self
+            .alert_altitudes
+            .entry((a.id.0, rho.to_bits()))
+            .or_insert_with(|| pb.collection_altitude_for(m, a.h));
         // One place per alert and altitude: the first UAV names it.
         let place = *self
             .alert_places
