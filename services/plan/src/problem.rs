@@ -395,7 +395,8 @@ impl Problem {
 
     /// An upper bound on the fewest slots [`Problem::adhoc_leg`]'s leg
     /// takes (over its speed levels), found from the candidate altitudes'
-    /// paths without pricing them; `None` if the leg may not exist. With
+    /// paths without pricing them; `None` if the leg may not exist, or if
+    /// finding out would build an altitude band's visibility graph. With
     /// [`leg::min_slots`] of the straight line below, a screen can tell a
     /// late arrival from an early one before the leg is laid out.
     pub fn adhoc_fastest_slots_bound(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<u32> {
@@ -612,7 +613,8 @@ fn cruise_candidates(p: &Params, from: &Stop, to: &Stop, tallest: Option<f64>) -
 /// candidate altitudes on that altitude's path, and the fastest level never
 /// takes more slots than a slower one, so the most slots over the
 /// candidates' fastest layouts bounds it. `None` if no candidate can be
-/// flown (then there may be no leg at all).
+/// flown (then there may be no leg at all), or if a candidate's band has no
+/// visibility graph yet.
 fn fastest_slots_bound(
     p: &Params,
     from: &Stop,
@@ -645,6 +647,12 @@ fn fastest_slots_bound(
     let tallest = crossed.iter().copied().reduce(f64::max);
     for h in cruise_candidates(p, from, to, tallest) {
         let path = if crossed.iter().any(|&top| top > h) {
+            // A band's visibility graph costs milliseconds to build; a
+            // screen that may not need it gives up instead (the bound is
+            // only used to discard a UAV sooner).
+            if !geo.graphs.contains_key(&geo.band(h)) {
+                return None;
+            }
             geo.detour(from.pos, to.pos, h, Search::Trees)
         } else {
             Some(Path2::straight(from.pos, to.pos))
@@ -940,8 +948,8 @@ mod tests {
     /// The screen's bounds on a leg's slots hold for the leg it would get:
     /// no profile takes fewer slots than [`leg::min_slots`] of the straight
     /// line, the fastest takes no more than
-    /// [`Problem::adhoc_fastest_slots_bound`], and without that bound there
-    /// is no leg.
+    /// [`Problem::adhoc_fastest_slots_bound`] (which rarely declines to
+    /// say, for want of a band's visibility graph).
     #[test]
     fn slot_bounds_hold_for_adhoc_legs() {
         for (preset, seed) in [(Preset::S1, 5), (Preset::S3, 2), (Preset::Stress, 1)] {
@@ -949,7 +957,7 @@ mod tests {
             let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
             let p = pb.params();
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let (mut legs, mut tight) = (0, 0);
+            let (mut legs, mut tight, mut unknown) = (0, 0, 0);
             for _ in 0..300 {
                 let here = Stop {
                     pos: Point2::new(
@@ -980,9 +988,12 @@ mod tests {
                         slots.iter().all(|&k| k >= lower),
                         "{preset}: {slots:?} < {lower}"
                     );
-                    let upper = upper.expect("a leg that exists has an upper bound");
-                    assert!(fewest <= upper, "{preset}: fewest {fewest} > bound {upper}");
                     legs += 1;
+                    let Some(upper) = upper else {
+                        unknown += 1;
+                        continue;
+                    };
+                    assert!(fewest <= upper, "{preset}: fewest {fewest} > bound {upper}");
                     tight += usize::from(fewest == upper);
                 }
             }
@@ -991,6 +1002,11 @@ mod tests {
                 tight * 2 >= legs,
                 "{preset}: bound tight on {tight} of {legs} legs"
             );
+            assert!(
+                unknown * 10 <= legs,
+                "{preset}: no bound on {unknown} of {legs} legs"
+            );
+            eprintln!("{preset}: {legs} legs, bound tight on {tight}, none on {unknown}");
         }
     }
 
