@@ -106,6 +106,14 @@ pub struct Scratch {
     slots: Vec<(f64, f64)>,
 }
 
+impl Scratch {
+    /// Swap the segments the last [`layout_cost`] left here with `into`
+    /// (keeps a priced layout without copying it).
+    pub fn swap_segments(&mut self, into: &mut Vec<Segment>) {
+        std::mem::swap(&mut self.segments, into);
+    }
+}
+
 /// What a leg costs at speed `v`, without its segments: `(slots,
 /// energy_j, eco)` as [`layout`] gives them, or `None` where [`layout`]
 /// gives `None`; the segments are left in `scratch`. Planners compare many
@@ -171,6 +179,31 @@ pub fn layout_cost(
         })
         .sum();
     Some((k, energy_j, eco))
+}
+
+/// A lower bound on the slots of any leg whose path is at least `length`
+/// metres long, at any speed level and altitude; `None` if no such leg can
+/// be flown at all. These are the two tests [`slot_distances`] skips a slot
+/// count on, at the fastest level: they only get harder to pass with a
+/// longer path or a slower level, so the real count is never below this.
+/// Screening (Module C) uses it to discard a UAV before laying out its legs.
+pub fn min_slots(p: &Params, length: f64) -> Option<u32> {
+    if length <= 1e-9 {
+        return Some(0);
+    }
+    let v = p.v_max();
+    let dt = p.dt_s;
+    let step = p.max_dv_xy * dt * C5_SAFETY;
+    (1..=MAX_LEG_SLOTS).find(|&kk| {
+        kk as f64 * (v * dt) * (1.0 + 1e-9) >= length
+            && ramp_sum(kk) * step * (1.0 + 1e-9) >= length
+    })
+}
+
+/// Slots of the leg `g` at speed `v`, as [`layout_cost`] counts them, without
+/// laying it out; `None` where [`layout_cost`] gives `None`.
+pub fn slots_at(p: &Params, g: &LegGeometry, v: f64, scratch: &mut Scratch) -> Option<u32> {
+    slot_distances(p, g, v, &mut scratch.caps, &mut scratch.dists)
 }
 
 /// The distance flown in each slot of the leg (into `dists`) and the number

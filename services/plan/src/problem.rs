@@ -393,6 +393,17 @@ impl Problem {
         best_leg(self.params(), from, to, end, &mut geo, Search::Trees)
     }
 
+    /// An upper bound on the fewest slots [`Problem::adhoc_leg`]'s leg
+    /// takes (over its speed levels), found from the candidate altitudes'
+    /// paths without pricing them; `None` if the leg may not exist, or if
+    /// finding out would build an altitude band's visibility graph. With
+    /// [`leg::min_slots`] of the straight line below, a screen can tell a
+    /// late arrival from an early one before the leg is laid out.
+    pub fn adhoc_fastest_slots_bound(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<u32> {
+        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        fastest_slots_bound(self.params(), from, to, end, &mut geo)
+    }
+
     /// [`Problem::adhoc_leg`] by A* alone, without the stops' trees: the
     /// reference the trees are tested against.
     #[doc(hidden)]
@@ -442,6 +453,30 @@ enum Search {
     Trees,
 }
 
+/// One candidate's layouts at every speed level, as priced.
+#[derive(Default)]
+struct Priced {
+    costs: Vec<Option<(u32, f64, f64)>>,
+    segments: Vec<Vec<fortune_model::plan::Segment>>,
+}
+
+impl Priced {
+    fn profiles(&self) -> Vec<Option<LegProfile>> {
+        self.costs
+            .iter()
+            .zip(&self.segments)
+            .map(|(c, segs)| {
+                c.map(|(slots, energy_j, eco)| LegProfile {
+                    slots,
+                    energy_j,
+                    eco,
+                    segments: segs.clone(),
+                })
+            })
+            .collect()
+    }
+}
+
 /// Planner-side obstacles and visibility graphs, per altitude band.
 struct GeometryCache {
     obstacles: Vec<Obstacle>,
@@ -450,6 +485,8 @@ struct GeometryCache {
     bounds: Rect,
     graphs: HashMap<usize, VisibilityGraph>,
     scratch: leg::Scratch,
+    /// Buffers of `best_leg`'s pricing, kept between legs.
+    priced: Vec<Priced>,
     /// Horizontal positions (bit patterns) of the problem's stops: the
     /// places that get shortest-path trees.
     fixed: HashSet<(u64, u64)>,
@@ -481,6 +518,7 @@ impl GeometryCache {
             bounds: Rect::new(0.0, 0.0, sc.map.width_m, sc.map.height_m),
             graphs: HashMap::new(),
             scratch: leg::Scratch::default(),
+            priced: Vec::new(),
             fixed: stops.iter().map(|s| pos_key(s.pos)).collect(),
             trees: HashMap::new(),
         }
@@ -499,6 +537,12 @@ impl GeometryCache {
         if !blocked {
             return Some(Path2::straight(a, b));
         }
+        self.detour(a, b, h, search)
+    }
+
+    /// [`GeometryCache::path`] where the straight segment is known to be
+    /// blocked at `h`.
+    fn detour(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
         let band = self.band(h);
         let (obstacles, bounds) = (&self.obstacles, self.bounds);
         let g = self.graphs.entry(band).or_insert_with(|| {
@@ -542,6 +586,95 @@ impl GeometryCache {
     }
 }
 
+/// Strategy 1's candidate cruise altitudes {h_ct, h_limit, h_eco, h_mid}
+/// between two places that are not at the same spot.
+/// `tallest` is the tallest obstacle top the straight segment crosses.
+fn cruise_candidates(p: &Params, from: &Stop, to: &Stop, tallest: Option<f64>) -> Vec<f64> {
+    let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
+    // h_ct is rounded up to whole CT_STEP_M metres: at most a few metres of
+    // extra climb, but few distinct altitude bands, so the visibility graphs
+    // of the bands are built once and shared by every leg (online legs too).
+    let h_ct = ((from.h.max(to.h) / CT_STEP_M).ceil() * CT_STEP_M).min(p.h_max);
+    let mut cands = vec![clamp(h_ct)];
+    if let Some(top) = tallest {
+        let h = top + OVERFLY_MARGIN;
+        if h <= p.h_max {
+            cands.push(clamp(h));
+        }
+    }
+    cands.push(clamp(physics::h_eco(p)));
+    cands.push(clamp(physics::h_mid(p)));
+    cands.dedup();
+    cands
+}
+
+/// An upper bound on the fewest slots of [`best_leg`]'s leg (its fastest
+/// level), without pricing any altitude: the chosen leg flies one of the
+/// candidate altitudes on that altitude's path, and the fastest level never
+/// takes more slots than a slower one, so the most slots over the
+/// candidates' fastest layouts bounds it. `None` if no candidate can be
+/// flown (then there may be no leg at all), or if a candidate's band has no
+/// visibility graph yet.
+fn fastest_slots_bound(
+    p: &Params,
+    from: &Stop,
+    to: &Stop,
+    end: LegEnd,
+    geo: &mut GeometryCache,
+) -> Option<u32> {
+    let v = p.v_max();
+    if (to.pos - from.pos).norm() <= 1e-9 {
+        let path = [from.pos, to.pos];
+        let g = LegGeometry {
+            path: &path,
+            length: 0.0,
+            h_from: from.h,
+            h_cruise: to.h,
+            h_to: to.h,
+            end,
+        };
+        return leg::slots_at(p, &g, p.speeds[0], &mut geo.scratch);
+    }
+    // One pass over the obstacles for every candidate: the straight
+    // segment is blocked at `h` by those it crosses that reach above `h`.
+    let crossed: Vec<f64> = geo
+        .obstacles
+        .iter()
+        .filter(|o| segment_hits_rect(from.pos, to.pos, &o.rect, 0.0))
+        .map(|o| o.top)
+        .collect();
+    let mut bound: Option<u32> = None;
+    let tallest = crossed.iter().copied().reduce(f64::max);
+    for h in cruise_candidates(p, from, to, tallest) {
+        let path = if crossed.iter().any(|&top| top > h) {
+            // A band's visibility graph costs milliseconds to build; a
+            // screen that may not need it gives up instead (the bound is
+            // only used to discard a UAV sooner).
+            if !geo.graphs.contains_key(&geo.band(h)) {
+                return None;
+            }
+            geo.detour(from.pos, to.pos, h, Search::Trees)
+        } else {
+            Some(Path2::straight(from.pos, to.pos))
+        };
+        let Some(path) = path else {
+            continue;
+        };
+        let g = LegGeometry {
+            path: &path.points,
+            length: path.length,
+            h_from: from.h,
+            h_cruise: h,
+            h_to: to.h,
+            end,
+        };
+        if let Some(k) = leg::slots_at(p, &g, v, &mut geo.scratch) {
+            bound = Some(bound.map_or(k, |b| b.max(k)));
+        }
+    }
+    bound
+}
+
 /// Strategy 1: among {h_ct, h_limit, h_eco, h_mid}, the cruise altitude
 /// minimising `γ1·eco + γ2·energy` (over the speed levels) of the leg, with a
 /// real obstacle-free path at that altitude.
@@ -575,48 +708,47 @@ fn best_leg(
             cheapest: 0,
         });
     }
-    let clamp = |h: f64| h.clamp(p.h_min, p.h_max);
-    // h_ct is rounded up to whole CT_STEP_M metres: at most a few metres of
-    // extra climb, but few distinct altitude bands, so the visibility graphs
-    // of the bands are built once and shared by every leg (online legs too).
-    let h_ct = ((from.h.max(to.h) / CT_STEP_M).ceil() * CT_STEP_M).min(p.h_max);
-    let mut cands = vec![clamp(h_ct)];
-    if let Some(top) = geo.tallest_on(from.pos, to.pos) {
-        let h = top + OVERFLY_MARGIN;
-        if h <= p.h_max {
-            cands.push(clamp(h));
+    let cands = cruise_candidates(p, from, to, geo.tallest_on(from.pos, to.pos));
+    // Every layout priced is kept (slots, energy, eco, segments) in
+    // `priced[i]` for candidate `i` on the straight line, `priced[n]` for
+    // the detour being priced, so the chosen leg's profiles are these
+    // layouts, not laid out a second time. `leg::layout` is `layout_cost`
+    // plus its segments, so the profiles are the same bit for bit.
+    let n = cands.len();
+    let n_speeds = p.speeds.len();
+    let mut priced = std::mem::take(&mut geo.priced);
+    priced.resize_with(n + 1, Priced::default);
+    // The least `γ1·eco + γ2·energy` over the speed levels; the first level
+    // of equal ones, as a `min_by` over the profiles would pick it.
+    let price = |path: &[Point2<f64>],
+                 length: f64,
+                 h: f64,
+                 scratch: &mut leg::Scratch,
+                 out: &mut Priced| {
+        let g = LegGeometry {
+            path,
+            length,
+            h_from: from.h,
+            h_cruise: h,
+            h_to: to.h,
+            end,
+        };
+        out.costs.clear();
+        out.segments.resize_with(n_speeds, Vec::new);
+        for (i, &v) in p.speeds.iter().enumerate() {
+            let c = leg::layout_cost(p, &g, v, scratch);
+            match c {
+                // Nothing to fly: `layout_cost` built no segments.
+                Some((0, _, _)) => out.segments[i].clear(),
+                Some(_) => scratch.swap_segments(&mut out.segments[i]),
+                None => {}
+            }
+            out.costs.push(c);
         }
-    }
-    cands.push(clamp(physics::h_eco(p)));
-    cands.push(clamp(physics::h_mid(p)));
-    cands.dedup();
-    let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
-        let g = LegGeometry {
-            path,
-            length,
-            h_from: from.h,
-            h_cruise: h,
-            h_to: to.h,
-            end,
-        };
-        p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect()
-    };
-    // The least `γ1·eco + γ2·energy` over the speed levels, priced without
-    // building the profiles (only the chosen leg keeps them); the first
-    // level of equal ones, as a `min_by` over the profiles would pick it.
-    let best_cost = |path: &[Point2<f64>], length: f64, h: f64, scratch: &mut leg::Scratch| {
-        let g = LegGeometry {
-            path,
-            length,
-            h_from: from.h,
-            h_cruise: h,
-            h_to: to.h,
-            end,
-        };
-        p.speeds
+        out.costs
             .iter()
-            .filter_map(|&v| leg::layout_cost(p, &g, v, scratch))
-            .map(|(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
+            .flatten()
+            .map(|&(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
             .min_by(|a, b| a.total_cmp(b))
     };
     // A detour is never shorter than the straight line, so the straight-line
@@ -627,12 +759,12 @@ fn best_leg(
         .iter()
         .enumerate()
         .filter_map(|(i, &h)| {
-            best_cost(&straight, straight_m, h, &mut geo.scratch).map(|j| (j, i, h))
+            price(&straight, straight_m, h, &mut geo.scratch, &mut priced[i]).map(|j| (j, i, h))
         })
         .collect();
     bounded.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut best: Option<(f64, Leg)> = None;
-    for (bound, _, h) in bounded {
+    for (bound, i, h) in bounded {
         if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
             continue;
         }
@@ -640,16 +772,22 @@ fn best_leg(
             continue;
         };
         // On the straight line the bound is the cost itself.
-        let j = if path.points[..] == straight[..] && path.length == straight_m {
-            bound
+        let (j, at) = if path.points[..] == straight[..] && path.length == straight_m {
+            (bound, i)
         } else {
-            match best_cost(&path.points, path.length, h, &mut geo.scratch) {
-                Some(j) => j,
+            match price(
+                &path.points,
+                path.length,
+                h,
+                &mut geo.scratch,
+                &mut priced[n],
+            ) {
+                Some(j) => (j, n),
                 None => continue,
             }
         };
         if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
-            let profiles = layouts(&path.points, path.length, h);
+            let profiles: Vec<Option<LegProfile>> = priced[at].profiles();
             // Least energy (not least cost) is what the flight home uses.
             let cheapest = profiles
                 .iter()
@@ -670,6 +808,7 @@ fn best_leg(
             ));
         }
     }
+    geo.priced = priced;
     best.map(|(_, l)| l)
 }
 
@@ -803,6 +942,71 @@ mod tests {
                     && a.cheapest == b.cheapest
             }
             _ => false,
+        }
+    }
+
+    /// The screen's bounds on a leg's slots hold for the leg it would get:
+    /// no profile takes fewer slots than [`leg::min_slots`] of the straight
+    /// line, the fastest takes no more than
+    /// [`Problem::adhoc_fastest_slots_bound`] (which rarely declines to
+    /// say, for want of a band's visibility graph).
+    #[test]
+    fn slot_bounds_hold_for_adhoc_legs() {
+        for (preset, seed) in [(Preset::S1, 5), (Preset::S3, 2), (Preset::Stress, 1)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let p = pb.params();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut legs, mut tight, mut unknown) = (0, 0, 0);
+            for _ in 0..300 {
+                let here = Stop {
+                    pos: Point2::new(
+                        rng.random_range(0.0..sc.map.width_m),
+                        rng.random_range(0.0..sc.map.height_m),
+                    ),
+                    h: rng.random_range(p.h_min..p.h_max),
+                    poi: None,
+                };
+                let stop = pb.stops[rng.random_range(0..pb.stops.len())];
+                let end = if stop.poi.is_none() {
+                    LegEnd::Land
+                } else {
+                    LegEnd::Hover
+                };
+                for (from, to, end) in [(&stop, &here, LegEnd::Hover), (&here, &stop, end)] {
+                    let leg = pb.adhoc_leg(from, to, end);
+                    let upper = pb.adhoc_fastest_slots_bound(from, to, end);
+                    let lower = leg::min_slots(p, (to.pos - from.pos).norm());
+                    let Some(leg) = leg else {
+                        continue;
+                    };
+                    let slots: Vec<u32> =
+                        leg.profiles.iter().flatten().map(|pr| pr.slots).collect();
+                    let fewest = *slots.iter().min().expect("a leg has a profile");
+                    let lower = lower.expect("a leg that exists has a lower bound");
+                    assert!(
+                        slots.iter().all(|&k| k >= lower),
+                        "{preset}: {slots:?} < {lower}"
+                    );
+                    legs += 1;
+                    let Some(upper) = upper else {
+                        unknown += 1;
+                        continue;
+                    };
+                    assert!(fewest <= upper, "{preset}: fewest {fewest} > bound {upper}");
+                    tight += usize::from(fewest == upper);
+                }
+            }
+            assert!(legs >= 300, "{preset}: {legs} legs");
+            assert!(
+                tight * 2 >= legs,
+                "{preset}: bound tight on {tight} of {legs} legs"
+            );
+            assert!(
+                unknown * 10 <= legs,
+                "{preset}: no bound on {unknown} of {legs} legs"
+            );
+            eprintln!("{preset}: {legs} legs, bound tight on {tight}, none on {unknown}");
         }
     }
 
