@@ -17,10 +17,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn alert_file() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/alerts-s1.jsonl")
-}
-
 /// The in-process mission with the same inputs, for comparison.
 fn in_process(tmp: &Tmp, sc: &Path, alerts: Option<&Path>, tag: &str) -> Value {
     let rec = tmp.path(&format!("inproc-{tag}.json"));

@@ -8,6 +8,9 @@
 //! Under CI a missing chromium or chromedriver is a failure; elsewhere the
 //! tests print why they skip.
 
+mod common;
+
+use common::{Tmp, alert_file, bin_dir, fortune, require_bins, s1};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -15,55 +18,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-fn bin_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_fortune"))
-        .parent()
-        .expect("target dir")
-        .to_path_buf()
-}
-
-fn require_bins() {
-    for b in [
-        "fortune-forecast",
-        "fortune-plan",
-        "fortune-adjust",
-        "fortune-fleet",
-        "fortune-inject",
-        "fortune-monitor",
-    ] {
-        assert!(
-            bin_dir().join(b).exists(),
-            "{b} is not built next to fortune: run `cargo test --release --workspace` (or cargo build --release --workspace first)"
-        );
-    }
-}
-
-fn fortune(args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fortune"));
-    c.args(args);
-    c
-}
-
-struct Tmp(PathBuf);
-
-impl Tmp {
-    fn new(tag: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("fortune-view-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Tmp(p)
-    }
-    fn path(&self, f: &str) -> PathBuf {
-        self.0.join(f)
-    }
-}
-
-impl Drop for Tmp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// A child process killed when the test ends, however it ends.
 struct Proc(Child, &'static str);
@@ -100,20 +54,6 @@ fn run_ok(mut c: Command, what: &str) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn s1(tmp: &Tmp) -> PathBuf {
-    let p = tmp.path("s1.json");
-    let p_s = p.to_str().unwrap();
-    run_ok(
-        fortune(&["scenario", "--preset", "s1", "--seed", "1", "-o", p_s]),
-        "fortune scenario",
-    );
-    p
-}
-
-fn alert_file() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/alerts-s1.jsonl")
 }
 
 fn which(name: &str) -> Option<PathBuf> {

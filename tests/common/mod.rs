@@ -113,6 +113,11 @@ pub fn s1(tmp: &Tmp) -> PathBuf {
     p
 }
 
+/// The 34 alerts of the s1 tests (JSONL).
+pub fn alert_file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/alerts-s1.jsonl")
+}
+
 pub fn record_without_timings(path: &Path) -> Value {
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     v.as_object_mut().unwrap().remove("timings");
