@@ -43,6 +43,42 @@ fn in_process(tmp: &Tmp, sc: &Path, alerts: Option<&Path>, tag: &str) -> Value {
     record_without_timings(&rec)
 }
 
+/// The closed loop of the city tests: re-plans every 5 slots on 8 sampled
+/// realisations, small budgets so that a mission takes seconds.
+const LOOP_ARGS: [&str; 14] = [
+    "--offline",
+    "fortune",
+    "--online",
+    "greedy",
+    "--seed",
+    "3",
+    "--budget",
+    "1500",
+    "--samples",
+    "8",
+    "--replan-every",
+    "5",
+    "--replan-budget",
+    "150",
+];
+
+/// The city scenario (seed 2) and the in-process closed-loop record on it.
+fn city_closed_loop(tmp: &Tmp) -> (PathBuf, Value) {
+    let sc = tmp.path("city.json");
+    let sc_s = sc.to_str().unwrap();
+    run_ok(
+        fortune(&["scenario", "--preset", "city", "--seed", "2", "-o", sc_s]),
+        Duration::from_secs(60),
+        "fortune scenario",
+    );
+    let rec = tmp.path("inproc.json");
+    let mut args = vec!["mission", "--scenario", sc_s];
+    args.extend(LOOP_ARGS);
+    args.extend(["-o", rec.to_str().unwrap(), "--json"]);
+    run_ok(fortune(&args), Duration::from_secs(300), "fortune mission");
+    (sc, record_without_timings(&rec))
+}
+
 fn up_args<'a>(sc: &'a str, dep: &'a str, rec: &'a str) -> Vec<&'a str> {
     vec![
         "up",
@@ -104,42 +140,7 @@ fn up_in_lockstep_writes_the_same_record_as_the_in_process_mission() {
 fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() {
     require_bins();
     let tmp = Tmp::new("closed");
-    let sc = tmp.path("city.json");
-    run_ok(
-        fortune(&[
-            "scenario",
-            "--preset",
-            "city",
-            "--seed",
-            "2",
-            "-o",
-            sc.to_str().unwrap(),
-        ]),
-        Duration::from_secs(60),
-        "fortune scenario",
-    );
-    let loop_args = [
-        "--offline",
-        "fortune",
-        "--online",
-        "greedy",
-        "--seed",
-        "3",
-        "--budget",
-        "1500",
-        "--samples",
-        "8",
-        "--replan-every",
-        "5",
-        "--replan-budget",
-        "150",
-    ];
-    let inproc_rec = tmp.path("inproc.json");
-    let mut args = vec!["mission", "--scenario", sc.to_str().unwrap()];
-    args.extend(loop_args);
-    args.extend(["-o", inproc_rec.to_str().unwrap(), "--json"]);
-    run_ok(fortune(&args), Duration::from_secs(300), "fortune mission");
-    let inproc = record_without_timings(&inproc_rec);
+    let (sc, inproc) = city_closed_loop(&tmp);
     let replans = inproc["replans"].as_array().map_or(0, Vec::len);
     assert!(
         replans >= 20,
@@ -169,7 +170,7 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
         "--lockstep",
         "--probe-bad-observations",
     ];
-    args.extend(loop_args);
+    args.extend(LOOP_ARGS);
     args.extend(["-o", rec.to_str().unwrap(), "--json"]);
     let mut c = fortune(&args);
     c.stdout(Stdio::piped()).stderr(Stdio::piped());
@@ -297,30 +298,69 @@ fn kill_mid_mission(victim: &str, tag: &str) {
     let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
     // 60 slots × 60 ms: long enough to strike in the middle.
     args.extend(["--lockstep", "--pace-ms", "60"]);
-    let child = fortune(&args)
+    let v = kill_once(&args, &dep, victim, CLOSED, &|_| true, Duration::ZERO, None);
+    let inproc = in_process(&tmp, &sc, None, tag);
+    assert_eq!(record_without_timings(&rec), inproc);
+    assert_eq!(v["restarts"][victim], 1);
+}
+
+/// Run `fortune up` with `args`, SIGKILL `victim` `delay` after the
+/// adjuster closed a boundary that `at` picks (and 15 boundaries were
+/// closed), and check that the supervisor restarted it and the mission
+/// lost no alert; returns the supervisor's report.
+/// The adjuster's journal line of a boundary it closed.
+const CLOSED: (&str, &str) = ("adjust.journal", "{\"close\":{\"slot\":");
+/// The fleet's journal line of a boundary it reached (synced before it
+/// announces the boundary).
+const REACHED: (&str, &str) = ("fleet.journal", "{\"advance\":{\"slot\":");
+
+/// Run `fortune up`, kill `victim` once the 15th boundary of `trigger`
+/// (journal file, line prefix) for which `at` holds is in that journal,
+/// and check the mission completed with every alert decided once.
+fn kill_once(
+    args: &[&str],
+    dep: &str,
+    victim: &str,
+    trigger: (&str, &str),
+    at: &dyn Fn(u32) -> bool,
+    delay: Duration,
+    frozen: Option<Duration>,
+) -> Value {
+    let child = fortune(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let up_pid = child.id();
-    let journal = std::env::temp_dir().join(format!("fortune-up-{dep}/adjust.journal"));
-    // Strike once a quarter of the boundaries are decided.
+    let journal = std::env::temp_dir().join(format!("fortune-up-{dep}/{}", trigger.0));
     let t = Instant::now();
     let pid = loop {
-        let closes = std::fs::read_to_string(&journal)
-            .map(|j| j.matches("\"close\"").count())
-            .unwrap_or(0);
-        if closes >= 15
+        let text = std::fs::read_to_string(&journal).unwrap_or_default();
+        let closes: Vec<u32> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix(trigger.1))
+            .filter_map(|r| r.trim_end_matches('}').parse().ok())
+            .collect();
+        if closes.len() >= 15
+            && closes.last().is_some_and(|&c| at(c))
             && let Some(p) = child_pid(up_pid, victim)
         {
+            std::thread::sleep(delay);
             break p;
         }
         assert!(
             t.elapsed() < Duration::from_secs(120),
             "the mission never got going"
         );
-        std::thread::sleep(Duration::from_millis(10));
+        std::thread::sleep(Duration::from_millis(1));
     };
+    if let Some(f) = frozen {
+        // Stopped first: its peers go on and publish what it will have
+        // missed when it dies.
+        // SAFETY: signalling a process of this test.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+        std::thread::sleep(f);
+    }
     // SAFETY: signalling a process of this test.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
     let (code, out, err) = wait_with_watchdog(child, Duration::from_secs(240), "fortune up");
@@ -330,12 +370,46 @@ fn kill_mid_mission(victim: &str, tag: &str) {
         "the supervisor did not report the restart:\n{err}"
     );
     let v: Value = serde_json::from_str(out.trim()).unwrap();
-    assert_eq!(v["restarts"][victim], 1);
     assert_eq!(v["inject"]["missing"], 0, "{}", v["inject"]);
     assert_eq!(v["inject"]["duplicates"], 0);
     assert_eq!(v["inject"]["decided"], v["inject"]["sent"]);
-    let inproc = in_process(&tmp, &sc, None, tag);
-    assert_eq!(record_without_timings(&rec), inproc);
+    v
+}
+
+/// The default mission re-plans in closed loop: a killed fleet resumes it
+/// from its journal, hears the re-plans it missed from the topic's
+/// history, and the record is the in-process one.
+#[test]
+fn a_killed_fleet_resumes_a_closed_loop_mission() {
+    require_bins();
+    let tmp = Tmp::new("killfleetloop");
+    let (sc, inproc) = city_closed_loop(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("killfleetloop");
+    let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
+    args.extend(LOOP_ARGS);
+    let rec_s = rec.to_str().unwrap();
+    args.extend(["--deployment", &dep, "-o", rec_s, "--json"]);
+    args.extend(["--lockstep", "--pace-ms", "60"]);
+    // The fleet reaches re-plan boundary b and waits there. Frozen then,
+    // it misses the re-plan of b (made from the counts sent at b) and the
+    // adjuster's answer; killed 400 ms later, its successor must hear the
+    // re-plan from the topic's history or wait for it forever.
+    let due = |b: u32| b.is_multiple_of(5);
+    let v = kill_once(
+        &args,
+        &dep,
+        "fortune-fleet",
+        REACHED,
+        &due,
+        Duration::ZERO,
+        Some(Duration::from_millis(400)),
+    );
+    assert_eq!(v["restarts"]["fortune-fleet"], 1);
+    let up = record_without_timings(&rec);
+    assert_eq!(up["replans"], inproc["replans"]);
+    assert_eq!(up["metrics"], inproc["metrics"]);
+    assert!(up == inproc, "the resumed closed loop's record differs");
 }
 
 #[test]
@@ -351,6 +425,80 @@ fn a_killed_fleet_is_restarted_and_resumes_from_its_journal() {
 #[test]
 fn a_killed_planner_is_restarted_and_the_mission_completes() {
     kill_mid_mission("fortune-plan", "killplan");
+}
+
+/// Real time: the fleet and the adjuster killed while a Poisson stream
+/// runs. What they missed while down comes from the topics' history (and
+/// the injector's re-sends), so every alert any injector sent (its
+/// `--alert-log`) is decided exactly once in the record.
+#[test]
+fn processes_killed_in_real_time_lose_no_alert_from_the_record() {
+    require_bins();
+    let tmp = Tmp::new("killrt");
+    let sc = s1(&tmp);
+    let rec = tmp.path("up.json");
+    let log = tmp.path("alerts.jsonl");
+    let dep = deployment("killrt");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    // 0.17 s per slot: a 16 s stream over most of the mission.
+    args.extend(["--realtime", "--speedup", "350", "--rate", "100"]);
+    args.extend(["--rate-duration-s", "16", "--alert-log"]);
+    args.push(log.to_str().unwrap());
+    let child = fortune(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let up_pid = child.id();
+    let t = Instant::now();
+    while child_pid(up_pid, "fortune-inject").is_none() {
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "the mission never got going"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for (after_s, victim) in [
+        (3, "fortune-fleet"),
+        (7, "fortune-adjust"),
+        (11, "fortune-fleet"),
+    ] {
+        while t.elapsed() < Duration::from_secs(after_s) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let pid = child_pid(up_pid, victim).unwrap_or_else(|| panic!("{victim} not running"));
+        // SAFETY: signalling a process of this test.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    let (code, out, err) = wait_with_watchdog(child, Duration::from_secs(240), "fortune up");
+    assert_eq!(code, 0, "fortune up failed after the kills:\n{err}");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["restarts"]["fortune-fleet"], 2, "{}", v["restarts"]);
+    assert_eq!(v["restarts"]["fortune-adjust"], 1, "{}", v["restarts"]);
+    assert_eq!(v["inject"]["missing"], 0, "{}", v["inject"]);
+    assert_eq!(v["inject"]["duplicates"], 0);
+    let sent: std::collections::BTreeSet<u64> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).ok()?["sent"].as_u64())
+        .collect();
+    assert!(sent.len() > 1000, "{} alerts sent", sent.len());
+    let record: Value = serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    let mut decided: std::collections::HashMap<u64, u32> = Default::default();
+    for d in record["alerts"].as_array().unwrap() {
+        *decided.entry(d["alert"].as_u64().unwrap()).or_default() += 1;
+    }
+    let lost: Vec<&u64> = sent.iter().filter(|id| !decided.contains_key(id)).collect();
+    assert!(
+        lost.is_empty(),
+        "{} of {} alerts missing from the record: {:?}",
+        lost.len(),
+        sent.len(),
+        &lost[..lost.len().min(10)]
+    );
+    assert!(decided.values().all(|&n| n == 1), "an alert decided twice");
+    assert_eq!(record["metrics"]["violations"], 0);
 }
 
 #[test]
@@ -855,47 +1003,12 @@ fn total(v: &Value) -> u64 {
 fn a_fuzzed_wire_is_refused_message_by_message_and_the_mission_is_unchanged() {
     require_bins();
     let tmp = Tmp::new("fuzz");
-    let sc = tmp.path("city.json");
-    run_ok(
-        fortune(&[
-            "scenario",
-            "--preset",
-            "city",
-            "--seed",
-            "2",
-            "-o",
-            sc.to_str().unwrap(),
-        ]),
-        Duration::from_secs(60),
-        "fortune scenario",
-    );
-    let loop_args = [
-        "--offline",
-        "fortune",
-        "--online",
-        "greedy",
-        "--seed",
-        "3",
-        "--budget",
-        "1500",
-        "--samples",
-        "8",
-        "--replan-every",
-        "5",
-        "--replan-budget",
-        "150",
-    ];
-    let inproc_rec = tmp.path("inproc.json");
-    let mut args = vec!["mission", "--scenario", sc.to_str().unwrap()];
-    args.extend(loop_args);
-    args.extend(["-o", inproc_rec.to_str().unwrap(), "--json"]);
-    run_ok(fortune(&args), Duration::from_secs(300), "fortune mission");
-    let inproc = record_without_timings(&inproc_rec);
+    let (sc, inproc) = city_closed_loop(&tmp);
 
     let rec = tmp.path("up.json");
     let dep = deployment("fuzz");
     let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
-    args.extend(loop_args);
+    args.extend(LOOP_ARGS);
     // Paced, so that the fuzzer's 4 s end well before the mission does
     // and every service is still there to hear its last messages.
     args.extend([

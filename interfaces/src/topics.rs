@@ -68,9 +68,17 @@ const SNAPSHOT: Qos = Qos {
 /// Type-III alerts (injector → adjuster, fleet, planner, monitor, and a
 /// fuzzer that replays them). The buffer holds
 /// a 10 000-alert burst without back-pressure.
+///
+/// The history of this topic and of [`DECISIONS`], [`UPDATES`] and
+/// [`UPDATE_ROUTES`] hands what a restarted fleet or adjuster missed while
+/// it was down to its new instance (10 s at 100 alerts/s; a restart takes
+/// well under one): the fleet then records every decision taken meanwhile,
+/// the adjuster decides every alert sent meanwhile. Receivers already
+/// take a message they have acted on as a repeat.
 pub const ALERTS: Topic = Topic {
     name: "fortune/alerts",
     qos: Qos {
+        history: 1_024,
         buffer: 16_384,
         max_subscribers: 5,
         ..LOSSLESS
@@ -82,6 +90,7 @@ pub const ALERTS: Topic = Topic {
 pub const DECISIONS: Topic = Topic {
     name: "fortune/decisions",
     qos: Qos {
+        history: 1_024,
         buffer: 16_384,
         max_subscribers: 6,
         ..LOSSLESS
@@ -130,10 +139,14 @@ pub const ROUTES: Topic = Topic {
 /// Closed-loop re-plans of what is not yet flown (planner → adjuster,
 /// fleet), one per re-plan boundary, adopted there. Lossless: the adjuster
 /// and the fleet wait for the re-plan of a boundary that is due one, and
-/// a dropped one would stop the mission.
+/// a dropped one would stop the mission. The history hands the latest
+/// ones to a restarted fleet: the planner re-plans boundary b only after
+/// the boundary before it is decided, which waits for the fleet, so a
+/// fleet that died at any boundary missed at most the next one or two.
 pub const REPLANS: Topic = Topic {
     name: "fortune/plan/replans",
     qos: Qos {
+        history: 8,
         buffer: 16,
         max_subscribers: 4,
         initial_slice_len: 1 << 16,
@@ -145,6 +158,7 @@ pub const REPLANS: Topic = Topic {
 pub const UPDATES: Topic = Topic {
     name: "fortune/plan/updates",
     qos: Qos {
+        history: 256,
         buffer: 256,
         max_subscribers: 4,
         initial_slice_len: 512,
@@ -157,6 +171,7 @@ pub const UPDATES: Topic = Topic {
 pub const UPDATE_ROUTES: Topic = Topic {
     name: "fortune/plan/update-routes",
     qos: Qos {
+        history: 256,
         buffer: 256,
         max_subscribers: 4,
         initial_slice_len: 128,

@@ -1268,3 +1268,111 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// `fortune bench soak`: RSS of every process over the soak with the
+/// kills marked, and the alert → decision p99 per window.
+#[derive(Clone, Debug)]
+pub struct SoakFigure {
+    pub title: String,
+    /// Per process: (minute, MiB) samples.
+    pub rss: Vec<(String, Vec<(f64, f64)>)>,
+    /// Minutes at which a process was killed, with its name.
+    pub kills: Vec<(f64, String)>,
+    /// Per window: (first minute, last minute, p99 ms).
+    pub p99: Vec<(f64, f64, f64)>,
+}
+
+impl Figure for SoakFigure {
+    fn size(&self) -> (u32, u32) {
+        (1200, 800)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let (main, legend) = root.split_horizontally(950);
+        let (top, bottom) = main.split_vertically(500);
+        let x1 = self
+            .rss
+            .iter()
+            .flat_map(|(_, v)| v.iter().map(|p| p.0))
+            .chain(self.p99.iter().map(|w| w.1))
+            .fold(1.0f64, f64::max);
+        let y_top = self
+            .rss
+            .iter()
+            .flat_map(|(_, v)| v.iter().map(|p| p.1))
+            .fold(1.0f64, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(&top)
+            .caption(&self.title, (FONT, 20).into_font().color(&BLACK))
+            .margin(15)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x1, 0.0..y_top)?;
+        chart
+            .configure_mesh()
+            .y_desc("RSS, MiB")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(rgb(0xf0f0f0))
+            .bold_line_style(rgb(0xdddddd))
+            .x_label_formatter(&|v| minutes(*v, x1))
+            .draw()?;
+        for (t, _) in &self.kills {
+            chart.draw_series(LineSeries::new(
+                [(*t, 0.0), (*t, y_top)],
+                rgb(TYPE_III).stroke_width(1),
+            ))?;
+        }
+        let mut marks = Vec::new();
+        for (i, (name, pts)) in self.rss.iter().enumerate() {
+            let c = rgb(SERIES_COLOURS[i % SERIES_COLOURS.len()]);
+            // Every mission starts fresh processes (as does a restart): the
+            // line falls back between missions by design.
+            chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
+            marks.push((name.clone(), Mark::Line(c, 2)));
+        }
+        marks.push(("kill -9".to_string(), Mark::Line(rgb(TYPE_III), 1)));
+        let p_top = self.p99.iter().map(|w| w.2).fold(1.0f64, f64::max) * 1.2;
+        let mut chart = ChartBuilder::on(&bottom)
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x1, 0.0..p_top)?;
+        chart
+            .configure_mesh()
+            .x_desc("minutes into the soak")
+            .y_desc("alert → decision p99, ms")
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .light_line_style(rgb(0xf0f0f0))
+            .bold_line_style(rgb(0xdddddd))
+            .x_label_formatter(&|v| minutes(*v, x1))
+            .draw()?;
+        let bar = tint(rgb(SERIES_COLOURS[1]), 0.5);
+        chart.draw_series(
+            self.p99
+                .iter()
+                .map(|&(a, b, p)| Rectangle::new([(a, 0.0), (b, p)], bar.filled())),
+        )?;
+        marks.push(("p99 per window".into(), Mark::Box(bar)));
+        draw_legend(&legend, "processes", &marks, 20)?;
+        Ok(())
+    }
+}
+
+/// Whole minutes on a long axis, tenths on a short one.
+fn minutes(v: f64, span: f64) -> String {
+    if span >= 10.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+pub fn soak(dir: &Path, stem: &str, fig: &SoakFigure) -> Result<Vec<PathBuf>, FigureError> {
+    render(fig, dir, stem)
+}

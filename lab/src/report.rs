@@ -367,3 +367,92 @@ pub struct LatencyTarget {
     pub p99_us: f64,
     pub met: bool,
 }
+
+/// `fortune bench soak`: missions back to back in real time with a
+/// service killed now and then.
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakReport {
+    pub machine: Machine,
+    /// 1-minute load average when the soak began.
+    pub load_at_start: f64,
+    pub preset: &'static str,
+    pub uavs: usize,
+    pub rate_per_s: f64,
+    pub minutes: f64,
+    pub kill_every_min: f64,
+    pub wall_s: f64,
+    pub missions: Vec<SoakMission>,
+    pub kills: Vec<SoakKill>,
+    /// Alert → decision latency per window of `kill_every_min` minutes.
+    pub windows: Vec<SoakWindow>,
+    /// Per process: its peak RSS in each mission, KiB, and the trend.
+    pub rss: Vec<SoakRss>,
+    pub totals: SoakTotals,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakMission {
+    pub index: usize,
+    pub started_s: f64,
+    pub wall_s: f64,
+    /// `fortune up`'s exit code (0: every alert decided, nothing failed).
+    pub exit_code: Option<i32>,
+    /// Alerts sent by every injector of the mission (its --log).
+    pub sent: u64,
+    /// Of those, decided in the mission record.
+    pub in_record: u64,
+    /// Sent but with no decision in the record.
+    pub lost: u64,
+    /// Record entries beyond the first for an alert, plus decisions an
+    /// injector heard twice.
+    pub duplicates: u64,
+    /// `fortune up`'s restarts per process.
+    pub restarts: serde_json::Value,
+    pub prc_nr: Option<f64>,
+    pub rss_peak_kib: std::collections::BTreeMap<String, u64>,
+    pub fds_max: std::collections::BTreeMap<String, u64>,
+    /// Entries left in /dev/shm after the mission, less those before the soak.
+    pub shm_leftover: i64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakKill {
+    pub at_s: f64,
+    pub mission: usize,
+    pub victim: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakWindow {
+    pub from_min: f64,
+    pub to_min: f64,
+    pub n: usize,
+    pub p50_us: Option<f64>,
+    pub p99_us: Option<f64>,
+    pub max_us: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakRss {
+    pub process: String,
+    pub peak_kib_per_mission: Vec<u64>,
+    /// Least-squares slope of the per-mission peaks, KiB per mission.
+    pub slope_kib_per_mission: f64,
+    /// Largest per-mission peak over their median.
+    pub max_over_median: f64,
+    /// Goal: no mission's peak above 1.10 × the median.
+    pub flat: bool,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SoakTotals {
+    pub missions: usize,
+    pub failed_missions: usize,
+    pub sent: u64,
+    pub lost: u64,
+    pub duplicates: u64,
+    pub kills: usize,
+    pub lost_goal_met: bool,
+    pub duplicates_goal_met: bool,
+    pub rss_flat_goal_met: bool,
+}

@@ -1,5 +1,5 @@
-//! `fortune bench`: the latency and scale benchmarks. `alerts` runs here
-//! (it drives `fortune up`); `plan`, `forecast` and `ipc` are forwarded to
+//! `fortune bench`: the latency and scale benchmarks. `alerts` and `soak`
+//! run here (they drive `fortune up`); `plan`, `forecast` and `ipc` are forwarded to
 //! the benchmark binaries built beside `fortune`.
 
 use crate::bad;
@@ -23,6 +23,10 @@ enum BenchCmd {
     /// decision's arrival, split into transport and decision compute, accepted and rejected
     /// separately.
     Alerts(AlertsArgs),
+    /// Missions back to back in real time (default: s3 at 100 alerts/s for 30 min) with a
+    /// kill -9 of a random process every 5 minutes: alerts lost and duplicated, every
+    /// process's peak RSS per mission, the p99 per window, and a figure of both.
+    Soak(crate::soak::SoakArgs),
     /// ES²A at fleet scale (forwarded to fortune-bench plan).
     Plan(Forward),
     /// Forecast inference latency (forwarded to fortune-bench forecast).
@@ -65,6 +69,7 @@ struct AlertsArgs {
 pub fn run(a: BenchArgs) -> Result<ExitCode> {
     match a.what {
         BenchCmd::Alerts(x) => alerts(x),
+        BenchCmd::Soak(x) => crate::soak::soak(x),
         BenchCmd::Plan(f) => forward("fortune-bench", "plan", f),
         BenchCmd::Forecast(f) => forward("fortune-bench", "forecast", f),
         BenchCmd::Ipc(f) => forward("fortune-bench-ipc", "", f),
@@ -94,7 +99,7 @@ fn forward(bin: &str, sub: &str, f: Forward) -> Result<ExitCode> {
     Ok(ExitCode::from(st.code().unwrap_or(1).clamp(0, 255) as u8))
 }
 
-fn machine() -> Machine {
+pub(crate) fn machine() -> Machine {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|t| {

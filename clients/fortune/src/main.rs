@@ -12,6 +12,7 @@ mod experiment;
 mod forecast;
 mod plot;
 mod replay;
+mod soak;
 mod up;
 mod vrp;
 
@@ -94,6 +95,7 @@ enum Cmd {
     #[command(after_help = UNITS)]
     Up(up::UpArgs),
     /// Benchmarks: `alerts` (alert → decision end to end through `fortune up --realtime`),
+    /// `soak` (missions back to back with processes killed: losses, RSS, p99 over time),
     /// `plan` (ES²A at fleet scale), `forecast` (inference), `ipc` (iceoryx2 vs Unix socket).
     /// Figures come with percentiles and the machine; `--json` for one object on stdout.
     Bench(bench::BenchArgs),
@@ -693,6 +695,7 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         spin_us: None,
         out: Some(out.join("record.json")),
         latencies: None,
+        alert_log: None,
         deployment: None,
         max_restarts: 5,
         ready_timeout_s: 900.0,

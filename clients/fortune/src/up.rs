@@ -109,6 +109,12 @@ pub struct UpArgs {
     /// Write the injector's per-alert latencies (CSV) here.
     #[arg(long, value_name = "FILE")]
     pub latencies: Option<PathBuf>,
+    /// The injector appends a JSON line per alert sent and per decision
+    /// heard to FILE as they happen; a restarted injector appends to it too,
+    /// so the file accounts for every alert of the mission (see
+    /// fortune-inject --log).
+    #[arg(long, value_name = "FILE")]
+    pub alert_log: Option<PathBuf>,
     /// Deployment name (default: up-<pid>): its own iceoryx2 root and
     /// shared-memory prefix.
     #[arg(long)]
@@ -230,11 +236,16 @@ const FIRST_ID_STRIDE: u64 = 1 << 26;
 
 /// The injector's argv with `--first-id` for its `restarts`-th restart.
 fn set_first_id(args: &mut Vec<OsString>, restarts: u32) {
-    if let Some(i) = args.iter().position(|x| x == "--first-id") {
+    let id = (restarts as u64 * FIRST_ID_STRIDE).min(u32::MAX as u64);
+    set_flag(args, "--first-id", &id.to_string());
+}
+
+/// Replace (or add) `flag VALUE` in a child's command line.
+fn set_flag(args: &mut Vec<OsString>, flag: &str, value: &str) {
+    if let Some(i) = args.iter().position(|x| x == flag) {
         args.drain(i..(i + 2).min(args.len()));
     }
-    let id = (restarts as u64 * FIRST_ID_STRIDE).min(u32::MAX as u64);
-    args.extend(["--first-id".into(), id.to_string().into()]);
+    args.extend([flag.into(), value.into()]);
 }
 
 fn describe(st: std::process::ExitStatus) -> String {
@@ -382,6 +393,9 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     }
     if let Some(p) = &a.latencies {
         inj.extend([s("--latencies"), p.display().to_string()]);
+    }
+    if let Some(p) = &a.alert_log {
+        inj.extend([s("--log"), p.display().to_string()]);
     }
     let proc = |name, role, args| Proc {
         name,
@@ -550,6 +564,8 @@ fn supervise(
     let mut fleet_done = false;
     let mut inject_out: Option<String> = None;
     let mut reattach = false;
+    // When the injector's Poisson stream (its --duration-s) began.
+    let mut stream_started: Option<Instant> = None;
     let tick = Duration::from_millis(50);
     loop {
         if node.wait(tick).is_err() {
@@ -591,14 +607,6 @@ fn supervise(
                 // It died after the mission: the record is written.
                 p.child = None;
                 continue;
-            }
-            if p.role == role::FLEET && closed {
-                return Err(anyhow::anyhow!(
-                    "fortune-fleet died ({}): a closed-loop mission cannot be resumed yet \
-                     (a re-plan the fleet had not heard is not published again); \
-                     run with --replan-every 0 for a mission that survives it",
-                    describe(st)
-                ));
             }
             if p.restarts >= a.max_restarts {
                 return Err(anyhow::anyhow!(
@@ -649,12 +657,14 @@ fn supervise(
             if closed && !all_ready && ready.contains_key(&role::FORECAST) {
                 eprintln!("fortune up: forecaster running; replaying the counts known at take-off");
                 injector.spawn(dir, dep)?;
+                stream_started = Some(Instant::now());
             } else if all_ready {
                 eprintln!(
                     "fortune up: services ready after {:.1} s; injecting alerts",
                     started.elapsed().as_secs_f64()
                 );
                 injector.spawn(dir, dep)?;
+                stream_started = Some(Instant::now());
             } else if started.elapsed().as_secs_f64() > a.ready_timeout_s {
                 let missing: Vec<&str> = procs
                     .iter()
@@ -703,6 +713,12 @@ fn supervise(
                 injector.child = None;
                 if a.rate.is_some() {
                     set_first_id(&mut injector.args, injector.restarts);
+                    // The stream goes on for what was left of it, not
+                    // from the start (the mission would end first).
+                    if let (Some(d), Some(t)) = (a.rate_duration_s, stream_started) {
+                        let left = (d - t.elapsed().as_secs_f64()).max(0.001);
+                        set_flag(&mut injector.args, "--duration-s", &left.to_string());
+                    }
                 }
                 let _ = node.try_cleanup_dead_nodes();
                 injector.spawn(dir, dep)?;

@@ -100,8 +100,10 @@ struct Args {
     /// With --fuzz: stop after this many seconds even if the mission goes on.
     #[arg(long, default_value_t = 600.0, value_name = "S", requires = "fuzz")]
     fuzz_max_s: f64,
-    /// Lock-step: re-send a boundary's undecided alerts and its close after
-    /// this long without an answer (an adjuster may have restarted).
+    /// Re-send an undecided alert after this long without an answer (an
+    /// adjuster may have restarted and lost it): in lock-step a boundary's
+    /// undecided alerts and its close; in a Poisson stream each alert on its
+    /// own. The adjuster answers a re-send with its first decision.
     #[arg(long, default_value_t = 1000, value_name = "MS")]
     retry_ms: u64,
     /// After the last send, wait this long for outstanding decisions.
@@ -116,15 +118,29 @@ struct Args {
     /// Also write the per-alert latencies (CSV: id,accepted,code,latency_us,compute_us).
     #[arg(long, value_name = "FILE")]
     latencies: Option<PathBuf>,
+    /// Append one JSON line per alert sent (`{"sent":ID,"t_ns":T}`) and per
+    /// decision heard (`{"decided":ID,"t_ns":T,"latency_us":L,"accepted":B}`)
+    /// to FILE as they happen (CLOCK_MONOTONIC ns). A killed injector's
+    /// lines survive it, so a supervisor can account for every alert sent
+    /// across restarts (`fortune bench soak`).
+    #[arg(long, value_name = "FILE")]
+    log: Option<PathBuf>,
 }
 
 /// What became of one alert.
 #[derive(Clone, Debug, Default)]
 struct Sent {
+    /// Of the latest send (a re-send has a header of its own).
     header: Header,
+    /// When it was first sent: latency counts from here.
+    first_ns: u64,
+    msg: AlertMsg,
     boundary: u32,
     decision: Option<(DecisionMsg, u64)>,
+    /// Other decisions for it after the first (the adjuster decided twice).
     duplicates: u32,
+    /// Its decision sent again (marked as a repeat).
+    repeats: u32,
     label: Option<&'static str>,
 }
 
@@ -159,14 +175,63 @@ struct Injector<'i> {
     /// Latest fleet header seen.
     fleet: Option<fortune_interfaces::FleetHeader>,
     done_slots: std::collections::HashSet<u32>,
+    /// Alerts without a decision yet (the Poisson stream's re-sends look
+    /// only at these).
+    undecided: std::collections::BTreeSet<u32>,
+    log: Option<std::fs::File>,
+    /// When the alerts' publisher last looked for new subscribers.
+    connected_at: Instant,
 }
 
 impl Injector<'_> {
     fn send(&mut self, a: &AlertMsg, boundary: u32) -> Result<()> {
         let h = self.alerts_out.send(*a)?;
         let e = self.sent.entry(a.id).or_default();
+        let first = e.first_ns == 0;
+        if first {
+            e.first_ns = h.sent_ns;
+        }
         e.header = h;
         e.boundary = boundary;
+        e.msg = *a;
+        if e.decision.is_none() {
+            self.undecided.insert(a.id);
+        }
+        if first {
+            self.log_line(&json!({"sent": a.id, "t_ns": h.sent_ns}))?;
+        }
+        Ok(())
+    }
+
+    fn log_line(&mut self, v: &Value) -> Result<()> {
+        use std::io::Write;
+        if let Some(f) = &mut self.log {
+            // One write per line: a SIGKILL never leaves half a line behind
+            // in a buffer (at most a torn tail if the machine goes down).
+            f.write_all(format!("{v}\n").as_bytes())
+                .context("writing the --log file")?;
+        }
+        Ok(())
+    }
+
+    /// Re-send every alert whose latest send is older than `retry` and that
+    /// has no decision yet.
+    fn resend_stale(&mut self, retry: Duration) -> Result<()> {
+        let now = now_ns();
+        let retry_ns = u64::try_from(retry.as_nanos()).unwrap_or(u64::MAX);
+        let stale: Vec<(AlertMsg, u32)> = self
+            .undecided
+            .iter()
+            .filter_map(|id| self.sent.get(id))
+            .filter(|e| now.saturating_sub(e.header.sent_ns) >= retry_ns)
+            .map(|e| (e.msg, e.boundary))
+            .collect();
+        if !stale.is_empty() {
+            tracing::warn!(resend = stale.len(), "no answer; re-sending");
+        }
+        for (m, b) in stale {
+            self.send(&m, b)?;
+        }
         Ok(())
     }
 
@@ -198,7 +263,16 @@ impl Injector<'_> {
             }
             self.seqs.insert(inst, d.header.seq);
             match self.sent.get_mut(&d.alert) {
-                Some(e) if e.decision.is_none() => e.decision = Some((d, at)),
+                Some(e) if e.decision.is_none() => {
+                    e.decision = Some((d, at));
+                    let l = at.saturating_sub(e.first_ns) as f64 / 1e3;
+                    self.undecided.remove(&d.alert);
+                    self.log_line(&json!({"decided": d.alert, "t_ns": at,
+                        "latency_us": l, "accepted": d.accepted()}))?;
+                }
+                // The adjuster answering a re-send (or a restarted
+                // subscriber's history) again: the same decision.
+                Some(e) if d.repeat == 1 => e.repeats += 1,
                 Some(e) => e.duplicates += 1,
                 // Another sender's alert refused on the wire.
                 None if d.refused_on_wire == 1 => {}
@@ -219,10 +293,15 @@ impl Injector<'_> {
             }
         }
         // The observations topic keeps the counts in its history for a
-        // forecaster that subscribes late (or restarts); iceoryx2 hands the
-        // history over on the publisher's next send or update.
+        // forecaster that subscribes late (or restarts), the alerts topic
+        // its latest alerts for a restarted adjuster or fleet; iceoryx2
+        // hands the history over on the publisher's next send or update.
         if let Some(out) = &self.observations_out {
             out.update_connections();
+        }
+        if self.connected_at.elapsed() >= Duration::from_millis(100) {
+            self.connected_at = Instant::now();
+            self.alerts_out.update_connections();
         }
         Ok(())
     }
@@ -261,9 +340,11 @@ fn check_flags(a: &Args) -> Result<()> {
         common::seconds("--fuzz-max-s", a.fuzz_max_s, common::MAX_WAIT_S)?;
     }
     common::seconds("--connect-s", a.connect_s, common::MAX_WAIT_S)?;
-    if a.retry_ms > 86_400_000 {
+    // Below 10 ms a re-send would race the adjuster's own answer and flood
+    // the alerts topic with copies.
+    if !(10..=86_400_000).contains(&a.retry_ms) {
         return Err(bad(format!(
-            "--retry-ms must be at most 86400000 (a day), got {}",
+            "--retry-ms must be between 10 and 86400000 (a day), got {}",
             a.retry_ms
         )));
     }
@@ -335,6 +416,20 @@ fn run(a: &Args) -> Result<()> {
         unknown: 0,
         fleet: None,
         done_slots: Default::default(),
+        undecided: Default::default(),
+        connected_at: Instant::now(),
+        log: match &a.log {
+            Some(p) => Some(
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(p)
+                    .map_err(|e| {
+                        bad(format!("{}: cannot open the --log file: {e}", p.display()))
+                    })?,
+            ),
+            None => None,
+        },
     };
     let ws = fortune_interfaces::waitset::<ipc::Service>()?;
     let _g = [
@@ -428,6 +523,9 @@ fn run(a: &Args) -> Result<()> {
             break;
         }
         inj.poll()?;
+        if a.rate.is_some() && inj.fleet.is_none_or(|f| f.phase != phase::DONE) {
+            inj.resend_stale(Duration::from_millis(a.retry_ms))?;
+        }
     }
     inj.poll()?;
     let report = report(&inj, sending_s);
@@ -439,7 +537,7 @@ fn run(a: &Args) -> Result<()> {
                     "{id},{},{},{:.3},{:.3}\n",
                     d.accepted(),
                     reason::name(d.code),
-                    at.saturating_sub(e.header.sent_ns) as f64 / 1e3,
+                    at.saturating_sub(e.first_ns) as f64 / 1e3,
                     d.compute_ns as f64 / 1e3
                 ));
             }
@@ -693,6 +791,8 @@ fn poisson(
     let start = Instant::now();
     let mut next = Duration::ZERO;
     let mut sent = 0u64;
+    let retry = Duration::from_millis(a.retry_ms);
+    let mut resent_at = Instant::now();
     loop {
         if a.count.is_some_and(|n| sent >= n) {
             return Ok(false);
@@ -721,6 +821,10 @@ fn poisson(
             // meanwhile so their queue never fills.
             loop {
                 inj.poll()?;
+                if resent_at.elapsed() >= retry / 4 {
+                    resent_at = Instant::now();
+                    inj.resend_stale(retry)?;
+                }
                 let el = start.elapsed();
                 if el >= next {
                     break;
@@ -738,6 +842,14 @@ fn poisson(
             }
         } else {
             inj.poll()?;
+            if resent_at.elapsed() >= retry / 4 {
+                resent_at = Instant::now();
+                inj.resend_stale(retry)?;
+            }
+        }
+        // Nothing decides an alert after the mission.
+        if inj.fleet.is_some_and(|f| f.phase == phase::DONE) {
+            return Ok(false);
         }
         let open = inj.fleet.map(|f| f.open).unwrap_or(sc.params.t0);
         let m = random_alert(
@@ -796,7 +908,10 @@ fn probe_bad(inj: &mut Injector<'_>, sc: &Scenario) -> Result<()> {
             inj.alerts_out.send_raw(m)?;
             let e = inj.sent.entry(m.id).or_default();
             e.header = m.header;
+            e.first_ns = m.header.sent_ns;
             e.boundary = open;
+            e.msg = m;
+            inj.undecided.insert(m.id);
         } else {
             inj.send(&m, open)?;
         }
@@ -833,13 +948,15 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
     let mut probes = serde_json::Map::new();
     let mut missing_ids = Vec::new();
     let mut duplicates = 0u64;
+    let mut repeats = 0u64;
     for (id, e) in &inj.sent {
         duplicates += e.duplicates as u64;
+        repeats += e.repeats as u64;
         let Some((d, at)) = &e.decision else {
             missing_ids.push(*id);
             continue;
         };
-        let l = at.saturating_sub(e.header.sent_ns) as f64 / 1e3;
+        let l = at.saturating_sub(e.first_ns) as f64 / 1e3;
         let c = d.compute_ns as f64 / 1e3;
         lat.0.push(l);
         let us = |ns: u64| ns as f64 / 1e3;
@@ -875,6 +992,7 @@ fn report(inj: &Injector, sending_s: f64) -> Value {
         "missing": missing_ids.len(),
         "missing_ids": missing_ids.iter().take(20).collect::<Vec<_>>(),
         "duplicates": duplicates,
+        "repeated_decisions": repeats,
         "decision_seq_gaps": inj.seq_gaps,
         "unknown_decisions": inj.unknown,
         "sending_s": sending_s,

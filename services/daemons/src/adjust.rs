@@ -358,6 +358,7 @@ pub fn serve<S: Transport>(
         plan_revision,
     };
     let mut last_activity = Instant::now();
+    let mut connected_at = Instant::now();
     let mut received: HashMap<u32, std::collections::HashSet<u32>> = HashMap::new();
     for (id, m) in &seen {
         received
@@ -537,6 +538,14 @@ pub fn serve<S: Transport>(
         }
         if any {
             last_activity = Instant::now();
+        }
+        if connected_at.elapsed() >= Duration::from_millis(100) {
+            // A restarted fleet gets the decisions and paths it missed from
+            // the topics' history, handed over here or on the next send.
+            connected_at = Instant::now();
+            ctx.decisions_out.update_connections();
+            ctx.updates_out.update_connections();
+            ctx.update_routes_out.update_connections();
         }
         hb.tick()?;
         // Latency mode: poll while activity is recent, block otherwise.

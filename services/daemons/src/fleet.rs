@@ -323,16 +323,9 @@ pub fn serve<S: Transport>(
         }
     };
     let replan_every = mission.take_off().replan_every;
-    if resumed && replan_every > 0 {
-        // The planner publishes each re-plan once, ahead of its boundary:
-        // one the fleet had not heard when it died would be waited for
-        // forever.
-        return Err(anyhow::anyhow!(
-            "a restarted fleet cannot resume a closed-loop mission yet: a re-plan it had not \
-             heard is not published again (journal {})",
-            cfg.journal.as_deref().unwrap_or(Path::new("?")).display()
-        ));
-    }
+    // A resumed closed-loop fleet gets the re-plans it had not heard from
+    // the re-plans topic's history (a fleet at boundary b holds the
+    // planner back at the next due boundary, so the history reaches).
     if replan_every > 0 && matches!(cfg.clock, Clock::Realtime { .. }) {
         return Err(crate::common::bad(
             "the plan is re-planned in closed loop, which runs in lock-step only; \

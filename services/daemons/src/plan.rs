@@ -494,6 +494,8 @@ fn closed_loop<S: Transport>(
         }
         routes_out.update_connections();
         plan_out.update_connections();
+        // A restarted fleet gets the history of re-plans.
+        lp.replans_out.update_connections();
         hb.tick()?;
     }
     hb.set(state::STOPPING)?;
