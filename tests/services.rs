@@ -79,6 +79,16 @@ fn city_closed_loop(tmp: &Tmp) -> (PathBuf, Value) {
     (sc, record_without_timings(&rec))
 }
 
+/// `fortune up` on the closed-loop city mission of [`city_closed_loop`], in
+/// lock-step, writing its record to `rec`.
+fn loop_up_args<'a>(sc: &'a Path, dep: &'a str, rec: &'a Path) -> Vec<&'a str> {
+    let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
+    args.extend(LOOP_ARGS);
+    args.extend(["--deployment", dep, "-o", rec.to_str().unwrap()]);
+    args.extend(["--json", "--lockstep"]);
+    args
+}
+
 fn up_args<'a>(sc: &'a str, dep: &'a str, rec: &'a str) -> Vec<&'a str> {
     vec![
         "up",
@@ -161,17 +171,8 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
         .spawn()
         .unwrap();
     let monitor = KillOnDrop(monitor);
-    let mut args = vec![
-        "up",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--deployment",
-        &dep,
-        "--lockstep",
-        "--probe-bad-observations",
-    ];
-    args.extend(LOOP_ARGS);
-    args.extend(["-o", rec.to_str().unwrap(), "--json"]);
+    let mut args = loop_up_args(&sc, &dep, &rec);
+    args.push("--probe-bad-observations");
     let mut c = fortune(&args);
     c.stdout(Stdio::piped()).stderr(Stdio::piped());
     let (code, out, err) =
@@ -386,11 +387,8 @@ fn a_killed_fleet_resumes_a_closed_loop_mission() {
     let (sc, inproc) = city_closed_loop(&tmp);
     let rec = tmp.path("up.json");
     let dep = deployment("killfleetloop");
-    let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
-    args.extend(LOOP_ARGS);
-    let rec_s = rec.to_str().unwrap();
-    args.extend(["--deployment", &dep, "-o", rec_s, "--json"]);
-    args.extend(["--lockstep", "--pace-ms", "60"]);
+    let mut args = loop_up_args(&sc, &dep, &rec);
+    args.extend(["--pace-ms", "60"]);
     // The fleet reaches re-plan boundary b and waits there. Frozen then,
     // it misses the re-plan of b (made from the counts sent at b) and the
     // adjuster's answer; killed 400 ms later, its successor must hear the
@@ -1007,20 +1005,10 @@ fn a_fuzzed_wire_is_refused_message_by_message_and_the_mission_is_unchanged() {
 
     let rec = tmp.path("up.json");
     let dep = deployment("fuzz");
-    let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
-    args.extend(LOOP_ARGS);
     // Paced, so that the fuzzer's 4 s end well before the mission does
     // and every service is still there to hear its last messages.
-    args.extend([
-        "--deployment",
-        &dep,
-        "-o",
-        rec.to_str().unwrap(),
-        "--json",
-        "--lockstep",
-        "--pace-ms",
-        "100",
-    ]);
+    let mut args = loop_up_args(&sc, &dep, &rec);
+    args.extend(["--pace-ms", "100"]);
     // A file, not a pipe: the refusals' log lines would fill a pipe.
     let up_log = tmp.path("up.log");
     let up = fortune(&args)
