@@ -907,12 +907,14 @@ fn another_user_can_neither_publish_an_alert_nor_read_the_deployment() {
     assert!(segments.len() > 10, "{segments:?}");
     for s in &segments {
         let name = s.file_name().unwrap().to_string_lossy().into_owned();
-        let want = if name.ends_with(".global_mgmt") {
-            0o666
+        let m = mode(s);
+        if name.ends_with(".global_mgmt") {
+            assert_eq!(m, 0o666, "{name}");
         } else {
-            0o600
-        };
-        assert_eq!(mode(s), want, "{name}");
+            // 0600 once made; iceoryx2 holds a segment it is still making
+            // (a publisher's data segment grows mid-mission) at 0200.
+            assert!(m == 0o600 || m == 0o200, "{name}: {m:o}");
+        }
     }
     // The plan, the fleet state and every other topic live in those
     // segments: the other user cannot read one of them.
