@@ -945,20 +945,18 @@ mod tests {
         }
     }
 
-    /// The screen's bounds on a leg's slots hold for the leg it would get:
-    /// no profile takes fewer slots than [`leg::min_slots`] of the straight
-    /// line, the fastest takes no more than
-    /// [`Problem::adhoc_fastest_slots_bound`] (which rarely declines to
-    /// say, for want of a band's visibility graph).
-    #[test]
-    fn slot_bounds_hold_for_adhoc_legs() {
-        for (preset, seed) in [(Preset::S1, 5), (Preset::S3, 2), (Preset::Stress, 1)] {
-            let sc = presets::generate(preset, seed, None).expect("preset");
-            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
-            let p = pb.params();
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let (mut legs, mut tight, mut unknown) = (0, 0, 0);
-            for _ in 0..300 {
+    /// `n` random points of the map, each with a random stop of `pb`: the
+    /// legs stop → point (hovering there) and point → stop (landing at a
+    /// depot, else hovering), as an alert's legs are.
+    fn random_adhoc_legs(
+        sc: &Scenario,
+        pb: &Problem,
+        rng: &mut rand_chacha::ChaCha8Rng,
+        n: usize,
+    ) -> Vec<[(Stop, Stop, LegEnd); 2]> {
+        let p = &sc.params;
+        (0..n)
+            .map(|_| {
                 let here = Stop {
                     pos: Point2::new(
                         rng.random_range(0.0..sc.map.width_m),
@@ -973,7 +971,26 @@ mod tests {
                 } else {
                     LegEnd::Hover
                 };
-                for (from, to, end) in [(&stop, &here, LegEnd::Hover), (&here, &stop, end)] {
+                [(stop, here, LegEnd::Hover), (here, stop, end)]
+            })
+            .collect()
+    }
+
+    /// The screen's bounds on a leg's slots hold for the leg it would get:
+    /// no profile takes fewer slots than [`leg::min_slots`] of the straight
+    /// line, the fastest takes no more than
+    /// [`Problem::adhoc_fastest_slots_bound`] (which rarely declines to
+    /// say, for want of a band's visibility graph).
+    #[test]
+    fn slot_bounds_hold_for_adhoc_legs() {
+        for (preset, seed) in [(Preset::S1, 5), (Preset::S3, 2), (Preset::Stress, 1)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let p = pb.params();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut legs, mut tight, mut unknown) = (0, 0, 0);
+            for [(a, b, end_ab), (c, d, end_cd)] in random_adhoc_legs(&sc, &pb, &mut rng, 300) {
+                for (from, to, end) in [(&a, &b, end_ab), (&c, &d, end_cd)] {
                     let leg = pb.adhoc_leg(from, to, end);
                     let upper = pb.adhoc_fastest_slots_bound(from, to, end);
                     let lower = leg::min_slots(p, (to.pos - from.pos).norm());
@@ -1020,22 +1037,8 @@ mod tests {
             let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let (mut legs, mut detours) = (0, 0);
-            for _ in 0..300 {
-                let here = Stop {
-                    pos: Point2::new(
-                        rng.random_range(0.0..sc.map.width_m),
-                        rng.random_range(0.0..sc.map.height_m),
-                    ),
-                    h: rng.random_range(sc.params.h_min..sc.params.h_max),
-                    poi: None,
-                };
-                let stop = pb.stops[rng.random_range(0..pb.stops.len())];
-                let end = if stop.poi.is_none() {
-                    LegEnd::Land
-                } else {
-                    LegEnd::Hover
-                };
-                for (from, to, end) in [(&stop, &here, LegEnd::Hover), (&here, &stop, end)] {
+            for [(a, b, end_ab), (c, d, end_cd)] in random_adhoc_legs(&sc, &pb, &mut rng, 300) {
+                for (from, to, end) in [(&a, &b, end_ab), (&c, &d, end_cd)] {
                     let fast = pb.adhoc_leg(from, to, end);
                     let slow = pb.adhoc_leg_a_star(from, to, end);
                     assert!(
