@@ -189,6 +189,12 @@ pub struct Adjuster<'a> {
     alert_altitudes: HashMap<(u32, u64), f64>,
     /// The place of each (alert, collection altitude bits).
     alert_places: HashMap<(u32, u64), Place>,
+    /// Keys put into `legs`, `deferred` and `fastest_bounds` while the
+    /// current alert is decided: what [`Adjuster::forget`] looks at.
+    made: Vec<(Place, Place)>,
+    /// Forget rejected alerts' legs (off only to test that this changes
+    /// nothing).
+    forget: bool,
     rng: ChaCha8Rng,
     decided: HashMap<AlertId, DecisionRecord>,
     /// Legs to alerts by A* alone (the reference the stops' trees are
@@ -250,6 +256,8 @@ impl<'a> Adjuster<'a> {
             alert_places: HashMap::new(),
             alert_altitudes: HashMap::new(),
             fastest_bounds: HashMap::new(),
+            made: Vec::new(),
+            forget: true,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
             decided: HashMap::new(),
             a_star_legs: false,
@@ -377,9 +385,68 @@ impl<'a> Adjuster<'a> {
             return d.clone();
         }
         let decision = self.decide_inner(alert, now);
+        if self.forget && !matches!(decision, Decision::Accepted { .. }) {
+            self.forget(alert.id.0);
+        }
+        self.made.clear();
         let rec = DecisionRecord::new(alert.id, now, decision);
         self.decided.insert(alert.id, rec.clone());
         rec
+    }
+
+    /// Drop what was laid out for an alert that no route visits: no later
+    /// decision can look a leg to or from its places up (a repeated alert
+    /// is answered from the record), and without this the caches grew by
+    /// ~25 KiB per alert for the whole mission (the soak, issue 15).
+    fn forget(&mut self, alert: u32) {
+        let ours = |p: &Place| matches!(p, Place::Alert { alert: a, .. } if *a == alert);
+        for key in self.made.drain(..) {
+            if ours(&key.0) || ours(&key.1) {
+                self.legs.remove(&key);
+                self.deferred.remove(&key);
+                self.fastest_bounds.remove(&key);
+            }
+        }
+        for u in &self.pb.scenario.uavs {
+            if let Some(h) = self.alert_altitudes.remove(&(alert, u.rho.to_bits()))
+                && let Some(place) = self.alert_places.remove(&(alert, h.to_bits()))
+            {
+                self.stops.remove(&place);
+            }
+        }
+    }
+
+    /// Keep every leg laid out, also those of rejected alerts: the
+    /// reference forgetting them is tested against.
+    #[doc(hidden)]
+    pub fn keeping_rejected_legs(mut self) -> Self {
+        self.forget = false;
+        self
+    }
+
+    /// Alerts with something cached (legs, stops, bounds, places), for
+    /// the test that rejected alerts leave nothing behind.
+    #[doc(hidden)]
+    pub fn cached_alerts(&self) -> std::collections::BTreeSet<u32> {
+        let mut ids = std::collections::BTreeSet::new();
+        let mut add = |p: &Place| {
+            if let Place::Alert { alert, .. } = p {
+                ids.insert(*alert);
+            }
+        };
+        for (a, b) in self
+            .legs
+            .keys()
+            .chain(self.deferred.iter())
+            .chain(self.fastest_bounds.keys())
+        {
+            add(a);
+            add(b);
+        }
+        self.stops.keys().for_each(&mut add);
+        self.alert_places.values().for_each(&mut add);
+        ids.extend(self.alert_altitudes.keys().map(|k| k.0));
+        ids
     }
 
     fn decide_inner(&mut self, a: &Alert, now: u32) -> Decision {
@@ -624,6 +691,7 @@ impl<'a> Adjuster<'a> {
         };
         if let Some(l) = leg {
             self.legs.insert((from, to), l);
+            self.made.push((from, to));
         }
     }
 
@@ -699,8 +767,8 @@ impl<'a> Adjuster<'a> {
     /// Remember a leg the exact check lays out, to lay it out only when a
     /// trial could look it up.
     fn defer(&mut self, from: Place, to: Place) {
-        if !self.legs.contains_key(&(from, to)) {
-            self.deferred.insert((from, to));
+        if !self.legs.contains_key(&(from, to)) && self.deferred.insert((from, to)) {
+            self.made.push((from, to));
         }
     }
 
@@ -833,10 +901,14 @@ impl<'a> Adjuster<'a> {
         }
         let next_place = v0.place;
         let window_end = v0.window.1;
+        let made = &mut self.made;
         let bound = *self
             .fastest_bounds
             .entry((place, next_place))
-            .or_insert_with(|| pb.adhoc_fastest_slots_bound(&here, &next, LegEnd::Hover));
+            .or_insert_with(|| {
+                made.push((place, next_place));
+                pb.adhoc_fastest_slots_bound(&here, &next, LegEnd::Hover)
+            });
         bound.is_some_and(|k| a.end + 1 + k <= window_end)
     }
 
