@@ -3,18 +3,26 @@
 #
 #   benches/run-suite.sh [OUT.json]      # default results/bench/suite.json
 #
-# Builds the workspace once in release, then runs
+# Builds in release only the packages it runs (benches, the IPC bench, the
+# services, the injector and `fortune`), then runs
 #   target/release/fortune-bench plan --json
 #   target/release/fortune-bench forecast --json
-#   target/release/fortune-bench-ipc --json        (only if that binary was built)
-#   target/release/fortune bench alerts --json     (only if that subcommand exists)
+#   target/release/fortune-bench-ipc --json                       (ipc)
+#   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,0   (ipc_same_cpu)
+#   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,1   (ipc_cross_cpu)
+#   target/release/fortune bench alerts --json --presets s3 --rates 100,1000,5000
+#   cargo bench -p fortune-benches --bench adjust --bench forecast  (criterion)
 # and merges their JSON objects into ONE file with the keys "date",
-# "machine", "plan", "forecast", "ipc", "alerts" (a part that is missing or
-# failed is null, with the reason under "messages"), plus "timings_s".
-# The tables of every part go to stderr. Needs: cargo, python3 (stdlib).
+# "machine", "plan", "forecast", "ipc", "ipc_same_cpu", "ipc_cross_cpu",
+# "alerts", "criterion" (a part that failed is null, with the reason under
+# "messages"), plus "timings_s". The tables of every part go to stderr.
+# `benches/suite-table.py` turns the file into the README's table.
+# Needs: cargo, python3 (stdlib).
 #
 # Extra arguments for the parts (for a quick check, not for the figures):
 #   FORTUNE_BENCH_PLAN_ARGS="--sizes 20 --repeats 1" FORTUNE_BENCH_FORECAST_ARGS="--runs 20"
+#   FORTUNE_BENCH_ALERTS_ARGS="--presets s1 --rates 100 --duration-s 5"
+#   FORTUNE_BENCH_IPC_RUNS=3  FORTUNE_SUITE_CRITERION=0 (skip criterion)
 #
 # Exit status: 0 when every part that exists succeeded, 1 when a part
 # failed (the file is still written), 2 on a bad argument, and the build's
@@ -22,7 +30,7 @@
 set -u -o pipefail
 
 if [ $# -gt 1 ] || [ "${1:-}" = "-h" ] || [ "${1:-}" = "--help" ]; then
-    sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'
+    sed -n '2,29p' "$0" | sed 's/^# \{0,1\}//'
     [ $# -gt 1 ] && exit 2
     exit 0
 fi
@@ -44,9 +52,15 @@ date -u +%Y-%m-%dT%H:%M:%SZ >"$tmp/date"
 
 now() { date +%s.%N; }
 
-echo "== build: cargo build --release --workspace" >&2
+# The packages the parts run, not the whole workspace (the web view, the
+# monitor and the lab's plotting are not needed here).
+# A clean clone has no release build yet: only then is the suite's time the
+# clean-clone figure.
+if [ -d "$root/target/release/deps" ]; then echo false; else echo true; fi >"$tmp/clean"
+packages=(-p fortune-benches -p fortune-bench-ipc -p fortune -p fortune-services -p fortune-inject)
+echo "== build: cargo build --release ${packages[*]}" >&2
 t0=$(now)
-cargo build --release --workspace
+cargo build --release "${packages[@]}"
 status=$?
 echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/build.time"
 if [ $status -ne 0 ]; then
@@ -74,21 +88,31 @@ run_part plan "$bin/fortune-bench" plan --json ${FORTUNE_BENCH_PLAN_ARGS:-}
 # shellcheck disable=SC2086
 run_part forecast "$bin/fortune-bench" forecast --json ${FORTUNE_BENCH_FORECAST_ARGS:-}
 
-if [ -x "$bin/fortune-bench-ipc" ]; then
-    run_part ipc "$bin/fortune-bench-ipc" --json
-else
-    echo "target/release/fortune-bench-ipc was not built (IPC benchmark not in this tree)" >"$tmp/ipc.missing"
-    echo "== ipc: skipped, $(cat "$tmp/ipc.missing")" >&2
-fi
+run_part ipc "$bin/fortune-bench-ipc" --json
+# The blocking alert hop, pinned to one CPU and to two, median of runs in
+# which iceoryx2 and the socket alternate (issue 14).
+runs=${FORTUNE_BENCH_IPC_RUNS:-7}
+run_part ipc_same_cpu "$bin/fortune-bench-ipc" --json --payloads alert --modes waitset --runs "$runs" --pin 0,0
+run_part ipc_cross_cpu "$bin/fortune-bench-ipc" --json --payloads alert --modes waitset --runs "$runs" --pin 0,1
 
-if [ -x "$bin/fortune" ] && "$bin/fortune" bench alerts --help >/dev/null 2>&1; then
-    # 20 s per rate (6 runs) keeps the suite, build included, within its
-    # 15-minute budget; `fortune bench alerts` alone defaults to 30 s.
-    # shellcheck disable=SC2086
-    run_part alerts "$bin/fortune" bench alerts --json ${FORTUNE_BENCH_ALERTS_ARGS:---duration-s 20}
+# 20 s per rate keeps the suite, build included, within its 15-minute
+# budget; `fortune bench alerts` alone defaults to 30 s. 100 and 1 000/s
+# are the latency goals, 5 000/s the throughput goal.
+# shellcheck disable=SC2086
+run_part alerts "$bin/fortune" bench alerts --json ${FORTUNE_BENCH_ALERTS_ARGS:---presets s3 --rates 100,1000,5000 --duration-s 20}
+
+# Criterion's own figures (Module C decision, forecast inference): fresh
+# ones only, so the old estimates go first.
+if [ "${FORTUNE_SUITE_CRITERION:-1}" != 0 ]; then
+    echo "== criterion: cargo bench -p fortune-benches --bench adjust --bench forecast" >&2
+    t0=$(now)
+    rm -rf "$root/target/criterion/module_c_decision_s3" "$root/target/criterion/forecast_inference"
+    cargo bench -p fortune-benches --bench adjust --bench forecast -- --noplot >&2
+    echo $? >"$tmp/criterion.rc"
+    echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/criterion.time"
+    echo "$root/target/criterion" >"$tmp/criterion.dir"
 else
-    echo "'target/release/fortune bench alerts' does not exist (alert benchmark not in this tree)" >"$tmp/alerts.missing"
-    echo "== alerts: skipped, $(cat "$tmp/alerts.missing")" >&2
+    echo "skipped (FORTUNE_SUITE_CRITERION=0)" >"$tmp/criterion.missing"
 fi
 
 echo "$(now) $suite_start" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/suite.time"
@@ -122,10 +146,29 @@ def machine():
     return {"nproc": os.cpu_count(), "cpu_model": cpu, "kernel": platform.release(),
             "load_average_at_end": load}
 
-suite = {"date": read("date"), "machine": machine()}
+suite = {"date": read("date"), "machine": machine(), "clean_build": read("clean") == "true"}
 messages, timings, failed = {}, {}, []
 timings["build"] = float(read("build.time") or "nan")
-for part in ["plan", "forecast", "ipc", "alerts"]:
+def criterion(root):
+    """Criterion's estimates per benchmark: {group/function: {median_ns, ...}}."""
+    found = {}
+    for group in ["module_c_decision_s3", "forecast_inference"]:
+        base = os.path.join(root, group)
+        for dirpath, _, files in os.walk(base):
+            if "estimates.json" in files and os.path.basename(dirpath) == "new":
+                name = os.path.relpath(os.path.dirname(dirpath), root)
+                with open(os.path.join(dirpath, "estimates.json")) as f:
+                    e = json.load(f)
+                found[name] = {
+                    "median_ns": e["median"]["point_estimate"],
+                    "median_ci95_ns": [e["median"]["confidence_interval"]["lower_bound"],
+                                       e["median"]["confidence_interval"]["upper_bound"]],
+                    "mean_ns": e["mean"]["point_estimate"],
+                }
+    return dict(sorted(found.items()))
+
+PARTS = ["plan", "forecast", "ipc", "ipc_same_cpu", "ipc_cross_cpu", "alerts", "criterion"]
+for part in PARTS:
     missing = read(part + ".missing")
     if missing is not None:
         suite[part] = None
@@ -133,6 +176,8 @@ for part in ["plan", "forecast", "ipc", "alerts"]:
         continue
     rc, text = read(part + ".rc"), read(part + ".json")
     timings[part] = float(read(part + ".time") or "nan")
+    if part == "criterion" and rc == "0":
+        text = json.dumps(criterion(read("criterion.dir")))
     if rc != "0":
         suite[part] = None
         messages[part] = "failed with exit status %s" % rc
@@ -157,7 +202,7 @@ with open(out, "w") as f:
     f.write("\n")
 
 print("\nsuite written to %s (%.0f s in all, build %.0f s)" % (out, timings["suite"], timings["build"]), file=sys.stderr)
-for part in ["plan", "forecast", "ipc", "alerts"]:
+for part in PARTS:
     state = "ok" if suite[part] is not None else "null: " + messages.get(part, "")
     print("  %-8s %s" % (part, state), file=sys.stderr)
 for part in ["plan", "forecast"]:

@@ -93,15 +93,18 @@ fn spawn_server(mut c: Command, what: &'static str) -> (Proc, String) {
 
 /// Plain HTTP/1.1 on a loopback socket: enough for chromedriver.
 fn http(port: u16, method: &str, path: &str, body: Option<&Value>) -> Value {
-    let mut s = TcpStream::connect(("127.0.0.1", port)).expect("chromedriver is listening");
-    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
+    try_http(port, method, path, body).unwrap_or_else(|e| panic!("{method} {path}: {e}"))
+}
+
+fn try_http(port: u16, method: &str, path: &str, body: Option<&Value>) -> std::io::Result<Value> {
+    let mut s = TcpStream::connect(("127.0.0.1", port))?;
+    s.set_read_timeout(Some(Duration::from_secs(120)))?;
     let body = body.map(|b| b.to_string()).unwrap_or_default();
     write!(
         s,
         "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
         body.len()
-    )
-    .unwrap();
+    )?;
     // chromedriver keeps the connection open whatever the request asks:
     // read the head, then exactly the body it announces.
     let mut r = BufReader::new(s);
@@ -109,10 +112,9 @@ fn http(port: u16, method: &str, path: &str, body: Option<&Value>) -> Value {
     let mut chunked = false;
     loop {
         let mut line = String::new();
-        assert!(
-            r.read_line(&mut line).unwrap() > 0,
-            "{method} {path}: connection closed"
-        );
+        if r.read_line(&mut line)? == 0 {
+            return Err(std::io::Error::other("connection closed"));
+        }
         let l = line.trim_end().to_ascii_lowercase();
         if l.is_empty() {
             break;
@@ -126,23 +128,23 @@ fn http(port: u16, method: &str, path: &str, body: Option<&Value>) -> Value {
     if chunked {
         loop {
             let mut size = String::new();
-            r.read_line(&mut size).unwrap();
+            r.read_line(&mut size)?;
             let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
             if n == 0 {
                 break;
             }
             let mut chunk = vec![0; n + 2];
-            r.read_exact(&mut chunk).unwrap();
+            r.read_exact(&mut chunk)?;
             raw.extend_from_slice(&chunk[..n]);
         }
     } else if let Some(n) = length {
         raw.resize(n, 0);
-        r.read_exact(&mut raw).unwrap();
+        r.read_exact(&mut raw)?;
     } else {
-        r.read_to_end(&mut raw).unwrap();
+        r.read_to_end(&mut raw)?;
     }
     let body = String::from_utf8_lossy(&raw);
-    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{method} {path}: {e}: {body}"))
+    serde_json::from_str(&body).map_err(|e| std::io::Error::other(format!("{e}: {body}")))
 }
 
 /// A browser profile of this test only. On drop, every process started
@@ -235,7 +237,21 @@ impl Browser {
             "browserName": "chrome",
             "goog:chromeOptions": {"binary": chromium, "args": args}
         }}});
-        let r = http(port, "POST", "/session", Some(&caps));
+        // On a loaded 2-core machine chromedriver has once reset the
+        // connection while Chromium started (CI dry run, issue 14 stop):
+        // try the session twice more before failing.
+        let mut tries = 0;
+        let r = loop {
+            tries += 1;
+            match try_http(port, "POST", "/session", Some(&caps)) {
+                Ok(r) => break r,
+                Err(e) if tries < 3 => {
+                    eprintln!("WebDriver session attempt {tries} failed: {e}; retrying");
+                    std::thread::sleep(Duration::from_secs(2));
+                }
+                Err(e) => panic!("POST /session failed {tries} times: {e}"),
+            }
+        };
         let session = r["value"]["sessionId"]
             .as_str()
             .unwrap_or_else(|| panic!("no WebDriver session: {r}"))

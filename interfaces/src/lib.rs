@@ -6,9 +6,10 @@
 //! two tests running in parallel — from ever seeing each other's services.
 //!
 //! Everything is generic over the iceoryx2 service type, so the same code
-//! runs across processes (`ipc::Service`) and inside one process
+//! runs across processes ([`Ipc`]) and inside one process
 //! (`local::Service`, unit tests).
 
+pub mod futex;
 pub mod msg;
 pub mod topics;
 
@@ -152,61 +153,143 @@ pub enum Wake {
     Terminate,
 }
 
-/// A WaitSet that returns on SIGINT/SIGTERM. Attach the listeners of the
-/// topics a loop serves, then call [`wait`] with it.
-pub fn waitset<S: Service>() -> Result<WaitSet<S>, IpcError> {
-    WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-        .create::<S>()
-        .map_err(|e| IpcError::new("waitset", "create", e))
+/// What a loop waits on: the listeners of the topics it serves. Attach
+/// them with [`Transport::attach`], then call [`wait`].
+pub struct Waiter<S: Transport> {
+    inner: S::Wait,
+}
+
+/// A [`Waiter`] that returns on SIGINT/SIGTERM.
+pub fn waitset<S: Transport>() -> Result<Waiter<S>, IpcError> {
+    Ok(Waiter {
+        inner: S::new_wait()?,
+    })
 }
 
 /// Block until an attached listener fires, `timeout` passes, or a
 /// termination signal arrives. Events are not consumed here: the caller
 /// clears each topic's listener before draining it.
-pub fn wait<S: Service>(ws: &WaitSet<S>, timeout: Duration) -> Result<Wake, IpcError> {
-    let mut fired = false;
-    let r = ws
-        .wait_and_process_once_with_timeout(
-            |_| {
-                fired = true;
-                CallbackProgression::Stop
-            },
-            timeout,
-        )
-        .map_err(|e| IpcError::new("waitset", "wait", e))?;
-    Ok(match r {
-        iceoryx2::waitset::WaitSetRunResult::TerminationRequest
-        | iceoryx2::waitset::WaitSetRunResult::Interrupt => Wake::Terminate,
-        _ if fired => Wake::Activity,
-        _ => Wake::Timeout,
-    })
+pub fn wait<S: Transport>(ws: &Waiter<S>, timeout: Duration) -> Result<Wake, IpcError> {
+    S::wait_on(&ws.inner, timeout)
 }
 
-/// The iceoryx2 service types the services run on: `ipc::Service` across
-/// processes, `local::Service` inside one (unit tests).
+/// The service type FORTUNE runs on across processes: iceoryx2's `ipc`
+/// with a futex-based event (see [`futex`]) instead of a Unix datagram
+/// per notify, so that a blocking wake-up costs what a socket's does or
+/// less. Every process of a deployment must use it (the event segments
+/// differ from `ipc::Service`'s).
+#[derive(Debug, Clone)]
+pub struct Ipc {}
+
+impl Service for Ipc {
+    type StaticStorage = <ipc::Service as Service>::StaticStorage;
+    type ConfigSerializer = <ipc::Service as Service>::ConfigSerializer;
+    type PersistentDynamicStorage<T: fmt::Debug + Send + Sync + ZeroCopySend + 'static> =
+        <ipc::Service as Service>::PersistentDynamicStorage<T>;
+    type Bag = <ipc::Service as Service>::Bag;
+    type DynamicStorage<T: fmt::Debug + Send + Sync + ZeroCopySend + 'static> =
+        <ipc::Service as Service>::DynamicStorage<T>;
+    type ServiceNameHasher = <ipc::Service as Service>::ServiceNameHasher;
+    type SharedMemory = <ipc::Service as Service>::SharedMemory;
+    type ResizableSharedMemory = <ipc::Service as Service>::ResizableSharedMemory;
+    type Connection = <ipc::Service as Service>::Connection;
+    type Event = futex::FutexEvent;
+    type Monitoring = <ipc::Service as Service>::Monitoring;
+    type Reactor = <ipc::Service as Service>::Reactor;
+    type ArcThreadSafetyPolicy<
+        T: Send + fmt::Debug + iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable,
+    > = <ipc::Service as Service>::ArcThreadSafetyPolicy<T>;
+    type BlackboardMgmt<K: Send + Sync + fmt::Debug + ZeroCopySend + 'static> =
+        <ipc::Service as Service>::BlackboardMgmt<K>;
+    type BlackboardPayload = <ipc::Service as Service>::BlackboardPayload;
+    type UniqueId = <ipc::Service as Service>::UniqueId;
+}
+
+impl iceoryx2::service::internal::ServiceInternal<Ipc> for Ipc {}
+
+/// The iceoryx2 service types the services run on: [`Ipc`] across
+/// processes, `local::Service` inside one (unit tests), and iceoryx2's
+/// stock `ipc::Service` (the benchmark's reference).
 pub trait Transport: Service {
+    type Wait;
+    type Guard<'w, 'l>
+    where
+        Self: 'w + 'l;
+    fn new_wait() -> Result<Self::Wait, IpcError>;
     fn attach<'w, 'l>(
-        ws: &'w WaitSet<Self>,
+        ws: &'w Waiter<Self>,
         listener: &'l iceoryx2::port::listener::Listener<Self>,
-    ) -> Result<WaitSetGuard<'w, 'l, Self>, IpcError>;
+    ) -> Result<Self::Guard<'w, 'l>, IpcError>;
+    fn wait_on(ws: &Self::Wait, timeout: Duration) -> Result<Wake, IpcError>;
 }
 
-macro_rules! transport {
+impl Transport for Ipc {
+    type Wait = futex::Waiter;
+    type Guard<'w, 'l> = futex::Guard<'w, 'l>;
+
+    fn new_wait() -> Result<Self::Wait, IpcError> {
+        Ok(futex::Waiter::default())
+    }
+
+    fn attach<'w, 'l>(
+        ws: &'w Waiter<Self>,
+        listener: &'l iceoryx2::port::listener::Listener<Self>,
+    ) -> Result<Self::Guard<'w, 'l>, IpcError> {
+        // The name iceoryx2 gives the listener's event concept.
+        let name = iceoryx2::testing::event_concept_name(&listener.id());
+        ws.inner.attach(name.as_bytes())
+    }
+
+    fn wait_on(ws: &Self::Wait, timeout: Duration) -> Result<Wake, IpcError> {
+        ws.wait(timeout)
+    }
+}
+
+macro_rules! socket_transport {
     ($($t:ty),*) => {$(
         impl Transport for $t {
+            type Wait = WaitSet<Self>;
+            type Guard<'w, 'l> = WaitSetGuard<'w, 'l, Self>;
+
+            fn new_wait() -> Result<Self::Wait, IpcError> {
+                WaitSetBuilder::new()
+                    .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+                    .create::<Self>()
+                    .map_err(|e| IpcError::new("waitset", "create", e))
+            }
+
             fn attach<'w, 'l>(
-                ws: &'w WaitSet<Self>,
+                ws: &'w Waiter<Self>,
                 listener: &'l iceoryx2::port::listener::Listener<Self>,
-            ) -> Result<WaitSetGuard<'w, 'l, Self>, IpcError> {
-                ws.attach_notification(listener)
+            ) -> Result<Self::Guard<'w, 'l>, IpcError> {
+                ws.inner
+                    .attach_notification(listener)
                     .map_err(|e| IpcError::new("waitset", "attach", e))
+            }
+
+            fn wait_on(ws: &Self::Wait, timeout: Duration) -> Result<Wake, IpcError> {
+                let mut fired = false;
+                let r = ws
+                    .wait_and_process_once_with_timeout(
+                        |_| {
+                            fired = true;
+                            CallbackProgression::Stop
+                        },
+                        timeout,
+                    )
+                    .map_err(|e| IpcError::new("waitset", "wait", e))?;
+                Ok(match r {
+                    iceoryx2::waitset::WaitSetRunResult::TerminationRequest
+                    | iceoryx2::waitset::WaitSetRunResult::Interrupt => Wake::Terminate,
+                    _ if fired => Wake::Activity,
+                    _ => Wake::Timeout,
+                })
             }
         }
     )*};
 }
 
-transport!(ipc::Service, local::Service);
+socket_transport!(ipc::Service, local::Service);
 
 #[cfg(test)]
 mod tests {

@@ -292,6 +292,10 @@ fn event<S: Service>(
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, IpcError> {
     node.service_builder(&service_name(t)?)
         .event()
+        // One event id: a listener drains its counters on every clear, and
+        // iceoryx2's default of 256 ids made that drain most of a wake-up's
+        // CPU time (perf, issue 14).
+        .event_id_max_value(0)
         .max_notifiers(t.qos.max_publishers)
         .max_listeners(t.qos.max_subscribers)
         .max_nodes(t.qos.max_nodes)

@@ -23,7 +23,7 @@ use fortune_interfaces::{
     AlertMsg, IpcError, PlanHeader, Qos, SegmentMsg, Topic, Transport, Wake, now_ns,
 };
 
-pub type Svc = ipc::Service;
+pub type Svc = fortune_interfaces::Ipc;
 
 /// Lossless, one message in flight at a time: a buffer of 2 leaves slack,
 /// no history (both ends exist before the first send, see the handshake
@@ -101,6 +101,10 @@ fn event(
 {
     node.service_builder(&service_name(t)?)
         .event()
+        // One event id: a listener drains its counters on every clear, and
+        // iceoryx2's default of 256 ids made that drain most of a wake-up's
+        // CPU time (perf, issue 14).
+        .event_id_max_value(0)
         .max_notifiers(t.qos.max_publishers)
         .max_listeners(t.qos.max_subscribers)
         .max_nodes(t.qos.max_nodes)
@@ -169,7 +173,7 @@ pub fn plan_ends(
 pub struct Waiter<'a> {
     pub mode: Mode,
     pub spin_ns: u64,
-    pub ws: &'a WaitSet<Svc>,
+    pub ws: &'a fortune_interfaces::Waiter<Svc>,
     pub listener: &'a Listener<Svc>,
 }
 

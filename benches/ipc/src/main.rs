@@ -3,7 +3,7 @@
 //! ```text
 //! fortune-bench-ipc [--payloads alert,plan40,plan200] [--modes busy_poll,spin_block,waitset]
 //!                   [--transports iceoryx2,uds] [--rounds N] [--warmup N] [--spin-us N]
-//!                   [--seed N] [--json]
+//!                   [--seed N] [--pin A,B] [--runs N] [--json]
 //! ```
 //!
 //! Ping-pong between two processes — this one and itself re-executed as
@@ -104,9 +104,22 @@ struct Cli {
     #[arg(long, value_parser = cpu_pair, value_name = "A,B")]
     pin: Option<(usize, usize)>,
 
+    /// Runs of every (payload, mode, transport), transports alternating within each run; with
+    /// more than one, the table and the JSON's "medians" give the median over the runs of each
+    /// run's p50 and p99 (blocking hops are bimodal, one run is not a figure).
+    #[arg(long, default_value_t = 1, value_parser = runs)]
+    runs: usize,
+
     /// Print one JSON object with every result on stdout.
     #[arg(long)]
     json: bool,
+}
+
+fn runs(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=1000).contains(&n) => Ok(n),
+        _ => Err(format!("{s:?} is not a whole number from 1 to 1000")),
+    }
 }
 
 fn rounds(s: &str) -> Result<usize, String> {
@@ -161,8 +174,9 @@ fn dedup<T: PartialEq + Copy>(v: &[T]) -> Vec<T> {
     out
 }
 
-/// One measured (transport, mode, payload).
+/// One measured (transport, mode, payload) in one run.
 struct Row {
+    run: usize,
     transport: TransportKind,
     mode: Mode,
     payload: Payload,
@@ -176,6 +190,7 @@ impl Row {
     fn json(&self) -> Value {
         let s = &self.s;
         json!({
+            "run": self.run,
             "transport": self.transport.name(),
             "mode": self.mode.name(),
             "payload": self.payload.name(),
@@ -317,6 +332,7 @@ fn run_one(
         }
     };
     Ok(Row {
+        run: 0,
         transport: t,
         mode: cfg.mode,
         payload: p,
@@ -446,6 +462,67 @@ fn print_table(rows: &[Row], bench: &Bench, plans: Option<&Plans>) {
     }
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Per (payload, mode, transport): the median over the runs of each run's
+/// hop p50 and p99, and iceoryx2/uds of those medians.
+fn medians(rows: &[Row], bench: &Bench) -> Vec<Value> {
+    let mut out = Vec::new();
+    for &p in &bench.payloads {
+        for &m in &bench.modes {
+            let of = |t: TransportKind, f: fn(&Summary) -> f64| {
+                median(
+                    rows.iter()
+                        .filter(|r| r.payload == p && r.mode == m && r.transport == t)
+                        .map(|r| f(&r.s) / 2.0)
+                        .collect(),
+                )
+            };
+            let mut row = json!({"payload": p.name(), "mode": m.name(), "runs": bench.cli.runs});
+            for &t in &bench.transports {
+                row[t.name()] = json!({
+                    "p50_us": of(t, |s| s.rtt_p50_us),
+                    "p99_us": of(t, |s| s.rtt_p99_us),
+                });
+            }
+            if bench.transports.len() == 2 {
+                let (i, u) = (TransportKind::Iceoryx2, TransportKind::Uds);
+                row["ratio_p50"] = json!(of(i, |s| s.rtt_p50_us) / of(u, |s| s.rtt_p50_us));
+                row["ratio_p99"] = json!(of(i, |s| s.rtt_p99_us) / of(u, |s| s.rtt_p99_us));
+            }
+            eprintln!(
+                "median of {} runs: {:<8} {:<10} {}",
+                bench.cli.runs,
+                p.name(),
+                m.name(),
+                bench
+                    .transports
+                    .iter()
+                    .map(|&t| format!(
+                        "{} p50 {:.2} µs p99 {:.2} µs",
+                        t.name(),
+                        of(t, |s| s.rtt_p50_us),
+                        of(t, |s| s.rtt_p99_us)
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+            out.push(row);
+        }
+    }
+    out
+}
+
 fn ratios(rows: &[Row], bench: &Bench) -> Vec<Value> {
     let mut out = Vec::new();
     for &p in &bench.payloads {
@@ -515,23 +592,26 @@ fn run(bench: Bench) -> Result<()> {
         let node = deployment.node::<Svc>("bench-ping")?;
         let mut peer = Peer::spawn(&deployment, bench.cli.pin.map(|(_, b)| b))?;
         let mut rows = Vec::new();
-        for &p in &bench.payloads {
-            for &m in &bench.modes {
-                let cfg = bench.cfg(p, m);
-                for &t in &bench.transports {
-                    let row = run_one(&node, &mut peer, plans.as_ref(), t, p, cfg)
-                        .with_context(|| format!("{} {} {}", t.name(), m.name(), p.name()))?;
-                    eprintln!(
-                        "  {:<8} {:<10} {:<8} {:>8} B  hop p50 {:>8.2} µs  p99 {:>8.2} µs  max {:>9.2} µs",
-                        p.name(),
-                        m.name(),
-                        t.name(),
-                        row.bytes,
-                        row.s.rtt_p50_us / 2.0,
-                        row.s.rtt_p99_us / 2.0,
-                        row.s.rtt_max_us / 2.0
-                    );
-                    rows.push(row);
+        for run in 0..bench.cli.runs {
+            for &p in &bench.payloads {
+                for &m in &bench.modes {
+                    let cfg = bench.cfg(p, m);
+                    for &t in &bench.transports {
+                        let mut row = run_one(&node, &mut peer, plans.as_ref(), t, p, cfg)
+                            .with_context(|| format!("{} {} {}", t.name(), m.name(), p.name()))?;
+                        row.run = run;
+                        eprintln!(
+                            "  run {run:<3} {:<8} {:<10} {:<8} {:>8} B  hop p50 {:>8.2} µs  p99 {:>8.2} µs  max {:>9.2} µs",
+                            p.name(),
+                            m.name(),
+                            t.name(),
+                            row.bytes,
+                            row.s.rtt_p50_us / 2.0,
+                            row.s.rtt_p99_us / 2.0,
+                            row.s.rtt_max_us / 2.0
+                        );
+                        rows.push(row);
+                    }
                 }
             }
         }
@@ -551,7 +631,23 @@ fn run(bench: Bench) -> Result<()> {
         }
     }
     let (rows, plans, codecs) = result?;
-    print_table(&rows, &bench, plans.as_ref());
+    // The table shows the last run; the medians below it cover them all.
+    let last: Vec<Row> = rows
+        .iter()
+        .filter(|r| r.run + 1 == bench.cli.runs)
+        .map(|r| Row {
+            run: r.run,
+            transport: r.transport,
+            mode: r.mode,
+            payload: r.payload,
+            bytes: r.bytes,
+            rounds: r.rounds,
+            warmup: r.warmup,
+            s: r.s.clone(),
+        })
+        .collect();
+    print_table(&last, &bench, plans.as_ref());
+    let meds = medians(&rows, &bench);
     eprintln!(
         "in-process cost of the bytes, p50 µs (no IPC): copy = write the payload once, encode/decode = postcard"
     );
@@ -588,12 +684,14 @@ fn run(bench: Bench) -> Result<()> {
                 "warmup": bench.cli.warmup,
                 "spin_us": bench.cli.spin_us,
                 "pin": bench.cli.pin.map(|(a, b)| [a, b]),
+                "runs": bench.cli.runs,
                 "hop": "one-way hop = RTT/2; *_us fields are hops, rtt_*_us round trips",
                 "bytes": "iceoryx2: sample payload + user header; uds: postcard frame incl. 4-byte length prefix (largest seen)",
             },
             "plan": plan,
             "results": rows.iter().map(Row::json).collect::<Vec<_>>(),
-            "ratios": ratios(&rows, &bench),
+            "ratios": ratios(&last, &bench),
+            "medians": meds,
             "codec": codecs.iter().map(codec::Codec::json).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&out)?);

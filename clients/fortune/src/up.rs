@@ -416,7 +416,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         inj.into_iter().map(OsString::from).collect(),
     );
 
-    let node = dep.node::<ipc::Service>("supervisor")?;
+    let node = dep.node::<fortune_interfaces::Ipc>("supervisor")?;
     let ports = Ports::new(&node, role::SUPERVISOR);
     let hb_in = ports.heartbeat_in()?;
     let fleet_in = ports.fleet_in()?;
@@ -544,10 +544,10 @@ fn supervise(
     a: &UpArgs,
     dir: &Path,
     dep: &str,
-    node: &Node<ipc::Service>,
-    hb_in: &fortune_interfaces::In<ipc::Service, fortune_interfaces::HeartbeatMsg, ()>,
+    node: &Node<fortune_interfaces::Ipc>,
+    hb_in: &fortune_interfaces::In<fortune_interfaces::Ipc, fortune_interfaces::HeartbeatMsg, ()>,
     fleet_in: &fortune_interfaces::In<
-        ipc::Service,
+        fortune_interfaces::Ipc,
         [fortune_interfaces::UavStateMsg],
         fortune_interfaces::FleetHeader,
     >,

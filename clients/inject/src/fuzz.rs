@@ -8,7 +8,6 @@
 //! topic.
 
 use anyhow::Result;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::topics;
 use fortune_interfaces::{
     AlertMsg, ClockMsg, ControlMsg, DecisionMsg, FleetHeader, Header, HeartbeatMsg, MAX_GROUP,
@@ -24,9 +23,9 @@ use serde_json::{Value, json};
 use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
-type Out<P> = fortune_interfaces::Out<ipc::Service, P, ()>;
-type SliceOut<T, H> = fortune_interfaces::Out<ipc::Service, [T], H>;
-type In<P> = fortune_interfaces::In<ipc::Service, P, ()>;
+type Out<P> = fortune_interfaces::Out<fortune_interfaces::Ipc, P, ()>;
+type SliceOut<T, H> = fortune_interfaces::Out<fortune_interfaces::Ipc, [T], H>;
+type In<P> = fortune_interfaces::In<fortune_interfaces::Ipc, P, ()>;
 
 /// The fuzzer's publishers, one per topic.
 struct Outs {
@@ -52,7 +51,7 @@ struct Ears {
     decisions: In<DecisionMsg>,
     slot_done: In<SlotDoneMsg>,
     heartbeat: In<HeartbeatMsg>,
-    fleet: fortune_interfaces::In<ipc::Service, [UavStateMsg], FleetHeader>,
+    fleet: fortune_interfaces::In<fortune_interfaces::Ipc, [UavStateMsg], FleetHeader>,
 }
 
 /// A captured message, replayed once it is old enough that every receiver
@@ -500,7 +499,7 @@ pub fn run(
     cfg: &FuzzConfig,
     sc: &Scenario,
     hash: u64,
-    ports: &Ports<'_, ipc::Service>,
+    ports: &Ports<'_, fortune_interfaces::Ipc>,
 ) -> Result<Value> {
     let refused = |e| anyhow::anyhow!("{e}");
     let mut outs = Outs {

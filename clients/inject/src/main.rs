@@ -7,7 +7,6 @@ mod fuzz;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::{
     AlertMsg, ClockMsg, DecisionMsg, Header, ObservationMsg, SCHEMA_VERSION, Wake, clock, now_ns,
     phase, reason, role,
@@ -146,13 +145,13 @@ struct Sent {
 
 /// The subscriptions (borrowed by the WaitSet for the whole run).
 struct Inputs {
-    decisions_in: fortune_interfaces::In<ipc::Service, DecisionMsg, ()>,
+    decisions_in: fortune_interfaces::In<fortune_interfaces::Ipc, DecisionMsg, ()>,
     fleet_in: fortune_interfaces::In<
-        ipc::Service,
+        fortune_interfaces::Ipc,
         [fortune_interfaces::UavStateMsg],
         fortune_interfaces::FleetHeader,
     >,
-    done_in: fortune_interfaces::In<ipc::Service, fortune_interfaces::SlotDoneMsg, ()>,
+    done_in: fortune_interfaces::In<fortune_interfaces::Ipc, fortune_interfaces::SlotDoneMsg, ()>,
 }
 
 struct Injector<'i> {
@@ -160,11 +159,11 @@ struct Injector<'i> {
     sc: &'i Scenario,
     /// Gates of the decisions, fleet state and slot-done inputs.
     gates: [Gate; 3],
-    alerts_out: fortune_interfaces::Out<ipc::Service, AlertMsg, ()>,
-    clock_out: fortune_interfaces::Out<ipc::Service, ClockMsg, ()>,
+    alerts_out: fortune_interfaces::Out<fortune_interfaces::Ipc, AlertMsg, ()>,
+    clock_out: fortune_interfaces::Out<fortune_interfaces::Ipc, ClockMsg, ()>,
     /// Only with `--observations` (a publisher takes one of the topic's
     /// few publisher places).
-    observations_out: Option<fortune_interfaces::Out<ipc::Service, ObservationMsg, ()>>,
+    observations_out: Option<fortune_interfaces::Out<fortune_interfaces::Ipc, ObservationMsg, ()>>,
     observations_sent: u64,
     bad_observations_sent: u64,
     sent: BTreeMap<u32, Sent>,
@@ -369,7 +368,9 @@ fn run(a: &Args) -> Result<()> {
     };
     let dep = common::deployment(&a.common.deployment)?;
     let refused = common::join_error(&dep);
-    let node = dep.node::<ipc::Service>("inject").map_err(&refused)?;
+    let node = dep
+        .node::<fortune_interfaces::Ipc>("inject")
+        .map_err(&refused)?;
     let ports = fortune_interfaces::Ports::new(&node, role::INJECT);
     if let Some(seed) = a.fuzz {
         let cfg = fuzz::FuzzConfig {
@@ -431,11 +432,11 @@ fn run(a: &Args) -> Result<()> {
             None => None,
         },
     };
-    let ws = fortune_interfaces::waitset::<ipc::Service>()?;
+    let ws = fortune_interfaces::waitset::<fortune_interfaces::Ipc>()?;
     let _g = [
-        ipc::Service::attach(&ws, inp.decisions_in.listener())?,
-        ipc::Service::attach(&ws, inp.fleet_in.listener())?,
-        ipc::Service::attach(&ws, inp.done_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, inp.decisions_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, inp.fleet_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, inp.done_in.listener())?,
     ];
     use fortune_interfaces::Transport;
     let wait = |ms: u64| fortune_interfaces::wait(&ws, Duration::from_millis(ms));
@@ -669,7 +670,7 @@ fn scheduled(
     mut by_slot: BTreeMap<u32, Batch>,
     t0: u32,
     a: &Args,
-    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
+    ws: &fortune_interfaces::Waiter<fortune_interfaces::Ipc>,
 ) -> Result<bool> {
     let mut next_slot = t0;
     let retry = Duration::from_millis(a.retry_ms);
@@ -780,7 +781,7 @@ fn poisson(
     sc: &Scenario,
     a: &Args,
     rate: f64,
-    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<ipc::Service>,
+    ws: &fortune_interfaces::Waiter<fortune_interfaces::Ipc>,
 ) -> Result<bool> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let exp = if rate > 0.0 {

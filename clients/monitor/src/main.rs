@@ -8,7 +8,6 @@ mod live;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_interfaces::{Ports, Transport, Wake, activity, phase, reason, role, state};
 use fortune_wire::gate::{Gate, check};
 use fortune_wire::service as common;
@@ -75,7 +74,9 @@ fn run(a: &Args) -> Result<()> {
         _ => None,
     };
     let refused = common::join_error(&dep);
-    let node = dep.node::<ipc::Service>("monitor").map_err(&refused)?;
+    let node = dep
+        .node::<fortune_interfaces::Ipc>("monitor")
+        .map_err(&refused)?;
     let ports = Ports::new(&node, role::MONITOR);
     let fleet_in = ports.fleet_in().map_err(&refused)?;
     let alerts_in = ports.alerts_in().map_err(&refused)?;
@@ -85,15 +86,15 @@ fn run(a: &Args) -> Result<()> {
     let plan_in = ports.plan_in().map_err(&refused)?;
     let windows_in = ports.windows_in().map_err(&refused)?;
     let replans_in = ports.replans_in().map_err(&refused)?;
-    let ws = fortune_interfaces::waitset::<ipc::Service>()?;
+    let ws = fortune_interfaces::waitset::<fortune_interfaces::Ipc>()?;
     let _g = [
-        ipc::Service::attach(&ws, fleet_in.listener())?,
-        ipc::Service::attach(&ws, alerts_in.listener())?,
-        ipc::Service::attach(&ws, decisions_in.listener())?,
-        ipc::Service::attach(&ws, updates_in.listener())?,
-        ipc::Service::attach(&ws, plan_in.listener())?,
-        ipc::Service::attach(&ws, windows_in.listener())?,
-        ipc::Service::attach(&ws, replans_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, fleet_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, alerts_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, decisions_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, updates_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, plan_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, windows_in.listener())?,
+        fortune_interfaces::Ipc::attach(&ws, replans_in.listener())?,
     ];
     let mut mission_over = false;
     let mut file = match &a.out {

@@ -193,7 +193,7 @@ fn wait_for_plan<S: Transport>(
     loaded: &Loaded,
     plan_in: &PlanIn<S>,
     routes_in: &RoutesIn<S>,
-    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<S>,
+    ws: &fortune_interfaces::Waiter<S>,
     hb: &mut Heartbeat<S>,
 ) -> Result<Option<(PlanRevision, PlanHeader)>> {
     let sc = &loaded.scenario;

@@ -319,7 +319,7 @@ fn closed_loop<S: Transport>(
     loaded: &Loaded,
     cfg: &PlanConfig,
     pool: &rayon::ThreadPool,
-    ws: &fortune_interfaces::iceoryx2::prelude::WaitSet<S>,
+    ws: &fortune_interfaces::Waiter<S>,
     base: &Problem,
     off: &PlanOutcome,
     mut lp: LoopPorts<S>,

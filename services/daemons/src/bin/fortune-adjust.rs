@@ -1,7 +1,6 @@
 //! Plan + fleet state + alerts → path updates and decisions.
 
 use clap::Parser;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_services::adjust::AdjustConfig;
 use fortune_services::args::AdjustArgs;
 use fortune_services::common;
@@ -31,7 +30,7 @@ fn main() -> ExitCode {
             journal: a.journal.clone(),
             adjuster: Default::default(),
         };
-        let node = dep.node::<ipc::Service>("adjust")?;
+        let node = dep.node::<fortune_interfaces::Ipc>("adjust")?;
         fortune_services::adjust::serve(&node, &loaded, &cfg)
     })())
 }

@@ -1,7 +1,6 @@
 //! Plan + path updates → fleet state every slot; the mission record.
 
 use clap::Parser;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_services::args::FleetArgs;
 use fortune_services::common;
 use fortune_services::fleet::{Clock, FleetConfig};
@@ -44,7 +43,7 @@ fn main() -> ExitCode {
             journal: a.journal.clone(),
             resume: a.resume,
         };
-        let node = dep.node::<ipc::Service>("fleet")?;
+        let node = dep.node::<fortune_interfaces::Ipc>("fleet")?;
         match fortune_services::fleet::serve(&node, &loaded, &cfg)? {
             Some(_) => Ok(()),
             None => Err(anyhow::anyhow!("stopped before the mission ended")),

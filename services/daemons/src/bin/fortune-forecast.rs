@@ -3,7 +3,6 @@
 
 use clap::Parser;
 use fortune_forecast::ForecasterKind;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_services::args::ForecastArgs;
 use fortune_services::common;
 use std::process::ExitCode;
@@ -14,7 +13,7 @@ fn main() -> ExitCode {
     common::exit((|| {
         let loaded = common::load_scenario(&a.common.scenario)?;
         let dep = common::deployment(&a.common.deployment)?;
-        let node = dep.node::<ipc::Service>("forecast")?;
+        let node = dep.node::<fortune_interfaces::Ipc>("forecast")?;
         let f = a
             .forecast
             .unwrap_or_else(|| ForecasterKind::default_for(&loaded.scenario));

@@ -1,7 +1,6 @@
 //! Scenario + windows → offline plan, published on `fortune/plan/*`.
 
 use clap::Parser;
-use fortune_interfaces::iceoryx2::prelude::ipc;
 use fortune_services::args::PlanArgs;
 use fortune_services::common;
 use fortune_services::plan::{PlanConfig, stopping};
@@ -31,7 +30,7 @@ fn main() -> ExitCode {
             online: a.online,
             adjuster: Default::default(),
         };
-        let node = dep.node::<ipc::Service>("plan")?;
+        let node = dep.node::<fortune_interfaces::Ipc>("plan")?;
         fortune_services::plan::serve(&node, &loaded, &cfg)
     })())
 }

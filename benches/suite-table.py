@@ -1,0 +1,184 @@
+#!/usr/bin/env python3
+"""The README's latency table, made from one run of benches/run-suite.sh.
+
+    benches/suite-table.py [SUITE.json] [--readme README.md]
+
+Prints the markdown table (machine and load stated above it). With
+--readme, replaces the text between the markers
+<!-- suite-table:begin --> and <!-- suite-table:end --> in that file.
+A part the suite did not measure shows as "not measured", never as a
+figure. Exit codes: 0 ok, 2 bad arguments or unreadable input.
+"""
+import json
+import sys
+
+BEGIN, END = "<!-- suite-table:begin -->", "<!-- suite-table:end -->"
+
+
+def fmt_us(v):
+    if v is None:
+        return "–"
+    if v >= 1000:
+        return "%.2f ms" % (v / 1000)
+    return "%.1f µs" % v if v >= 10 else "%.2f µs" % v
+
+
+def verdict(ok):
+    return "met" if ok else "**missed**"
+
+
+def table(s):
+    m = s.get("machine") or {}
+    load = m.get("load_average_at_start"), m.get("load_average_at_end")
+    lines = [
+        "Suite run %s on %s CPUs (%s), kernel %s; load average %s at the start, %s at the end."
+        % (
+            s.get("date"),
+            m.get("nproc"),
+            m.get("cpu_model"),
+            m.get("kernel"),
+            ", ".join("%.2f" % x for x in load[0]) if load[0] else "?",
+            ", ".join("%.2f" % x for x in load[1]) if load[1] else "?",
+        ),
+        "",
+        "| benchmark | measured | target |",
+        "|---|---|---|",
+    ]
+    row = lambda a, b, c: lines.append("| %s | %s | %s |" % (a, b, c))
+
+    crit = s.get("criterion") or {}
+    acc = crit.get("module_c_decision_s3/accepted", {}).get("median_ns")
+    rej = crit.get("module_c_decision_s3/rejected", {}).get("median_ns")
+    if acc is not None and rej is not None:
+        worst = max(acc, rej) / 1000
+        row(
+            "one Module C decision, s3, accepted / rejected (criterion median)",
+            "%s / %s" % (fmt_us(acc / 1000), fmt_us(rej / 1000)),
+            "≤ 200 µs — %s" % verdict(worst <= 200),
+        )
+    else:
+        row("one Module C decision, s3 (criterion)", "not measured", "≤ 200 µs")
+
+    for key, what in [("ipc_same_cpu", "one CPU (0,0)"), ("ipc_cross_cpu", "two CPUs (0,1)")]:
+        part = s.get(key) or {}
+        med = [x for x in part.get("medians", []) if x.get("payload") == "alert" and x.get("mode") == "waitset"]
+        if med and "iceoryx2" in med[0] and "uds" in med[0]:
+            x = med[0]
+            i, u = x["iceoryx2"]["p50_us"], x["uds"]["p50_us"]
+            row(
+                "blocking alert hop, pinned to %s, median of %d runs' p50: iceoryx2 vs Unix socket" % (what, x["runs"]),
+                "%s vs %s (ratio %.2f)" % (fmt_us(i), fmt_us(u), i / u),
+                "≤ the socket — %s" % verdict(i <= u),
+            )
+        else:
+            row("blocking alert hop, pinned to %s" % what, "not measured", "≤ the socket")
+
+    ipc = s.get("ipc") or {}
+    res = ipc.get("results", [])
+    for mode in ["waitset", "busy_poll"]:
+        cells = []
+        for p in ["alert", "plan40", "plan200"]:
+            get = lambda t: next((r["p50_us"] for r in res if r["payload"] == p and r["mode"] == mode and r["transport"] == t), None)
+            i, u = get("iceoryx2"), get("uds")
+            if i is not None and u is not None:
+                cells.append("%s: %s vs %s" % (p, fmt_us(i), fmt_us(u)))
+        row(
+            "IPC hop p50, %s, not pinned, iceoryx2 vs Unix socket" % mode,
+            "; ".join(cells) if cells else "not measured",
+            "—",
+        )
+
+    alerts = s.get("alerts") or {}
+    goals = {100: 1000.0, 1000: 2000.0}
+    for r in alerts.get("alerts", []):
+        rate = r.get("rate_per_s")
+        lat = (r.get("latency_us") or {}).get("all") or {}
+        p50, p99 = lat.get("p50"), lat.get("p99")
+        parts = []
+        for k in ["transport_us", "queueing_us", "publish_us"]:
+            v = r.get(k)
+            if isinstance(v, dict) and "p99" in v:
+                parts.append("%s p99 %s" % (k.split("_")[0], fmt_us(v["p99"])))
+        comp = r.get("compute_us") or {}
+        for k in ["accepted", "rejected"]:
+            v = comp.get(k)
+            if isinstance(v, dict) and v.get("p99") is not None:
+                parts.append("compute (%s) p99 %s" % (k, fmt_us(v["p99"])))
+        lost = r.get("missing", 0)
+        measured = "p50 %s, p99 %s; %s; achieved %.0f/s, adjuster utilisation %.2f; %d lost" % (
+            fmt_us(p50), fmt_us(p99), ", ".join(parts) or "no split",
+            r.get("achieved_rate_per_s", float("nan")), r.get("adjuster_utilisation", float("nan")), lost,
+        )
+        goal = goals.get(int(rate)) if rate is not None else None
+        if goal is not None and p99 is not None:
+            target = "p99 ≤ %s, 0 lost — %s" % (fmt_us(goal), verdict(p99 <= goal and lost == 0))
+        elif rate is not None and int(rate) >= 5000:
+            target = "≥ 5 000 alerts/s — %s" % verdict(
+                not r.get("saturated", True) and r.get("achieved_rate_per_s", 0) >= 0.98 * rate and lost == 0
+            )
+        else:
+            target = "0 lost — %s" % verdict(lost == 0)
+        row("alert → decision, %s, %s alerts/s, real time, 5 processes" % (r.get("preset"), int(rate)), measured, target)
+
+    fc = s.get("forecast") or {}
+    for k, v in (fc.get("targets") or {}).items():
+        if isinstance(v, dict) and "p50_us" in v:
+            row("forecast inference, %s" % k.replace("_", " "), "p50 %s" % fmt_us(v["p50_us"]),
+                "%s — %s" % (fmt_us(v.get("target_us")), verdict(v.get("met"))))
+
+    plan = s.get("plan") or {}
+    t = (plan.get("targets") or {}).get("s3_es2a_2_threads_le_1_5_s")
+    if isinstance(t, dict):
+        row("default planning run, s3, 2 threads (%s)" % plan.get("method"), "%.2f s" % t["optimize_s"],
+            "≤ 1.5 s — %s" % verdict(t.get("met")))
+
+    tim = s.get("timings_s") or {}
+    if "suite" in tim:
+        clean = s.get("clean_build")
+        row("whole suite (`benches/run-suite.sh`)%s" % (" from a clean clone" if clean else ", built before"),
+            "%.1f min, of it the build %.1f min" % (tim["suite"] / 60, tim.get("build", 0) / 60),
+            "≤ 15 min from a clean clone — %s" % (verdict(tim["suite"] <= 900) if clean else "not measured from a clean clone"))
+    return "\n".join(lines) + "\n"
+
+
+def main(argv):
+    args = argv[1:]
+    readme = None
+    if "--readme" in args:
+        i = args.index("--readme")
+        if i + 1 >= len(args):
+            print("suite-table: --readme needs a file", file=sys.stderr)
+            return 2
+        readme = args[i + 1]
+        del args[i : i + 2]
+    if len(args) > 1 or any(a.startswith("-") for a in args):
+        print(__doc__, file=sys.stderr)
+        return 2
+    path = args[0] if args else "results/bench/suite.json"
+    try:
+        with open(path) as f:
+            suite = json.load(f)
+    except (OSError, ValueError) as e:
+        print("suite-table: cannot read %s: %s" % (path, e), file=sys.stderr)
+        return 2
+    out = table(suite)
+    if readme is None:
+        sys.stdout.write(out)
+        return 0
+    try:
+        text = open(readme).read()
+    except OSError as e:
+        print("suite-table: cannot read %s: %s" % (readme, e), file=sys.stderr)
+        return 2
+    if BEGIN not in text or END not in text:
+        print("suite-table: %s has no %s ... %s markers" % (readme, BEGIN, END), file=sys.stderr)
+        return 2
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    with open(readme, "w") as f:
+        f.write(head + BEGIN + "\n" + out + END + tail)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
