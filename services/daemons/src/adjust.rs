@@ -136,6 +136,16 @@ fn adopt(
         Problem::new(sc, tasks)
     }
     .map_err(|e| format!("cannot build the problem: {e}"))?;
+    // Before the first alert, not during it: the bands and trees a decision
+    // would otherwise be the first to need.
+    let t = std::time::Instant::now();
+    let (graphs, trees) = pb.warm_adhoc_geometry();
+    tracing::debug!(
+        graphs,
+        trees,
+        ms = t.elapsed().as_secs_f64() * 1e3,
+        "geometry warmed"
+    );
     let routes = msgs_to_routes(sc, Some(&pb), steps).map_err(|e| e.to_string())?;
     let plan =
         msgs_to_plan(sc, method.name(), Some(h.seed), segments).map_err(|e| e.to_string())?;

@@ -393,6 +393,60 @@ impl Problem {
         best_leg(self.params(), from, to, end, &mut geo, Search::Trees)
     }
 
+    /// Build now what [`Problem::adhoc_leg`] builds on first use: every
+    /// altitude band's visibility graph up to `h_max` and every stop's
+    /// shortest-path trees in it. A service calls this before its first
+    /// decision, so that no decision pays milliseconds for a band or a tree
+    /// it is the first to need (the tail of Module C's compute, issue 14).
+    /// Only caches of pure functions are filled: every leg is the same.
+    /// Returns (graphs, trees) built.
+    pub fn warm_adhoc_geometry(&self) -> (usize, usize) {
+        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        let geo = &mut *geo;
+        let top_band = geo.band(self.params().h_max);
+        let stops: Vec<Point2<f64>> = self.stops.iter().map(|s| s.pos).collect();
+        let (mut graphs, mut trees) = (0, 0);
+        for band in 0..=top_band {
+            // Any altitude of the band blocks the same obstacles.
+            let h = if band == 0 {
+                f64::NEG_INFINITY
+            } else {
+                geo.tops[band - 1]
+            };
+            if geo.obstacles.iter().all(|o| o.top <= h) {
+                continue; // nothing blocks: every path is straight
+            }
+            let (obstacles, bounds) = (&geo.obstacles, geo.bounds);
+            let g = geo.graphs.entry(band).or_insert_with(|| {
+                graphs += 1;
+                let rects = obstacles
+                    .iter()
+                    .filter(|o| o.top > h)
+                    .map(|o| o.rect)
+                    .collect();
+                VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
+            });
+            for &pos in &stops {
+                for end in [TreeEnd::Start, TreeEnd::End] {
+                    geo.trees
+                        .entry((band, pos_key(pos), end))
+                        .or_insert_with(|| {
+                            trees += 1;
+                            g.tree(pos, end)
+                        });
+                }
+            }
+        }
+        (graphs, trees)
+    }
+
+    /// Visibility graphs and shortest-path trees built so far (tests).
+    #[doc(hidden)]
+    pub fn adhoc_geometry_built(&self) -> (usize, usize) {
+        let geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        (geo.graphs.len(), geo.trees.len())
+    }
+
     /// An upper bound on the fewest slots [`Problem::adhoc_leg`]'s leg
     /// takes (over its speed levels), found from the candidate altitudes'
     /// paths without pricing them; `None` if the leg may not exist, or if
