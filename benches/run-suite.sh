@@ -3,15 +3,15 @@
 #
 #   benches/run-suite.sh [OUT.json]      # default results/bench/suite.json
 #
-# Builds in release only the packages it runs (benches, the IPC bench, the
-# services, the injector and `fortune`), then runs
+# Builds in release, in one cargo call, only the packages it runs (benches,
+# the IPC bench, the services, the injector and `fortune`), then runs
 #   target/release/fortune-bench plan --json
 #   target/release/fortune-bench forecast --json
 #   target/release/fortune-bench-ipc --json                       (ipc)
 #   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,0   (ipc_same_cpu)
 #   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,1   (ipc_cross_cpu)
-#   target/release/fortune bench alerts --json --presets s3 --rates 100,1000,5000
-#   cargo bench -p fortune-benches --bench adjust --bench forecast  (criterion)
+#   target/release/fortune bench alerts --json --presets s3 --rates 100,1000,5000 --duration-s 15
+#   the criterion benches adjust and forecast of fortune-benches      (criterion)
 # and merges their JSON objects into ONE file with the keys "date",
 # "machine", "plan", "forecast", "ipc", "ipc_same_cpu", "ipc_cross_cpu",
 # "alerts", "criterion" (a part that failed is null, with the reason under
@@ -58,16 +58,14 @@ now() { date +%s.%N; }
 # clean-clone figure.
 if [ -d "$root/target/release/deps" ]; then echo false; else echo true; fi >"$tmp/clean"
 packages=(-p fortune-benches -p fortune-bench-ipc -p fortune -p fortune-services -p fortune-inject)
-echo "== build: cargo build --release ${packages[*]}" >&2
+# One cargo invocation for the binaries and the criterion benches: a later
+# `cargo bench` resolves features without the other packages and compiled
+# tract, iceoryx2 and the rest a second time (6 of the 20.6 min the first
+# clean-clone run took). Its JSON messages name the bench executables.
+echo "== build: cargo build --release --bins --benches ${packages[*]}" >&2
 t0=$(now)
-cargo build --release "${packages[@]}"
+cargo build --release --bins --benches "${packages[@]}" --message-format=json-render-diagnostics >"$tmp/build.jsonl"
 status=$?
-echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/build.time"
-if [ $status -ne 0 ]; then
-    echo "run-suite: the release build failed (exit $status)" >&2
-    exit $status
-fi
-
 bin="$root/target/release"
 
 # run_part NAME CMD...: stdout → $tmp/NAME.json, exit status → $tmp/NAME.rc,
@@ -99,18 +97,36 @@ run_part ipc_cross_cpu "$bin/fortune-bench-ipc" --json --payloads alert --modes 
 # budget; `fortune bench alerts` alone defaults to 30 s. 100 and 1 000/s
 # are the latency goals, 5 000/s the throughput goal.
 # shellcheck disable=SC2086
-run_part alerts "$bin/fortune" bench alerts --json ${FORTUNE_BENCH_ALERTS_ARGS:---presets s3 --rates 100,1000,5000 --duration-s 20}
+run_part alerts "$bin/fortune" bench alerts --json ${FORTUNE_BENCH_ALERTS_ARGS:---presets s3 --rates 100,1000,5000 --duration-s 15}
 
-# Criterion's own figures (Module C decision, forecast inference): fresh
-# ones only, so the old estimates go first.
+# Criterion's own figures (Module C decision, forecast inference), run from
+# the executables built above, into target/criterion; fresh ones only, so
+# the old estimates go first.
 if [ "${FORTUNE_SUITE_CRITERION:-1}" != 0 ]; then
-    echo "== criterion: cargo bench -p fortune-benches --bench adjust --bench forecast" >&2
+    echo "== criterion: the adjust and forecast benches of fortune-benches" >&2
     t0=$(now)
-    rm -rf "$root/target/criterion/module_c_decision_s3" "$root/target/criterion/forecast_inference"
-    cargo bench -p fortune-benches --bench adjust --bench forecast -- --noplot >&2
-    echo $? >"$tmp/criterion.rc"
+    crit="$root/target/criterion"
+    rm -rf "$crit/module_c_decision_s3" "$crit/forecast_inference"
+    rc=0
+    for name in adjust forecast; do
+        exe=$(python3 -c '
+import json, sys
+for line in open(sys.argv[1]):
+    m = json.loads(line)
+    t = m.get("target") or {}
+    if m.get("reason") == "compiler-artifact" and "bench" in t.get("kind", []) and t.get("name") == sys.argv[2] and m.get("executable"):
+        print(m["executable"])
+' "$tmp/build.jsonl" "$name" | tail -n 1)
+        if [ -z "$exe" ]; then
+            echo "run-suite: the build named no executable for the $name bench" >&2
+            rc=1
+            continue
+        fi
+        CRITERION_HOME="$crit" "$exe" --bench --noplot >&2 || rc=$?
+    done
+    echo $rc >"$tmp/criterion.rc"
     echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/criterion.time"
-    echo "$root/target/criterion" >"$tmp/criterion.dir"
+    echo "$crit" >"$tmp/criterion.dir"
 else
     echo "skipped (FORTUNE_SUITE_CRITERION=0)" >"$tmp/criterion.missing"
 fi

@@ -127,10 +127,21 @@ def table(s):
                 "%s — %s" % (fmt_us(v.get("target_us")), verdict(v.get("met"))))
 
     plan = s.get("plan") or {}
-    t = (plan.get("targets") or {}).get("s3_es2a_2_threads_le_1_5_s")
-    if isinstance(t, dict):
-        row("default planning run, s3, 2 threads (%s)" % plan.get("method"), "%.2f s" % t["optimize_s"],
-            "≤ 1.5 s — %s" % verdict(t.get("met")))
+    for k, t in (plan.get("targets") or {}).items():
+        if not isinstance(t, dict) or "_le_" not in k:
+            continue
+        case, goal = k.split("_le_", 1)
+        goal_s = float(goal.replace("_s", "").replace("_", "."))
+        field = (t.get("measured") or "optimize_s").split()[0]
+        label = case.replace("_2_threads", ", 2 threads").replace("uavs200", "200 UAVs × 200 tasks")
+        row("planning run, %s (%s), %s" % (label, plan.get("method"), field),
+            "%.2f s" % t.get(field, float("nan")),
+            "≤ %g s — %s" % (goal_s, verdict(t.get("met"))))
+    growth = (plan.get("targets") or {}).get("growth_no_worse_than_linear")
+    if isinstance(growth, dict):
+        row("planning: time per (call × task × UAV), largest size against the smallest",
+            "%.2f×" % growth.get("max_optimize_ratio", float("nan")),
+            "≤ 1.2× — %s" % verdict(growth.get("met")))
 
     tim = s.get("timings_s") or {}
     if "suite" in tim:

@@ -478,16 +478,13 @@ impl Waiter {
 
 #[cfg(test)]
 mod tests {
-    use crate::{AlertMsg, Deployment, Ipc, Ports, Transport, Wake, role, wait, waitset};
+    use crate::tests::deployment;
+    use crate::{AlertMsg, Ipc, Ports, Transport, Wake, role, wait, waitset};
     use std::time::{Duration, Instant};
-
-    fn deployment(tag: &str) -> Deployment {
-        Deployment::new(&format!("unit-fx-{tag}-{}", std::process::id())).unwrap()
-    }
 
     #[test]
     fn a_wait_times_out_when_nothing_is_sent_and_wakes_on_a_send() {
-        let d = deployment("wake");
+        let d = deployment("fx-wake");
         let node = d.node::<Ipc>("rx").unwrap();
         let ports = Ports::new(&node, role::ADJUST);
         let input = ports.alerts_in().unwrap();
@@ -533,7 +530,7 @@ mod tests {
 
     #[test]
     fn a_send_between_clear_and_wait_is_not_lost() {
-        let d = deployment("race");
+        let d = deployment("fx-race");
         let node = d.node::<Ipc>("n").unwrap();
         let ports = Ports::new(&node, role::ADJUST);
         let mut out = ports.alerts_out().unwrap();
@@ -555,7 +552,7 @@ mod tests {
 
     #[test]
     fn a_notify_wakes_a_sleeping_listener_at_once() {
-        let d = deployment("sleep");
+        let d = deployment("fx-sleep");
         let node = d.node::<Ipc>("rx").unwrap();
         let input = Ports::new(&node, role::ADJUST).alerts_in().unwrap();
         let dep = d.clone();

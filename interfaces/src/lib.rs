@@ -295,7 +295,8 @@ socket_transport!(ipc::Service, local::Service);
 mod tests {
     use super::*;
 
-    fn deployment(tag: &str) -> Deployment {
+    /// A deployment of this test process only.
+    pub(crate) fn deployment(tag: &str) -> Deployment {
         Deployment::new(&format!("unit-{tag}-{}", std::process::id())).unwrap()
     }
 
