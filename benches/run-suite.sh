@@ -52,11 +52,11 @@ date -u +%Y-%m-%dT%H:%M:%SZ >"$tmp/date"
 
 now() { date +%s.%N; }
 
-# The packages the parts run, not the whole workspace (the web view, the
-# monitor and the lab's plotting are not needed here).
 # A clean clone has no release build yet: only then is the suite's time the
 # clean-clone figure.
 if [ -d "$root/target/release/deps" ]; then echo false; else echo true; fi >"$tmp/clean"
+# The packages the parts run, not the whole workspace (no tests, no
+# monitor; `fortune` brings the web view and the lab with it).
 packages=(-p fortune-benches -p fortune-bench-ipc -p fortune -p fortune-services -p fortune-inject)
 # One cargo invocation for the binaries and the criterion benches: a later
 # `cargo bench` resolves features without the other packages and compiled
@@ -66,6 +66,11 @@ echo "== build: cargo build --release --bins --benches ${packages[*]}" >&2
 t0=$(now)
 cargo build --release --bins --benches "${packages[@]}" --message-format=json-render-diagnostics >"$tmp/build.jsonl"
 status=$?
+echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/build.time"
+if [ $status -ne 0 ]; then
+    echo "run-suite: the release build failed (exit $status)" >&2
+    exit $status
+fi
 bin="$root/target/release"
 
 # run_part NAME CMD...: stdout → $tmp/NAME.json, exit status → $tmp/NAME.rc,
