@@ -71,25 +71,18 @@ pub struct FutexMgmt {
 // SAFETY: plain atomics, no pointers; valid at any address in any process.
 unsafe impl ZeroCopySend for FutexMgmt {}
 
+/// Where iceoryx2 keeps a listener's state (the `ipc` choice).
+type Segment = iceoryx2_cal::dynamic_storage::posix_shared_memory::Storage<
+    State<RelocatableCountingBitSet, FutexMgmt>,
+>;
+
 /// The event concept of [`crate::Ipc`].
 pub type FutexEvent = EventImpl<
     RelocatableCountingBitSet,
     FutexMgmt,
-    iceoryx2_cal::dynamic_storage::posix_shared_memory::Storage<
-        State<RelocatableCountingBitSet, FutexMgmt>,
-    >,
-    FutexNotify<
-        RelocatableCountingBitSet,
-        iceoryx2_cal::dynamic_storage::posix_shared_memory::Storage<
-            State<RelocatableCountingBitSet, FutexMgmt>,
-        >,
-    >,
-    FutexListen<
-        RelocatableCountingBitSet,
-        iceoryx2_cal::dynamic_storage::posix_shared_memory::Storage<
-            State<RelocatableCountingBitSet, FutexMgmt>,
-        >,
-    >,
+    Segment,
+    FutexNotify<RelocatableCountingBitSet, Segment>,
+    FutexListen<RelocatableCountingBitSet, Segment>,
 >;
 
 /// A listener's word as this process sees it.
