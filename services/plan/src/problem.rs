@@ -416,16 +416,8 @@ impl Problem {
             if geo.obstacles.iter().all(|o| o.top <= h) {
                 continue; // nothing blocks: every path is straight
             }
-            let (obstacles, bounds) = (&geo.obstacles, geo.bounds);
-            let g = geo.graphs.entry(band).or_insert_with(|| {
-                graphs += 1;
-                let rects = obstacles
-                    .iter()
-                    .filter(|o| o.top > h)
-                    .map(|o| o.rect)
-                    .collect();
-                VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
-            });
+            let (g, built) = band_graph(&mut geo.graphs, &geo.obstacles, geo.bounds, band, h);
+            graphs += usize::from(built);
             for &pos in &stops {
                 for end in [TreeEnd::Start, TreeEnd::End] {
                     geo.trees
@@ -548,6 +540,28 @@ struct GeometryCache {
     trees: HashMap<(usize, (u64, u64), TreeEnd), PathTree>,
 }
 
+/// The visibility graph of `band` (the obstacles taller than `h`, an
+/// altitude of that band), built if it is not yet; `true` if built now.
+fn band_graph<'g>(
+    graphs: &'g mut HashMap<usize, VisibilityGraph>,
+    obstacles: &[Obstacle],
+    bounds: Rect,
+    band: usize,
+    h: f64,
+) -> (&'g mut VisibilityGraph, bool) {
+    let mut built = false;
+    let g = graphs.entry(band).or_insert_with(|| {
+        built = true;
+        let rects = obstacles
+            .iter()
+            .filter(|o| o.top > h)
+            .map(|o| o.rect)
+            .collect();
+        VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
+    });
+    (g, built)
+}
+
 fn pos_key(p: Point2<f64>) -> (u64, u64) {
     (p.x.to_bits(), p.y.to_bits())
 }
@@ -598,15 +612,7 @@ impl GeometryCache {
     /// blocked at `h`.
     fn detour(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
         let band = self.band(h);
-        let (obstacles, bounds) = (&self.obstacles, self.bounds);
-        let g = self.graphs.entry(band).or_insert_with(|| {
-            let rects = obstacles
-                .iter()
-                .filter(|o| o.top > h)
-                .map(|o| o.rect)
-                .collect();
-            VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
-        });
+        let (g, _) = band_graph(&mut self.graphs, &self.obstacles, self.bounds, band, h);
         if search == Search::Trees {
             // Online legs join an alert and a stop (the visit before or
             // after it, the depot); a leg between two stops is rare here.
