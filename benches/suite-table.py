@@ -123,8 +123,9 @@ def table(s):
     fc = s.get("forecast") or {}
     for k, v in (fc.get("targets") or {}).items():
         if isinstance(v, dict) and "p50_us" in v:
-            row("forecast inference, %s" % k.replace("_", " "), "p50 %s" % fmt_us(v["p50_us"]),
-                "%s — %s" % (fmt_us(v.get("target_us")), verdict(v.get("met"))))
+            name = k.split("_le_")[0].replace("_", " ")
+            row("forecast inference (tract, 1 thread), %s" % name, "p50 %s" % fmt_us(v["p50_us"]),
+                "≤ %s — %s" % (fmt_us(v.get("target_us")), verdict(v.get("met"))))
 
     plan = s.get("plan") or {}
     for k, t in (plan.get("targets") or {}).items():
