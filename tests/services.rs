@@ -231,6 +231,44 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
         up["metrics"]["prc_nr"].as_f64(),
         "the live view's final PrcNR is not the record's"
     );
+    // P(active) from the forecaster's 8 sampled window sets: a share of
+    // them for every Type-II PoI and slot, somewhere uncertain.
+    let scenario: Value = serde_json::from_str(&std::fs::read_to_string(&sc).unwrap()).unwrap();
+    let slots = scenario["params"]["slots"].as_u64().unwrap() as usize;
+    let type_ii: Vec<String> = scenario["pois"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p["kind"] == "TypeII" || p["kind"] == "II")
+        .map(|p| p["id"].to_string())
+        .collect();
+    assert!(!type_ii.is_empty());
+    let p_active: Vec<Value> = events
+        .lines()
+        .filter_map(|l| l.strip_prefix("data:"))
+        .filter_map(|d| serde_json::from_str::<Value>(d.trim()).ok())
+        .filter(|v| v["type"] == "windows")
+        .map(|v| v["p_active"].clone())
+        .collect();
+    // Each revision: a share for every Type-II PoI and slot. Uncertain
+    // somewhere before the counts come in (the last revision has seen the
+    // whole day).
+    assert!(!p_active.is_empty(), "no windows in the live view");
+    let mut uncertain = 0;
+    for rev in &p_active {
+        for id in &type_ii {
+            let p = rev[id.as_str()]
+                .as_array()
+                .unwrap_or_else(|| panic!("no P(active) for PoI {id}"));
+            assert_eq!(p.len(), slots);
+            for x in p {
+                let x = x.as_f64().unwrap();
+                assert!((0.0..=1.0).contains(&x) && (x * 8.0).fract() == 0.0, "{x}");
+                uncertain += usize::from(x > 0.0 && x < 1.0);
+            }
+        }
+    }
+    assert!(uncertain > 0, "P(active) is 0 or 1 everywhere");
     drop(monitor);
 }
 

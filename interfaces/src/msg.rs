@@ -41,6 +41,7 @@ pub mod role {
 
 /// Common to every message.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::Header")]
 pub struct Header {
@@ -77,6 +78,7 @@ pub fn opt_from_wire(v: f64) -> Option<f64> {
 
 /// A Type-III alert (`kind == ALERT`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::AlertMsg")]
 pub struct AlertMsg {
@@ -100,6 +102,7 @@ pub struct AlertMsg {
 /// it). Receivers check it with `fortune_model::observations::
 /// check_observation` and log what they refuse.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::ObservationMsg")]
 pub struct ObservationMsg {
@@ -158,6 +161,7 @@ pub mod reason {
 
 /// The adjuster's answer to one alert.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::DecisionMsg")]
 pub struct DecisionMsg {
@@ -229,6 +233,7 @@ pub mod target {
 
 /// One UAV at a slot boundary.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::UavStateMsg")]
 pub struct UavStateMsg {
@@ -255,6 +260,7 @@ pub mod phase {
 
 /// User header of the fleet state (`[UavStateMsg]`, one per UAV).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::FleetHeader")]
 pub struct FleetHeader {
@@ -275,6 +281,7 @@ pub struct FleetHeader {
 
 /// One Type-II activity window of a PoI.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::PoiWindowMsg")]
 pub struct PoiWindowMsg {
@@ -312,6 +319,7 @@ pub mod source {
 
 /// User header of the Type-II windows (`[PoiWindowMsg]`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::WindowsHeader")]
 pub struct WindowsHeader {
@@ -339,6 +347,7 @@ pub struct WindowsHeader {
 /// postcard: the model types leave absent optional fields out, which a
 /// format that does not describe itself cannot read back.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::ReplanHeader")]
 pub struct ReplanHeader {
@@ -364,6 +373,7 @@ pub mod segment {
 
 /// One straight, constant-velocity piece of a UAV's path.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::SegmentMsg")]
 pub struct SegmentMsg {
@@ -384,6 +394,7 @@ pub struct SegmentMsg {
 /// User header of an offline plan revision (`[SegmentMsg]`, every UAV's
 /// segments in UAV order).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::PlanHeader")]
 pub struct PlanHeader {
@@ -443,6 +454,7 @@ pub mod place {
 /// is made of, so that a receiver adopts the planner's routes exactly
 /// instead of re-deriving them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::RouteStepMsg")]
 pub struct RouteStepMsg {
@@ -473,6 +485,7 @@ pub struct RouteStepMsg {
 /// User header of a plan revision's routes (`[RouteStepMsg]`, every UAV's
 /// steps in UAV order).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::RoutesHeader")]
 pub struct RoutesHeader {
@@ -487,6 +500,7 @@ pub struct RoutesHeader {
 /// new complete paths of the UAVs in `uavs`, which replace theirs from slot
 /// `slot` on; on the update-routes topic `[RouteStepMsg]`, their new routes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::UpdateHeader")]
 pub struct UpdateHeader {
@@ -509,6 +523,7 @@ pub mod clock {
 
 /// Slot clock events.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::ClockMsg")]
 pub struct ClockMsg {
@@ -523,6 +538,7 @@ pub struct ClockMsg {
 /// The adjuster has decided everything due at boundary `slot` and
 /// published the path updates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::SlotDoneMsg")]
 pub struct SlotDoneMsg {
@@ -554,6 +570,7 @@ pub mod state {
 
 /// Liveness and readiness of a service.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::HeartbeatMsg")]
 pub struct HeartbeatMsg {
@@ -578,6 +595,7 @@ pub mod command {
 
 /// Requests to the services.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[repr(C)]
 #[type_name("fortune::ControlMsg")]
 pub struct ControlMsg {

@@ -342,6 +342,9 @@ pub struct AlertsRun {
     pub duration_s: f64,
     pub speedup: f64,
     pub spin_us: u64,
+    /// How the alerts reached the adjuster: "iceoryx2" (same host) or
+    /// "zenoh bridge" (`fortune bench alerts --bridge`).
+    pub carrier: &'static str,
     pub sent: serde_json::Value,
     pub decided: serde_json::Value,
     pub missing: serde_json::Value,

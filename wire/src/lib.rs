@@ -9,6 +9,7 @@
 //! a field client such as `fortune-inject` or `fortune-monitor` carries
 //! neither the planner nor the forecaster.
 
+pub mod bridge;
 pub mod convert;
 pub mod gate;
 pub mod service;

@@ -64,6 +64,13 @@ struct AlertsArgs {
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Also run every rate with the injector on the far side of a zenoh
+    /// bridge (QUIC with TLS 1.3 on loopback, `fortune up --bridge-listen` and
+    /// `fortune-inject --bridge-connect`), next to the single-host run.
+    /// DIR holds ca.pem, station.pem/.key and field.pem/.key for
+    /// 127.0.0.1, as `tools/bridge-certs.sh DIR 127.0.0.1` makes them.
+    #[arg(long, value_name = "DIR")]
+    bridge: Option<PathBuf>,
 }
 
 pub fn run(a: BenchArgs) -> Result<ExitCode> {
@@ -134,6 +141,28 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
     for &r in &a.rates {
         svc::check_rate("--rates", r).map_err(|e| bad(e.to_string()))?;
     }
+    if let Some(d) = &a.bridge {
+        for f in [
+            "ca.pem",
+            "station.pem",
+            "station.key",
+            "field.pem",
+            "field.key",
+        ] {
+            if !d.join(f).is_file() {
+                return Err(bad(format!(
+                    "--bridge {}: no {f} there; make the certificates with tools/bridge-certs.sh {} 127.0.0.1",
+                    d.display(),
+                    d.display()
+                )));
+            }
+        }
+    }
+    let carriers: &[Carrier] = if a.bridge.is_some() {
+        &[Carrier::Local, Carrier::Bridge]
+    } else {
+        &[Carrier::Local]
+    };
     let me = std::env::current_exe().context("locating fortune")?;
     let dir = std::env::temp_dir().join(format!("fortune-bench-alerts-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
@@ -147,85 +176,18 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
         let horizon_s = (sc.params.slots - sc.params.t0) as f64 * sc.params.dt_s;
         let speedup = horizon_s / (a.duration_s + 10.0);
         for &rate in &a.rates {
-            eprintln!(
-                "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s, speed-up {speedup:.1} ({:.2} s per slot) ...",
-                preset.name(),
-                sc.uavs.len(),
-                a.duration_s,
-                sc.params.dt_s / speedup
-            );
-            let out = Command::new(&me)
-                .args(["up", "--scenario"])
-                .arg(&path)
-                .args([
-                    "--offline",
-                    a.offline.name(),
-                    "--online",
-                    "greedy",
-                    "--forecast",
-                    "oracle",
-                ])
-                .args([
-                    "--seed",
-                    &a.seed.to_string(),
-                    "--realtime",
-                    "--speedup",
-                    &speedup.to_string(),
-                ])
-                .args([
-                    "--rate",
-                    &rate.to_string(),
-                    "--rate-duration-s",
-                    &a.duration_s.to_string(),
-                ])
-                .args(["--spin-us", &a.spin_us.to_string(), "--json"])
-                .stderr(Stdio::inherit())
-                .output()
-                .context("running fortune up")?;
-            if !out.status.success() {
-                return Err(anyhow::anyhow!(
-                    "fortune up failed for {} at {rate}/s",
-                    preset.name()
-                ));
+            for carrier in carriers {
+                rows.push(one_run(
+                    &me, &path, &sc, *preset, rate, speedup, &a, *carrier,
+                )?);
             }
-            let v: Value =
-                serde_json::from_slice(&out.stdout).context("reading fortune up's JSON")?;
-            let inj = &v["inject"];
-            let sent = inj["sent"].as_f64().unwrap_or(0.0);
-            let achieved = sent / inj["sending_s"].as_f64().unwrap_or(f64::NAN);
-            // Decision capacity of one adjuster: 1 / mean compute time.
-            let mean_compute_us = mean_compute(inj);
-            let utilisation = rate * mean_compute_us * 1e-6;
-            rows.push(AlertsRun {
-                preset: preset.name(),
-                uavs: sc.uavs.len(),
-                rate_per_s: rate,
-                achieved_rate_per_s: achieved,
-                duration_s: a.duration_s,
-                speedup,
-                spin_us: a.spin_us,
-                sent: inj["sent"].clone(),
-                decided: inj["decided"].clone(),
-                missing: inj["missing"].clone(),
-                duplicates: inj["duplicates"].clone(),
-                accepted: inj["accepted"].clone(),
-                rejected: inj["rejected"].clone(),
-                latency_us: inj["latency_us"].clone(),
-                transport_us: inj["transport_us"].clone(),
-                queueing_us: inj["queueing_us"].clone(),
-                compute_us: inj["compute_us"].clone(),
-                publish_us: inj["publish_us"].clone(),
-                mean_compute_us,
-                adjuster_utilisation: utilisation,
-                saturated: utilisation >= 0.8,
-            });
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
     print_table(&rows);
     let target = rows
         .iter()
-        .find(|r| r.preset == "s3" && r.rate_per_s == 100.0)
+        .find(|r| r.preset == "s3" && r.rate_per_s == 100.0 && r.carrier == Carrier::Local.name())
         .map(|r| {
             let p99 = r.latency_us["all"]["p99"].as_f64().unwrap_or(f64::NAN);
             LatencyTarget {
@@ -251,6 +213,151 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
     })
 }
 
+/// How the injector reaches the adjuster in one run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Carrier {
+    /// Same host: iceoryx2 shared memory.
+    Local,
+    /// Through `fortune-bridge` on loopback TLS (zenoh), the injector on a
+    /// deployment of its own.
+    Bridge,
+}
+
+impl Carrier {
+    fn name(self) -> &'static str {
+        match self {
+            Carrier::Local => "iceoryx2",
+            Carrier::Bridge => "zenoh bridge",
+        }
+    }
+}
+
+/// One rate on one preset over one carrier: `fortune up` in real time, its
+/// injector's report.
+#[allow(clippy::too_many_arguments)]
+fn one_run(
+    me: &std::path::Path,
+    path: &std::path::Path,
+    sc: &fortune_model::Scenario,
+    preset: fortune_model::presets::Preset,
+    rate: f64,
+    speedup: f64,
+    a: &AlertsArgs,
+    carrier: Carrier,
+) -> Result<AlertsRun> {
+    eprintln!(
+        "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s over {}, speed-up {speedup:.1} ({:.2} s per slot) ...",
+        preset.name(),
+        sc.uavs.len(),
+        a.duration_s,
+        carrier.name(),
+        sc.params.dt_s / speedup
+    );
+    let mut up = Command::new(me);
+    up.args(["up", "--scenario"])
+        .arg(path)
+        .args(["--offline", a.offline.name(), "--online", "greedy"])
+        .args(["--forecast", "oracle", "--seed", &a.seed.to_string()])
+        .args(["--realtime", "--speedup", &speedup.to_string()])
+        .args(["--spin-us", &a.spin_us.to_string(), "--json"])
+        .stderr(Stdio::inherit());
+    let inj: Value = match (carrier, &a.bridge) {
+        (Carrier::Local, _) | (Carrier::Bridge, None) => {
+            let out = up
+                .args(["--rate", &rate.to_string()])
+                .args(["--rate-duration-s", &a.duration_s.to_string()])
+                .output()
+                .context("running fortune up")?;
+            if !out.status.success() {
+                return Err(anyhow::anyhow!(
+                    "fortune up failed for {} at {rate}/s",
+                    preset.name()
+                ));
+            }
+            let v: Value =
+                serde_json::from_slice(&out.stdout).context("reading fortune up's JSON")?;
+            v["inject"].clone()
+        }
+        (Carrier::Bridge, Some(certs)) => {
+            let port = std::net::UdpSocket::bind("127.0.0.1:0")?
+                .local_addr()?
+                .port();
+            let ep = format!("quic/127.0.0.1:{port}");
+            let file = |f: &str| certs.join(f).display().to_string();
+            let station = up
+                .args(["--no-inject", "--bridge-listen", &ep])
+                .args(["--bridge-ca", &file("ca.pem")])
+                .args(["--bridge-cert", &file("station.pem")])
+                .args(["--bridge-key", &file("station.key")])
+                .stdout(Stdio::piped())
+                .spawn()
+                .context("running fortune up")?;
+            let inject = me.with_file_name("fortune-inject");
+            let out = Command::new(&inject)
+                .arg("--scenario")
+                .arg(path)
+                .args(["--rate", &rate.to_string()])
+                .args(["--duration-s", &a.duration_s.to_string()])
+                .args([
+                    "--json",
+                    "--connect-s",
+                    "900",
+                    "--deployment",
+                    "bench-field",
+                ])
+                .args(["--bridge-connect", &ep])
+                .args(["--bridge-ca", &file("ca.pem")])
+                .args(["--bridge-cert", &file("field.pem")])
+                .args(["--bridge-key", &file("field.key")])
+                .stderr(Stdio::inherit())
+                .output()
+                .with_context(|| format!("running {}", inject.display()))?;
+            let st = station
+                .wait_with_output()
+                .context("waiting for fortune up")?;
+            if !out.status.success() || !st.status.success() {
+                return Err(anyhow::anyhow!(
+                    "the bridged run failed for {} at {rate}/s (injector {}, fortune up {})",
+                    preset.name(),
+                    out.status,
+                    st.status
+                ));
+            }
+            serde_json::from_slice(&out.stdout).context("reading fortune-inject's JSON")?
+        }
+    };
+    let inj = &inj;
+    let sent = inj["sent"].as_f64().unwrap_or(0.0);
+    let achieved = sent / inj["sending_s"].as_f64().unwrap_or(f64::NAN);
+    // Decision capacity of one adjuster: 1 / mean compute time.
+    let mean_compute_us = mean_compute(inj);
+    let utilisation = rate * mean_compute_us * 1e-6;
+    Ok(AlertsRun {
+        preset: preset.name(),
+        uavs: sc.uavs.len(),
+        rate_per_s: rate,
+        achieved_rate_per_s: achieved,
+        duration_s: a.duration_s,
+        speedup,
+        spin_us: a.spin_us,
+        carrier: carrier.name(),
+        sent: inj["sent"].clone(),
+        decided: inj["decided"].clone(),
+        missing: inj["missing"].clone(),
+        duplicates: inj["duplicates"].clone(),
+        accepted: inj["accepted"].clone(),
+        rejected: inj["rejected"].clone(),
+        latency_us: inj["latency_us"].clone(),
+        transport_us: inj["transport_us"].clone(),
+        queueing_us: inj["queueing_us"].clone(),
+        compute_us: inj["compute_us"].clone(),
+        publish_us: inj["publish_us"].clone(),
+        mean_compute_us,
+        adjuster_utilisation: utilisation,
+        saturated: utilisation >= 0.8,
+    })
+}
+
 fn mean_compute(inj: &Value) -> f64 {
     // The report has percentiles per class; the mean is approximated from
     // class sizes and medians (the compute distribution is narrow).
@@ -268,8 +375,9 @@ fn mean_compute(inj: &Value) -> f64 {
 
 fn print_table(rows: &[AlertsRun]) {
     eprintln!(
-        "\n{:<6} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
+        "\n{:<6} {:<12} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8}",
         "preset",
+        "via",
         "rate/s",
         "achieved",
         "lost",
@@ -293,8 +401,9 @@ fn print_table(rows: &[AlertsRun]) {
                 .unwrap_or_else(|| "-".into())
         };
         eprintln!(
-            "{:<6} {:>8} {:>9.1} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8.2}",
+            "{:<6} {:<12} {:>8} {:>9.1} {:>7} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9} {:>8.2}",
             r.preset,
+            r.carrier,
             // As JSON printed it: an integral rate without a fraction.
             Value::from(r.rate_per_s),
             r.achieved_rate_per_s,

@@ -93,7 +93,7 @@ enum Cmd {
     /// fortune-inject; a service that dies is restarted. Lock-step (default) gives the same
     /// record as `fortune mission`; --realtime runs slots on wall-clock.
     #[command(after_help = UNITS)]
-    Up(up::UpArgs),
+    Up(Box<up::UpArgs>),
     /// Benchmarks: `alerts` (alert → decision end to end through `fortune up --realtime`),
     /// `soak` (missions back to back with processes killed: losses, RSS, p99 over time),
     /// `plan` (ES²A at fleet scale), `forecast` (inference), `ipc` (iceoryx2 vs Unix socket).
@@ -337,7 +337,7 @@ fn main() -> ExitCode {
         Cmd::Plan(a) => cmd_plan(a),
         Cmd::Experiment(a) => experiment::run(a),
         Cmd::Demo(a) => cmd_demo(a),
-        Cmd::Up(a) => up::run(a),
+        Cmd::Up(a) => up::run(*a),
         Cmd::Bench(a) => bench::run(a),
         Cmd::Mission(a) => cmd_mission(a),
         Cmd::Forecast(a) => forecast::run(a),
@@ -700,6 +700,12 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         max_restarts: 5,
         ready_timeout_s: 900.0,
         json: a.json,
+        bridge_listen: None,
+        bridge_ca: None,
+        bridge_cert: None,
+        bridge_key: None,
+        no_inject: false,
+        linger_s: 3.0,
     })
 }
 

@@ -128,7 +128,37 @@ pub struct UpArgs {
     /// Print the metrics as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Also run fortune-bridge for field hosts on quic/ADDR:PORT (an IP
+    /// address this host has; loopback unless you mean it): field
+    /// injectors and monitors reach the deployment with --bridge-connect.
+    /// Needs --bridge-ca, --bridge-cert and --bridge-key (docs/security.md).
+    #[arg(long, value_name = "quic/ADDR:PORT", requires_all = ["bridge_ca", "bridge_cert", "bridge_key"])]
+    pub bridge_listen: Option<String>,
+    /// The operator's CA certificate (PEM): field hosts must show a
+    /// certificate it signed.
+    #[arg(long, value_name = "FILE", requires = "bridge_listen")]
+    pub bridge_ca: Option<PathBuf>,
+    /// The station's certificate (PEM), signed by the CA; it must name the
+    /// address of --bridge-listen.
+    #[arg(long, value_name = "FILE", requires = "bridge_listen")]
+    pub bridge_cert: Option<PathBuf>,
+    /// The station's private key (PEM).
+    #[arg(long, value_name = "FILE", requires = "bridge_listen")]
+    pub bridge_key: Option<PathBuf>,
+    /// Start no injector: the alerts (and in lock-step the boundary
+    /// closes) come from a client of yours, e.g. fortune-inject on a field
+    /// host through the bridge. The mission waits for it.
+    #[arg(long, conflicts_with_all = ["alerts", "rate", "latencies", "alert_log", "probe_bad_observations"])]
+    pub no_inject: bool,
+    /// With --no-inject: seconds the services stay up after the mission
+    /// ends, so that field clients hear its end through the bridge.
+    #[arg(long, default_value_t = 3.0, value_name = "S", requires = "no_inject")]
+    pub linger_s: f64,
 }
+
+/// The role of a child that sends no heartbeat (the bridge): it is
+/// supervised and restarted, but readiness does not wait for it.
+const NO_ROLE: u32 = 0;
 
 /// One supervised child.
 struct Proc {
@@ -221,11 +251,22 @@ fn check_flags(a: &UpArgs, sc: &fortune_model::Scenario) -> Result<()> {
         svc::seconds("--rate-duration-s", d, svc::MAX_WAIT_S).map_err(user)?;
     }
     svc::seconds("--ready-timeout-s", a.ready_timeout_s, svc::MAX_WAIT_S).map_err(user)?;
-    if a.pace_ms > 86_400_000 {
-        return Err(bad(format!(
-            "--pace-ms must be at most 86400000 (a day), got {}",
-            a.pace_ms
-        )));
+    svc::seconds("--linger-s", a.linger_s, svc::MAX_WAIT_S).map_err(user)?;
+    if let (Some(ep), Some(ca), Some(cert), Some(key)) = (
+        &a.bridge_listen,
+        &a.bridge_ca,
+        &a.bridge_cert,
+        &a.bridge_key,
+    ) {
+        use fortune_wire::bridge::{Endpoint, TlsFiles};
+        Endpoint::parse("--bridge-listen", ep).map_err(|e| bad(e.to_string()))?;
+        TlsFiles {
+            ca: ca.clone(),
+            cert: cert.clone(),
+            key: key.clone(),
+        }
+        .check()
+        .map_err(|e| bad(e.to_string()))?;
     }
     Ok(())
 }
@@ -410,6 +451,25 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         proc("fortune-adjust", role::ADJUST, adjust_args.to_args()),
         proc("fortune-fleet", role::FLEET, fleet_args.to_args()),
     ];
+    if let (Some(ep), Some(ca), Some(cert), Some(key)) = (
+        &a.bridge_listen,
+        &a.bridge_ca,
+        &a.bridge_cert,
+        &a.bridge_key,
+    ) {
+        // First, so that field hosts can connect while the plan is made.
+        let args = [
+            OsString::from("listen"),
+            ep.into(),
+            "--bridge-ca".into(),
+            ca.into(),
+            "--bridge-cert".into(),
+            cert.into(),
+            "--bridge-key".into(),
+            key.into(),
+        ];
+        procs.insert(0, proc("fortune-bridge", NO_ROLE, args.to_vec()));
+    }
     let mut injector = proc(
         "fortune-inject",
         role::INJECT,
@@ -460,6 +520,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         "fortune-fleet",
         "fortune-plan",
         "fortune-forecast",
+        "fortune-bridge",
     ] {
         if let Some(p) = procs.iter_mut().find(|p| p.name == name) {
             p.terminate(Duration::from_secs(5));
@@ -566,6 +627,8 @@ fn supervise(
     let mut reattach = false;
     // When the injector's Poisson stream (its --duration-s) began.
     let mut stream_started: Option<Instant> = None;
+    let mut announced_ready = false;
+    let mut done_at: Option<Instant> = None;
     let tick = Duration::from_millis(50);
     loop {
         if node.wait(tick).is_err() {
@@ -649,8 +712,33 @@ fn supervise(
         let all_ready = procs.iter().all(|p| {
             // A fleet that already finished counts as ready.
             let finished = p.role == role::FLEET && p.child.is_none();
-            finished || ready.get(&p.role) == Some(&state::READY)
+            p.role == NO_ROLE || finished || ready.get(&p.role) == Some(&state::READY)
         });
+        if a.no_inject {
+            if all_ready && !announced_ready {
+                announced_ready = true;
+                eprintln!(
+                    "fortune up: services ready after {:.1} s; waiting for your injector (--no-inject)",
+                    started.elapsed().as_secs_f64()
+                );
+            }
+            if !all_ready && started.elapsed().as_secs_f64() > a.ready_timeout_s {
+                return Err(anyhow::anyhow!(
+                    "services not ready after {:.0} s",
+                    a.ready_timeout_s
+                ));
+            }
+            if fleet_done {
+                let end = *done_at.get_or_insert_with(Instant::now);
+                if end.elapsed().as_secs_f64() >= a.linger_s {
+                    return Ok(Outcome {
+                        inject_report: serde_json::Value::Null,
+                        interrupted: false,
+                    });
+                }
+            }
+            continue;
+        }
         if injector.child.is_none() && inject_out.is_none() {
             // A closed loop's take-off forecast is made from counts the
             // injector replays: it starts as soon as the forecaster runs.
@@ -668,7 +756,7 @@ fn supervise(
             } else if started.elapsed().as_secs_f64() > a.ready_timeout_s {
                 let missing: Vec<&str> = procs
                     .iter()
-                    .filter(|p| ready.get(&p.role) != Some(&state::READY))
+                    .filter(|p| p.role != NO_ROLE && ready.get(&p.role) != Some(&state::READY))
                     .map(|p| p.name)
                     .collect();
                 return Err(anyhow::anyhow!(

@@ -124,6 +124,8 @@ struct Args {
     /// across restarts (`fortune bench soak`).
     #[arg(long, value_name = "FILE")]
     log: Option<PathBuf>,
+    #[command(flatten)]
+    bridge: fortune_wire::bridge::BridgeArgs,
 }
 
 /// What became of one alert.
@@ -367,6 +369,15 @@ fn run(a: &Args) -> Result<()> {
         None
     };
     let dep = common::deployment(&a.common.deployment)?;
+    // A station on another host: through a bridge of this injector's own,
+    // on a deployment of its own (dropped last: after the node).
+    let field = a
+        .bridge
+        .start(dep.name(), Duration::from_secs_f64(a.connect_s))?;
+    let dep = match &field {
+        Some(b) => common::deployment(&b.deployment)?,
+        None => dep,
+    };
     let refused = common::join_error(&dep);
     let node = dep
         .node::<fortune_interfaces::Ipc>("inject")

@@ -106,6 +106,8 @@ impl View {
         if !h.header.schema_ok() || h.scenario_hash != self.hash {
             return;
         }
+        let sampled: Vec<(u32, u32, u32, u32)> =
+            w.iter().map(|w| (w.set, w.poi, w.start, w.end)).collect();
         self.hub.send(&Event::Windows {
             source: source::name(h.source).to_string(),
             // Set 0: the windows planned on (the others are sampled
@@ -115,6 +117,7 @@ impl View {
                 .filter(|w| w.set == 0)
                 .map(|w| [w.poi, w.start, w.end])
                 .collect(),
+            p_active: fortune_view::page::p_active(&sampled, h.sets, self.sc.params.slots),
         });
     }
 

@@ -46,6 +46,16 @@ struct Args {
     /// The deployment's scenario file (the map of the web view).
     #[arg(long, value_name = "FILE")]
     scenario: Option<PathBuf>,
+    /// Seconds to wait for the station's bridge (with --bridge-connect).
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        value_name = "S",
+        requires = "bridge_connect"
+    )]
+    connect_s: f64,
+    #[command(flatten)]
+    bridge: fortune_wire::bridge::BridgeArgs,
 }
 
 fn main() -> ExitCode {
@@ -69,6 +79,14 @@ struct Since {
 
 fn run(a: &Args) -> Result<()> {
     let dep = common::deployment(&a.deployment)?;
+    let connect = common::seconds("--connect-s", a.connect_s, common::MAX_WAIT_S)?;
+    // A station on another host: through a bridge of this monitor's own
+    // (dropped last: after the node).
+    let field = a.bridge.start(dep.name(), connect)?;
+    let dep = match &field {
+        Some(b) => common::deployment(&b.deployment)?,
+        None => dep,
+    };
     let mut view = match (&a.http, &a.scenario) {
         (Some(addr), Some(sc)) => Some(live::View::start(addr, a.http_allow_remote, sc)?),
         _ => None,

@@ -21,6 +21,7 @@ const st = {
   order: [], // alert ids in decision order (live)
   windows: null, // poi id -> [[start, end]] from the forecaster
   windowsSource: null,
+  pActive: null, // poi id -> P(active) per slot, from sampled windows
   final: null,
   services: {},
   shown: -1, // index into frames (replay: the slider)
@@ -38,6 +39,13 @@ function el(tag, attrs, parent) {
 }
 
 function yOf(y) { return st.map.height_m - y; }
+
+// Colour between a (p = 0) and b (p = 1), both #rrggbb.
+function mix(a, b, p) {
+  const c = (h, i) => parseInt(h.slice(1 + 2 * i, 3 + 2 * i), 16);
+  const x = [0, 1, 2].map(i => Math.round(c(a, i) + (c(b, i) - c(a, i)) * Math.min(1, Math.max(0, p))));
+  return "#" + x.map(v => v.toString(16).padStart(2, "0")).join("");
+}
 
 function active(windows, slot) {
   return (windows || []).some(([s, e]) => slot >= s && slot <= e);
@@ -84,15 +92,21 @@ function drawPois(slot) {
     const believed = p.kind === "I" ? true
       : st.windows && st.windows.has(p.id) ? active(st.windows.get(p.id), slot)
         : st.windows ? false : truly;
-    const fill = p.kind === "I" ? "#2f6fdf" : believed ? "#f08c00" : "#d9d9d9";
+    // P(active) from the forecaster's sampled windows, where it gave any.
+    const pa = p.kind === "II" && st.pActive && st.pActive[p.id] ? st.pActive[p.id][slot] : undefined;
+    const fill = p.kind === "I" ? "#2f6fdf"
+      : pa !== undefined ? mix("#d9d9d9", "#f08c00", pa)
+        : believed ? "#f08c00" : "#d9d9d9";
     const c = el("circle", {
       cx: p.x, cy: yOf(p.y), r: r(m), fill,
       stroke: p.kind === "II" && truly ? "#f08c00" : "#666",
       "stroke-width": p.kind === "II" && truly ? r(m) / 2 : r(m) / 6,
       "data-poi": p.id, "data-kind": p.kind, "data-active": String(p.kind === "I" || believed),
+      ...(pa !== undefined ? { "data-p-active": String(pa) } : {}),
     }, g);
     el("title", {}, c).textContent = `PoI ${p.id} (Type ${p.kind})` +
-      (p.kind === "II" ? `: ${believed ? "active" : "inactive"}${st.windows ? ` (${st.windowsSource})` : ""}, truly ${truly ? "active" : "inactive"}` : "");
+      (p.kind === "II" ? `: ${believed ? "active" : "inactive"}${st.windows ? ` (${st.windowsSource})` : ""}` +
+        `${pa !== undefined ? `, P(active) ${pa.toFixed(2)}` : ""}, truly ${truly ? "active" : "inactive"}` : "");
   }
 }
 
@@ -268,7 +282,7 @@ function on(ev) {
   switch (ev.type) {
     case "reset":
       st.frames = []; st.alerts.clear(); st.decisions.clear(); st.order = [];
-      st.final = null; st.windows = null; break;
+      st.final = null; st.windows = null; st.pActive = null; break;
     case "frame": st.frames.push(ev); break;
     case "alert": if (!st.alerts.has(ev.id)) st.alerts.set(ev.id, ev); break;
     case "decision":
@@ -277,6 +291,7 @@ function on(ev) {
     case "windows": {
       st.windows = new Map();
       st.windowsSource = ev.source;
+      st.pActive = ev.p_active && Object.keys(ev.p_active).length ? ev.p_active : null;
       for (const [p, s, e] of ev.windows) {
         if (!st.windows.has(p)) st.windows.set(p, []);
         st.windows.get(p).push([s, e]);

@@ -197,12 +197,51 @@ pub enum Event {
         source: String,
         /// `[poi, start, end]`.
         windows: Vec<[u32; 3]>,
+        /// P(active) per Type-II PoI and slot ([`p_active`]); empty when
+        /// the forecaster published no sampled windows (the oracle).
+        p_active: std::collections::BTreeMap<u32, Vec<f64>>,
     },
     Services {
         /// Role name → `starting`, `ready`, `stopping` or `silent`.
         states: std::collections::BTreeMap<String, String>,
     },
     Done(FinalView),
+}
+
+/// P(active) of each PoI at each slot `0..slots`: the share of the `sets`
+/// sampled window sets that have a window of that PoI covering the slot.
+/// `windows` are `(set, poi, start, end)` with inclusive slots; set 0 (the
+/// windows planned on) and sets above `sets` are not samples and are
+/// skipped. A set counts once per slot even if its windows overlap.
+pub fn p_active(
+    windows: &[(u32, u32, u32, u32)],
+    sets: u32,
+    slots: u32,
+) -> std::collections::BTreeMap<u32, Vec<f64>> {
+    use std::collections::BTreeMap;
+    let mut count: BTreeMap<u32, (Vec<u32>, Vec<u32>)> = BTreeMap::new();
+    if sets == 0 {
+        return BTreeMap::new();
+    }
+    for &(set, poi, start, end) in windows {
+        if set == 0 || set > sets {
+            continue;
+        }
+        let (n, last) = count
+            .entry(poi)
+            .or_insert_with(|| (vec![0; slots as usize], vec![0; slots as usize]));
+        for t in start..=end.min(slots.saturating_sub(1)) {
+            let t = t as usize;
+            if last[t] != set {
+                last[t] = set;
+                n[t] += 1;
+            }
+        }
+    }
+    count
+        .into_iter()
+        .map(|(poi, (n, _))| (poi, n.iter().map(|&k| k as f64 / sets as f64).collect()))
+        .collect()
 }
 
 /// A whole mission for the replay: the page shows frame `k` and everything
@@ -239,6 +278,7 @@ mod tests {
         let w = Event::Windows {
             source: "oracle".into(),
             windows: vec![[1, 2, 3]],
+            p_active: Default::default(),
         };
         let v = serde_json::to_value(&w).unwrap();
         assert_eq!(v["type"], "windows");
@@ -258,5 +298,26 @@ mod tests {
         ];
         let names: std::collections::HashSet<_> = all.iter().map(|a| activity_name(*a)).collect();
         assert_eq!(names.len(), all.len());
+    }
+
+    #[test]
+    fn p_active_is_the_share_of_sampled_sets_covering_a_slot() {
+        // 4 sets; PoI 7: sets 1 and 2 cover 2..=3, set 3 covers 3..=5 twice
+        // (overlapping windows count once), set 4 nothing; set 0 (the
+        // planning windows) covers everything and is no sample.
+        let w = [
+            (1, 7, 2, 3),
+            (0, 7, 0, 9),
+            (2, 7, 2, 3),
+            (3, 7, 3, 5),
+            (3, 7, 4, 5),
+            (5, 7, 0, 9),
+            (1, 8, 8, 20),
+        ];
+        let p = p_active(&w, 4, 10);
+        assert_eq!(p[&7], [0.0, 0.0, 0.5, 0.75, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0]);
+        // A window past the horizon is cut at its end.
+        assert_eq!(p[&8][8..], [0.25, 0.25]);
+        assert!(p_active(&w, 0, 10).is_empty());
     }
 }
