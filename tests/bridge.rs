@@ -36,7 +36,12 @@ fn certs(tmp: &Tmp, name: &str, station_ip: &str) -> PathBuf {
 }
 
 fn bridge_bin() -> PathBuf {
-    bin_dir().join("fortune-bridge")
+    let b = bin_dir().join("fortune-bridge");
+    assert!(
+        b.exists(),
+        "fortune-bridge is not built next to fortune: run `cargo test --release --workspace` (or cargo build --release --workspace first)"
+    );
+    b
 }
 
 fn tls_args(dir: &Path, who: &str) -> Vec<String> {
@@ -352,6 +357,7 @@ fn can_make_namespaces() -> Result<(), String> {
 #[test]
 fn a_field_host_flies_the_single_host_mission_through_the_bridge_and_survives_its_restart() {
     require_bins();
+    bridge_bin();
     if let Err(why) = can_make_namespaces() {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -445,6 +451,27 @@ fn a_field_host_flies_the_single_host_mission_through_the_bridge_and_survives_it
     );
     assert!(err.contains("no fleet state"), "{err}");
 
+    // A monitor on the field host, through a bridge of its own, started
+    // before the injector so that it sees the mission from its first slot.
+    let view = tmp.path("field-monitor.jsonl");
+    let monitor = Hosts::command(&hosts.field, &fd_tmp, &bin_dir().join("fortune-monitor"))
+        .args(["--deployment", "field", "-o", view.to_str().unwrap()])
+        .args(["--bridge-connect", &ep, "--connect-s", "120"])
+        .args(tls_args(&pki, "field"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let monitor_pid = monitor.id();
+    reaper.0.push(monitor_pid);
+    let t = Instant::now();
+    while child_pid(monitor_pid, "fortune-bridge").is_none()
+        && t.elapsed() < Duration::from_secs(30)
+    {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+
     let inject = Hosts::command(&hosts.field, &fd_tmp, &bin_dir().join("fortune-inject"))
         .args([
             "--scenario",
@@ -493,7 +520,27 @@ fn a_field_host_flies_the_single_host_mission_through_the_bridge_and_survives_it
     let (code, up_out, up_err) = wait_with_watchdog(up, Duration::from_secs(300), "fortune up");
     assert_eq!(code, 0, "fortune up failed:\n{up_err}");
     let up_rep: Value = serde_json::from_str(up_out.trim()).unwrap();
+    let (code, _, mon_err) = wait_with_watchdog(monitor, Duration::from_secs(60), "field monitor");
+    assert_eq!(code, 0, "field monitor failed:\n{mon_err}");
     drop(reaper);
+    // The field monitor followed the mission to its end, alerts and
+    // accepted decisions included (what it heard while the bridge was down
+    // is lost to it: a monitor does not ask again).
+    let lines: Vec<Value> = std::fs::read_to_string(&view)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        lines.last().map(|l| l["phase"].clone()),
+        Some(Value::from("done"))
+    );
+    let heard: u64 = lines.iter().map(|l| l["alerts"].as_u64().unwrap()).sum();
+    let accepted: u64 = lines.iter().map(|l| l["accepted"].as_u64().unwrap()).sum();
+    assert!(
+        heard > 0 && accepted > 0,
+        "the field monitor heard {heard} alerts, {accepted} accepted"
+    );
 
     assert_eq!(up_rep["restarts"]["fortune-bridge"], 2, "{up_rep}");
     assert!(

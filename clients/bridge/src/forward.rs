@@ -96,50 +96,62 @@ pub fn run(
     counts: Arc<Counts>,
     ready: impl FnOnce(),
 ) -> Result<(), ForwardError> {
-    let carried = Arc::new(Mutex::new(Carried::default()));
+    let shared = Arc::new(Shared {
+        side,
+        dep: dep.clone(),
+        session: session.clone(),
+        stop,
+        counts,
+        carried: Mutex::new(Carried::default()),
+    });
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
     let inbound = {
-        let (dep, session, stop, counts, carried) = (
-            dep.clone(),
-            session.clone(),
-            stop.clone(),
-            counts.clone(),
-            carried.clone(),
-        );
+        let shared = shared.clone();
         std::thread::Builder::new()
             .name("bridge-in".into())
             .spawn(move || {
-                let r = inbound(side, &dep, &session, &stop, &counts, &carried, &ready_tx);
+                let r = inbound(&shared, &ready_tx);
                 if let Err(e) = &r {
                     let _ = ready_tx.send(Err(e.to_string()));
                 }
                 // The out loop ends with this one.
-                stop.store(true, Ordering::Relaxed);
+                shared.stop.store(true, Ordering::Relaxed);
                 r
             })
             .map_err(|e| ForwardError::Inbound(e.to_string()))?
     };
-    let r = outbound(
-        side, dep, session, &stop, &counts, &carried, ready_rx, ready,
-    );
-    stop.store(true, Ordering::Relaxed);
+    let r = outbound(&shared, ready_rx, ready);
+    shared.stop.store(true, Ordering::Relaxed);
     let inr = inbound
         .join()
         .map_err(|_| ForwardError::Inbound("it panicked".into()))?;
     r.and(inr)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn outbound(
+/// What both loops of one bridge use.
+struct Shared {
     side: Side,
-    dep: &Deployment,
-    session: &zenoh::Session,
-    stop: &AtomicBool,
-    counts: &Counts,
-    carried: &Mutex<Carried>,
+    dep: Deployment,
+    session: zenoh::Session,
+    stop: Arc<AtomicBool>,
+    counts: Arc<Counts>,
+    carried: Mutex<Carried>,
+}
+
+fn outbound(
+    sh: &Shared,
     ready_rx: std::sync::mpsc::Receiver<Result<(), String>>,
     ready: impl FnOnce(),
 ) -> Result<(), ForwardError> {
+    let Shared {
+        side,
+        dep,
+        session,
+        stop,
+        counts,
+        carried,
+    } = sh;
+    let side = *side;
     let node = dep.node::<Ipc>("bridge-out")?;
     let ports = Ports::new(&node, 0);
     let toward = match side {
@@ -211,14 +223,18 @@ fn outbound(
 }
 
 fn inbound(
-    side: Side,
-    dep: &Deployment,
-    session: &zenoh::Session,
-    stop: &AtomicBool,
-    counts: &Counts,
-    carried: &Mutex<Carried>,
+    sh: &Shared,
     ready: &std::sync::mpsc::Sender<Result<(), String>>,
 ) -> Result<(), ForwardError> {
+    let Shared {
+        side,
+        dep,
+        session,
+        stop,
+        counts,
+        carried,
+    } = sh;
+    let side = *side;
     let node = dep.node::<Ipc>("bridge-in")?;
     let ports = Ports::new(&node, 0);
     let mut outs: HashMap<&'static str, (Box<dyn LocalOut + '_>, Gate, bool)> = HashMap::new();
