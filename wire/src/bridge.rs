@@ -6,7 +6,7 @@
 //! zenoh; each client has its own bridge and deployment, so two clients on
 //! one host never carry a message twice.
 
-use crate::service::bad;
+use crate::service::{bad, bin_dir, die_with_parent, terminate};
 use anyhow::{Context, Result};
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
@@ -120,17 +120,6 @@ pub struct FieldBridge {
     pub deployment: String,
 }
 
-/// Where the FORTUNE binaries are: `FORTUNE_BIN_DIR`, else beside this one.
-pub fn bin_dir() -> PathBuf {
-    if let Ok(d) = std::env::var("FORTUNE_BIN_DIR") {
-        return PathBuf::from(d);
-    }
-    std::env::current_exe()
-        .ok()
-        .and_then(|e| e.parent().map(Path::to_path_buf))
-        .unwrap_or_default()
-}
-
 impl BridgeArgs {
     /// Start the bridge if asked; wait until it is connected to the
     /// station and subscribed (at most `timeout`).
@@ -167,16 +156,9 @@ impl BridgeArgs {
                 exe.parent().unwrap_or(Path::new(".")).display()
             )));
         }
-        use std::os::unix::process::CommandExt;
         let mut cmd = Command::new(&exe);
-        // SAFETY: prctl is async-signal-safe; the bridge goes with its client.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
-        let mut child = cmd
+        // The bridge goes with its client.
+        let mut child = die_with_parent(&mut cmd)
             .arg("connect")
             .arg(ep.locator())
             .arg("--deployment")
@@ -236,20 +218,7 @@ impl BridgeArgs {
 
 impl Drop for FieldBridge {
     fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_some() {
-            return;
-        }
-        // SAFETY: signalling our own child by pid.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(3) {
-            if self.child.try_wait().ok().flatten().is_some() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        terminate(&mut self.child, Duration::from_secs(3));
     }
 }
 

@@ -10,6 +10,49 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+/// Where the FORTUNE binaries are: `FORTUNE_BIN_DIR`, else beside this
+/// program (a supervisor or client starts its siblings from there).
+pub fn bin_dir() -> PathBuf {
+    if let Ok(d) = std::env::var("FORTUNE_BIN_DIR") {
+        return PathBuf::from(d);
+    }
+    std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+        .unwrap_or_default()
+}
+
+/// A child started from `cmd` gets SIGTERM when its parent dies (even by
+/// SIGKILL), and so shuts down cleanly instead of running on alone.
+pub fn die_with_parent(cmd: &mut std::process::Command) -> &mut std::process::Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        })
+    }
+}
+
+/// Stop a child: SIGTERM, then SIGKILL if it is still there after `grace`.
+pub fn terminate(c: &mut std::process::Child, grace: Duration) {
+    if c.try_wait().ok().flatten().is_some() {
+        return;
+    }
+    // SAFETY: signalling our own child by pid.
+    unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+    let t = Instant::now();
+    while t.elapsed() < grace {
+        if c.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = c.kill();
+    let _ = c.wait();
+}
+
 /// Bad input: exit code 2 (as the `fortune` command line).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]

@@ -143,16 +143,8 @@ fn outbound(
     ready_rx: std::sync::mpsc::Receiver<Result<(), String>>,
     ready: impl FnOnce(),
 ) -> Result<(), ForwardError> {
-    let Shared {
-        side,
-        dep,
-        session,
-        stop,
-        counts,
-        carried,
-    } = sh;
-    let side = *side;
-    let node = dep.node::<Ipc>("bridge-out")?;
+    let side = sh.side;
+    let node = sh.dep.node::<Ipc>("bridge-out")?;
     let ports = Ports::new(&node, 0);
     let toward = match side {
         Side::Station => Side::Field,
@@ -164,7 +156,8 @@ fn outbound(
         bool,
     )> = Vec::new();
     for r in ROUTES.iter().filter(|r| r.sends(side)) {
-        let publisher = session
+        let publisher = sh
+            .session
             .declare_publisher(r.key(toward))
             // A lossless topic slows its sender down rather than drop; a
             // snapshot (state, plan) may lose an old one to a newer.
@@ -194,7 +187,7 @@ fn outbound(
     }
     let mut first = true;
     loop {
-        if stop.load(Ordering::Relaxed) {
+        if sh.stop.load(Ordering::Relaxed) {
             return Ok(());
         }
         // Drain once before the first wait: the topics' histories.
@@ -207,16 +200,17 @@ fn outbound(
             lane.clear();
             while let Some(o) = fortune_wire::service::received(lane.next()) {
                 if *both
-                    && !carried
+                    && !sh
+                        .carried
                         .lock()
                         .map(|mut c| c.first(&o.header))
                         .unwrap_or(true)
                 {
-                    counts.echoes.fetch_add(1, Ordering::Relaxed);
+                    sh.counts.echoes.fetch_add(1, Ordering::Relaxed);
                     continue;
                 }
                 publisher.put(o.bytes).wait().map_err(zerr("put"))?;
-                counts.sent.fetch_add(1, Ordering::Relaxed);
+                sh.counts.sent.fetch_add(1, Ordering::Relaxed);
             }
         }
     }
@@ -226,16 +220,8 @@ fn inbound(
     sh: &Shared,
     ready: &std::sync::mpsc::Sender<Result<(), String>>,
 ) -> Result<(), ForwardError> {
-    let Shared {
-        side,
-        dep,
-        session,
-        stop,
-        counts,
-        carried,
-    } = sh;
-    let side = *side;
-    let node = dep.node::<Ipc>("bridge-in")?;
+    let side = sh.side;
+    let node = sh.dep.node::<Ipc>("bridge-in")?;
     let ports = Ports::new(&node, 0);
     let mut outs: HashMap<&'static str, (Box<dyn LocalOut + '_>, Gate, bool)> = HashMap::new();
     for r in ROUTES.iter().filter(|r| r.receives(side)) {
@@ -248,7 +234,8 @@ fn inbound(
             ),
         );
     }
-    let sub = session
+    let sub = sh
+        .session
         .declare_subscriber(inbound_keys(side))
         // Lossless topics: a full queue holds the network back, it does
         // not drop (the alerts topic's buffer is 16 384).
@@ -258,7 +245,7 @@ fn inbound(
     let _ = ready.send(Ok(()));
     let mut connected_at = Instant::now();
     loop {
-        if stop.load(Ordering::Relaxed) {
+        if sh.stop.load(Ordering::Relaxed) {
             return Ok(());
         }
         if connected_at.elapsed() >= Duration::from_millis(100) {
@@ -275,7 +262,7 @@ fn inbound(
         };
         let key = sample.key_expr().as_str();
         let Some(route) = route_of_key(side, key) else {
-            counts.refused.fetch_add(1, Ordering::Relaxed);
+            sh.counts.refused.fetch_add(1, Ordering::Relaxed);
             tracing::warn!(key, "a key of no route: refused");
             continue;
         };
@@ -286,7 +273,7 @@ fn inbound(
         let header = match out.peek(&bytes) {
             Ok(h) => h,
             Err(e) => {
-                let n = counts.refused.fetch_add(1, Ordering::Relaxed) + 1;
+                let n = sh.counts.refused.fetch_add(1, Ordering::Relaxed) + 1;
                 if n.is_power_of_two() {
                     tracing::warn!(refused = n, "{e}: refused");
                 }
@@ -299,25 +286,29 @@ fn inbound(
         // down to every other field host.
         if *both
             && side == Side::Field
-            && !carried.lock().map(|mut c| c.first(&header)).unwrap_or(true)
+            && !sh
+                .carried
+                .lock()
+                .map(|mut c| c.first(&header))
+                .unwrap_or(true)
         {
-            counts.echoes.fetch_add(1, Ordering::Relaxed);
+            sh.counts.echoes.fetch_add(1, Ordering::Relaxed);
             continue;
         }
         // The same schema and replay checks as every receiver: a message
         // of another build, or one heard twice (a restarted station bridge
         // forwards the topics' histories again), is not republished.
         if !gate.admit(&header, || Ok(())) {
-            counts.refused.fetch_add(1, Ordering::Relaxed);
+            sh.counts.refused.fetch_add(1, Ordering::Relaxed);
             continue;
         }
         match out.publish(&bytes) {
             Ok(_) => {
-                counts.received.fetch_add(1, Ordering::Relaxed);
+                sh.counts.received.fetch_add(1, Ordering::Relaxed);
             }
             Err(codec::PublishError::Ipc(e)) => return Err(e.into()),
             Err(e) => {
-                counts.refused.fetch_add(1, Ordering::Relaxed);
+                sh.counts.refused.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!("{e}: refused");
             }
         }

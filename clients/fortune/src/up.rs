@@ -169,14 +169,6 @@ struct Proc {
     restarts: u32,
 }
 
-fn bin_dir() -> Result<PathBuf> {
-    if let Ok(d) = std::env::var("FORTUNE_BIN_DIR") {
-        return Ok(PathBuf::from(d));
-    }
-    let exe = std::env::current_exe().context("locating the fortune binary")?;
-    Ok(exe.parent().map(Path::to_path_buf).unwrap_or_default())
-}
-
 impl Proc {
     fn spawn(&mut self, dir: &Path, dep: &str) -> Result<()> {
         let exe = dir.join(self.name);
@@ -187,17 +179,8 @@ impl Proc {
                 dir.display()
             )));
         }
-        use std::os::unix::process::CommandExt;
         let mut cmd = Command::new(&exe);
-        // SAFETY: prctl is async-signal-safe; a child of a supervisor that
-        // dies (even by SIGKILL) gets SIGTERM and shuts down cleanly.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
-        let child = cmd
+        let child = fortune_wire::service::die_with_parent(&mut cmd)
             .args(&self.args)
             .env(fortune_interfaces::DEPLOYMENT_ENV, dep)
             .stdin(Stdio::null())
@@ -214,21 +197,9 @@ impl Proc {
     }
 
     fn terminate(&mut self, grace: Duration) {
-        let Some(c) = &mut self.child else { return };
-        if c.try_wait().ok().flatten().is_some() {
-            return;
+        if let Some(c) = &mut self.child {
+            fortune_wire::service::terminate(c, grace);
         }
-        // SAFETY: signalling our own child by pid.
-        unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
-        let t = Instant::now();
-        while t.elapsed() < grace {
-            if c.try_wait().ok().flatten().is_some() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = c.kill();
-        let _ = c.wait();
     }
 }
 
@@ -356,7 +327,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let record_path = state_dir.join("record.json");
     let journal = state_dir.join("adjust.journal");
     let fleet_journal = state_dir.join("fleet.journal");
-    let dir = bin_dir()?;
+    let dir = fortune_wire::service::bin_dir();
 
     // The services' command lines, from the structs they parse them into.
     let common = CommonArgs {
