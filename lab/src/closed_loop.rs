@@ -63,6 +63,11 @@ pub struct Uncertainty {
     pub replan_every: Option<u32>,
     /// Decoder-call budget of each re-plan.
     pub replan_stop: Stopping,
+    /// A diagnostic, never the product: the closed loop also sees the
+    /// true counts of this many steps after the boundary (look-ahead), to
+    /// measure what earlier information would be worth. 0 everywhere but
+    /// `fortune experiment --suite uncertainty --peek-steps`.
+    pub peek_steps: u32,
     /// What was decided for the user and why (printed by the CLI).
     pub note: Option<String>,
 }
@@ -105,6 +110,7 @@ impl Uncertainty {
             samples,
             replan_every: replan_every.filter(|_| sees),
             replan_stop,
+            peek_steps: 0,
             note,
         })
     }
@@ -218,6 +224,8 @@ struct Loop<'a> {
     module_a: &'a ModuleA,
     truth: Vec<(PoiId, Vec<f64>)>,
     every: u32,
+    /// [`Uncertainty::peek_steps`].
+    peek: u32,
     samples: usize,
     method: Method,
     seed: u64,
@@ -230,7 +238,12 @@ impl Replanner for Loop<'_> {
         if !replan_due(self.sc, self.every, b) {
             return Ok(None);
         }
-        let obs = visible(&self.truth, slots_per_step(self.sc), b);
+        let sps = slots_per_step(self.sc);
+        let obs = visible(
+            &self.truth,
+            sps,
+            b.saturating_add(self.peek.saturating_mul(sps)),
+        );
         let mut rng = samples_rng(self.seed, replan_draw(self.sc, b));
         let input =
             plan_input(self.sc, self.module_a, &obs, self.samples, &mut rng).map_err(|e| {
@@ -324,6 +337,7 @@ pub fn run_mission(
                 module_a,
                 truth,
                 every,
+                peek: u.peek_steps,
                 samples: u.samples,
                 method: cfg.offline,
                 seed: cfg.seed,

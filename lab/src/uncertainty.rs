@@ -88,6 +88,9 @@ pub struct UncertaintyConfig {
     /// Window realisations of the `dist` arms.
     pub samples: usize,
     pub replan_every: u32,
+    /// A diagnostic: the closed-loop arms also see this many steps of
+    /// true counts ahead ([`crate::closed_loop::Uncertainty::peek_steps`]).
+    pub peek_steps: u32,
     /// Take-off budget (all arms) and per-re-plan budget.
     pub stop: Stopping,
     pub replan_stop: Stopping,
@@ -139,6 +142,8 @@ pub struct UncertaintyReport {
     pub out: String,
     pub runs: usize,
     pub wall_s: f64,
+    /// Non-zero: a diagnostic run with look-ahead (see `peek_steps`).
+    pub peek_steps: u32,
     pub summary: Vec<UncertaintySummary>,
 }
 
@@ -224,6 +229,7 @@ pub fn run_uncertainty(
                     replan_every: matches!(arm, Arm::ClosedPoint | Arm::ClosedDist)
                         .then_some(a.replan_every),
                     replan_stop: a.replan_stop.clone(),
+                    peek_steps: a.peek_steps,
                     note: None,
                 };
                 let ma = if arm == Arm::Oracle {
@@ -256,6 +262,7 @@ pub fn run_uncertainty(
     Ok(UncertaintyReport {
         suite: "uncertainty",
         out: a.out.display().to_string(),
+        peek_steps: a.peek_steps,
         runs: rows.len(),
         wall_s,
         summary,
@@ -337,7 +344,7 @@ fn write_outputs(
         "# Uncertainty suite\n\n`{}`\n\nSeeds 0–{} per preset; planner `{}` with {} decoder calls at take-off; \
          forecaster `{}`; `dist` arms plan on the expected reward over {} sampled window realisations; \
          closed-loop arms re-plan every {} slots from the counts seen so far, {} decoder calls per re-plan; \
-         online method greedy (Module C). Every mission scored on the truth. Mean ± std over seeds.\n",
+         online method greedy (Module C). Every mission scored on the truth. Mean ± std over seeds.{}\n",
         a.command_line,
         a.seeds - 1,
         a.planner,
@@ -345,7 +352,15 @@ fn write_outputs(
         a.forecast,
         a.samples,
         a.replan_every,
-        a.replan_stop.max_calls
+        a.replan_stop.max_calls,
+        if a.peek_steps > 0 {
+            format!(
+                "\n\n**Diagnostic run, not the product:** the closed-loop arms also see the true counts of the {} steps after each boundary (look-ahead).",
+                a.peek_steps
+            )
+        } else {
+            String::new()
+        }
     );
     let _ = writeln!(
         md,

@@ -28,6 +28,7 @@ fn closed(forecast: ForecasterKind, samples: usize) -> Uncertainty {
         samples,
         replan_every: Some(5),
         replan_stop: Stopping::with_limits(Some(150), None).unwrap(),
+        peek_steps: 0,
         note: None,
     }
 }
@@ -42,12 +43,16 @@ fn mission_with(
     samples: usize,
     threads: usize,
 ) -> MissionRecord {
-    let ma = ModuleA::load(forecast, None).unwrap();
+    mission_u(sc, &closed(forecast, samples), threads)
+}
+
+fn mission_u(sc: &Scenario, u: &Uncertainty, threads: usize) -> MissionRecord {
+    let ma = ModuleA::load(u.forecast, None).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    pool.install(|| run_mission(sc, &cfg(7), &closed(forecast, samples), &ma, &mut |_| {}))
+    pool.install(|| run_mission(sc, &cfg(7), u, &ma, &mut |_| {}))
         .unwrap()
 }
 
@@ -120,6 +125,42 @@ fn counts_not_yet_seen_change_nothing_before_they_arrive() {
             "K={samples}: the perturbation is seen later"
         );
     }
+}
+
+/// The diagnostic look-ahead (`--peek-steps 1`) shows each re-plan the
+/// next step's count too: the same perturbation from step 13 then reaches
+/// the re-plan at boundary 65 (and the product's missions never peek).
+#[test]
+fn peeking_one_step_shows_the_re_plans_one_step_more() {
+    let sc = presets::generate(Preset::City, 3, None).unwrap();
+    let mut other = sc.clone();
+    for p in other.pois.iter_mut().filter(|p| p.kind == PoiKind::TypeII) {
+        let obs = p.observations.as_mut().unwrap();
+        for c in obs.horizon_counts.as_mut().unwrap().iter_mut().skip(13) {
+            *c = (*c * 3.0 + 7.0).round();
+        }
+    }
+    let peek = Uncertainty {
+        peek_steps: 1,
+        ..closed(ForecasterKind::Transformer, 0)
+    };
+    let at_65 = |r: &MissionRecord| {
+        r.replans
+            .iter()
+            .filter(|x| x.slot <= 65)
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (mission_u(&sc, &peek, 2), mission_u(&other, &peek, 2));
+    assert_ne!(at_65(&a), at_65(&b), "the peeked count is seen at 65");
+    assert_ne!(
+        a.without_timings(),
+        mission_u(&sc, &closed(ForecasterKind::Transformer, 0), 2).without_timings(),
+        "peeking changes the mission"
+    );
+    let u =
+        Uncertainty::for_mission(&sc, Method::Es2a, None, 0, None, Stopping::default()).unwrap();
+    assert_eq!(u.peek_steps, 0);
 }
 
 #[test]

@@ -8,6 +8,7 @@
 
 use crate::service::{bad, bin_dir, die_with_parent, terminate};
 use anyhow::{Context, Result};
+use std::ffi::OsString;
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -25,6 +26,8 @@ pub enum BridgeInputError {
         "{flag} {got}: a bridge endpoint is quic/ADDR:PORT (an IP address and a UDP port, e.g. quic/127.0.0.1:7447); there is no unauthenticated transport"
     )]
     Endpoint { flag: &'static str, got: String },
+    #[error("{flag} needs --bridge-ca, --bridge-cert and --bridge-key")]
+    MissingFiles { flag: &'static str },
     #[error("{flag} {}: {why}", path.display())]
     File {
         flag: &'static str,
@@ -94,6 +97,54 @@ impl TlsFiles {
     }
 }
 
+/// One end's bridge flags, checked: the endpoint and the operator's
+/// files, each a readable PEM file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BridgeEnd {
+    pub endpoint: Endpoint,
+    pub tls: TlsFiles,
+}
+
+impl BridgeEnd {
+    /// The end given by the endpoint flag `flag` and the `[ca, cert, key]`
+    /// flags; `None` when `flag` was not given.
+    pub fn from_flags(
+        flag: &'static str,
+        endpoint: Option<&str>,
+        [ca, cert, key]: [&Option<PathBuf>; 3],
+    ) -> Result<Option<Self>, BridgeInputError> {
+        let Some(ep) = endpoint else {
+            return Ok(None);
+        };
+        let endpoint = Endpoint::parse(flag, ep)?;
+        let (Some(ca), Some(cert), Some(key)) = (ca, cert, key) else {
+            return Err(BridgeInputError::MissingFiles { flag });
+        };
+        let tls = TlsFiles {
+            ca: ca.clone(),
+            cert: cert.clone(),
+            key: key.clone(),
+        };
+        tls.check()?;
+        Ok(Some(Self { endpoint, tls }))
+    }
+
+    /// fortune-bridge's arguments for this end: `side` (`listen` or
+    /// `connect`), the endpoint and the three files.
+    pub fn bridge_args(&self, side: &str) -> Vec<OsString> {
+        vec![
+            side.into(),
+            self.endpoint.locator().into(),
+            "--bridge-ca".into(),
+            self.tls.ca.clone().into(),
+            "--bridge-cert".into(),
+            self.tls.cert.clone().into(),
+            "--bridge-key".into(),
+            self.tls.key.clone().into(),
+        ]
+    }
+}
+
 #[derive(clap::Args, Clone, Debug, Default, PartialEq)]
 pub struct BridgeArgs {
     /// Reach a ground station on another host through its bridge
@@ -124,24 +175,16 @@ impl BridgeArgs {
     /// Start the bridge if asked; wait until it is connected to the
     /// station and subscribed (at most `timeout`).
     pub fn start(&self, deployment: &str, timeout: Duration) -> Result<Option<FieldBridge>> {
-        let Some(ep) = &self.bridge_connect else {
+        let Some(end) = BridgeEnd::from_flags(
+            "--bridge-connect",
+            self.bridge_connect.as_deref(),
+            [&self.bridge_ca, &self.bridge_cert, &self.bridge_key],
+        )
+        .map_err(|e| bad(e.to_string()))?
+        else {
             return Ok(None);
         };
-        let (Some(ca), Some(cert), Some(key)) =
-            (&self.bridge_ca, &self.bridge_cert, &self.bridge_key)
-        else {
-            return Err(bad(
-                "--bridge-connect needs --bridge-ca, --bridge-cert and --bridge-key",
-            ));
-        };
-        let ep = Endpoint::parse("--bridge-connect", ep).map_err(|e| bad(e.to_string()))?;
-        TlsFiles {
-            ca: ca.clone(),
-            cert: cert.clone(),
-            key: key.clone(),
-        }
-        .check()
-        .map_err(|e| bad(e.to_string()))?;
+        let ep = end.endpoint;
         // A deployment of this process's own (at most 48 characters).
         let own: String = format!("{}-f{}", deployment, std::process::id());
         let own = if own.len() > 48 {
@@ -159,16 +202,9 @@ impl BridgeArgs {
         let mut cmd = Command::new(&exe);
         // The bridge goes with its client.
         let mut child = die_with_parent(&mut cmd)
-            .arg("connect")
-            .arg(ep.locator())
+            .args(end.bridge_args("connect"))
             .arg("--deployment")
             .arg(&own)
-            .arg("--bridge-ca")
-            .arg(ca)
-            .arg("--bridge-cert")
-            .arg(cert)
-            .arg("--bridge-key")
-            .arg(key)
             .arg("--connect-s")
             .arg(timeout.as_secs_f64().to_string())
             .stdin(Stdio::null())
@@ -288,6 +324,58 @@ mod tests {
         };
         let e = files.check().unwrap_err();
         assert!(e.to_string().contains("PRIVATE KEY"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_bridge_end_needs_its_endpoint_and_all_three_files() {
+        let dir = std::env::temp_dir().join(format!("bridge-end-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cert = dir.join("c.pem");
+        let key = dir.join("k.pem");
+        std::fs::write(&cert, "-----BEGIN CERTIFICATE-----\nx\n").unwrap();
+        std::fs::write(&key, "-----BEGIN PRIVATE KEY-----\nx\n").unwrap();
+        let (ca, cert, key) = (Some(cert.clone()), Some(cert), Some(key));
+        let none = BridgeEnd::from_flags("--bridge-listen", None, [&ca, &cert, &key]).unwrap();
+        assert_eq!(none, None);
+        let e = BridgeEnd::from_flags(
+            "--bridge-listen",
+            Some("quic/127.0.0.1:7"),
+            [&ca, &None, &key],
+        )
+        .unwrap_err();
+        assert_eq!(
+            e,
+            BridgeInputError::MissingFiles {
+                flag: "--bridge-listen"
+            }
+        );
+        let end = BridgeEnd::from_flags(
+            "--bridge-listen",
+            Some("quic/127.0.0.1:7"),
+            [&ca, &cert, &key],
+        )
+        .unwrap()
+        .unwrap();
+        let args: Vec<String> = end
+            .bridge_args("listen")
+            .into_iter()
+            .map(|a| a.into_string().unwrap())
+            .collect();
+        let p = |o: &Option<PathBuf>| o.as_ref().unwrap().display().to_string();
+        assert_eq!(
+            args,
+            [
+                "listen".to_string(),
+                "quic/127.0.0.1:7".into(),
+                "--bridge-ca".into(),
+                p(&ca),
+                "--bridge-cert".into(),
+                p(&cert),
+                "--bridge-key".into(),
+                p(&key),
+            ]
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

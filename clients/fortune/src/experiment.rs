@@ -75,6 +75,12 @@ pub struct ExperimentArgs {
     /// Uncertainty suite: decoder calls per re-plan.
     #[arg(long, value_name = "CALLS", default_value_t = fortune_lab::closed_loop::DEFAULT_REPLAN_BUDGET)]
     replan_budget: u64,
+    /// Uncertainty suite, a diagnostic: the closed-loop arms also see the
+    /// true counts of the N steps after each boundary (look-ahead), to
+    /// measure what earlier information would be worth. 0: as the product
+    /// runs. The report says when it is not 0.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    peek_steps: u32,
     /// Folder with transformer.onnx / lstm.onnx (default: the embedded models).
     #[arg(long)]
     models: Option<PathBuf>,
@@ -123,6 +129,7 @@ pub fn run(a: ExperimentArgs) -> Result<ExitCode> {
                 models: a.models.clone(),
                 samples: a.samples,
                 replan_every: a.replan_every,
+                peek_steps: a.peek_steps,
                 stop: cfg.stop.clone(),
                 replan_stop: stopping(Some(a.replan_budget), None)?,
                 observations: cfg.observations.clone(),

@@ -223,23 +223,18 @@ fn check_flags(a: &UpArgs, sc: &fortune_model::Scenario) -> Result<()> {
     }
     svc::seconds("--ready-timeout-s", a.ready_timeout_s, svc::MAX_WAIT_S).map_err(user)?;
     svc::seconds("--linger-s", a.linger_s, svc::MAX_WAIT_S).map_err(user)?;
-    if let (Some(ep), Some(ca), Some(cert), Some(key)) = (
-        &a.bridge_listen,
-        &a.bridge_ca,
-        &a.bridge_cert,
-        &a.bridge_key,
-    ) {
-        use fortune_wire::bridge::{Endpoint, TlsFiles};
-        Endpoint::parse("--bridge-listen", ep).map_err(|e| bad(e.to_string()))?;
-        TlsFiles {
-            ca: ca.clone(),
-            cert: cert.clone(),
-            key: key.clone(),
-        }
-        .check()
-        .map_err(|e| bad(e.to_string()))?;
-    }
+    listen_end(a)?;
     Ok(())
+}
+
+/// The station's bridge end, when --bridge-listen is given.
+fn listen_end(a: &UpArgs) -> Result<Option<fortune_wire::bridge::BridgeEnd>> {
+    fortune_wire::bridge::BridgeEnd::from_flags(
+        "--bridge-listen",
+        a.bridge_listen.as_deref(),
+        [&a.bridge_ca, &a.bridge_cert, &a.bridge_key],
+    )
+    .map_err(|e| bad(e.to_string()))
 }
 
 /// Alert ids each restart of a Poisson injector moves on by, so that its
@@ -422,24 +417,12 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         proc("fortune-adjust", role::ADJUST, adjust_args.to_args()),
         proc("fortune-fleet", role::FLEET, fleet_args.to_args()),
     ];
-    if let (Some(ep), Some(ca), Some(cert), Some(key)) = (
-        &a.bridge_listen,
-        &a.bridge_ca,
-        &a.bridge_cert,
-        &a.bridge_key,
-    ) {
+    if let Some(end) = listen_end(&a)? {
         // First, so that field hosts can connect while the plan is made.
-        let args = [
-            OsString::from("listen"),
-            ep.into(),
-            "--bridge-ca".into(),
-            ca.into(),
-            "--bridge-cert".into(),
-            cert.into(),
-            "--bridge-key".into(),
-            key.into(),
-        ];
-        procs.insert(0, proc("fortune-bridge", NO_ROLE, args.to_vec()));
+        procs.insert(
+            0,
+            proc("fortune-bridge", NO_ROLE, end.bridge_args("listen")),
+        );
     }
     let mut injector = proc(
         "fortune-inject",
