@@ -87,12 +87,9 @@ fn closed_loop_missions_are_deterministic_and_valid() {
     }
 }
 
-/// Counts the mission has not seen yet cannot change what it did: perturb
-/// every count from step 13 on; everything decided up to boundary 65 (the
-/// end of step 12, the first re-plan after take-off at 60) is the same, and the Transformer, whose input
-/// window ends with the newest counts, re-plans differently after.
-#[test]
-fn counts_not_yet_seen_change_nothing_before_they_arrive() {
+/// City seed 3, and the same with every Type-II count from step 13 on
+/// changed.
+fn city_and_perturbed_from_step_13() -> (Scenario, Scenario) {
     let sc = presets::generate(Preset::City, 3, None).unwrap();
     let mut other = sc.clone();
     for p in other.pois.iter_mut().filter(|p| p.kind == PoiKind::TypeII) {
@@ -101,27 +98,35 @@ fn counts_not_yet_seen_change_nothing_before_they_arrive() {
             *c = (*c * 3.0 + 7.0).round();
         }
     }
+    (sc, other)
+}
+
+/// The re-plans of `r` at the boundaries in `slots`.
+fn replans(
+    r: &MissionRecord,
+    slots: impl std::ops::RangeBounds<u32>,
+) -> Vec<fortune_fleet::machine::ReplanSummary> {
+    r.replans
+        .iter()
+        .filter(|x| slots.contains(&x.slot))
+        .cloned()
+        .collect()
+}
+
+/// Counts the mission has not seen yet cannot change what it did: perturb
+/// every count from step 13 on; everything decided up to boundary 65 (the
+/// end of step 12, the first re-plan after take-off at 60) is the same, and the Transformer, whose input
+/// window ends with the newest counts, re-plans differently after.
+#[test]
+fn counts_not_yet_seen_change_nothing_before_they_arrive() {
+    let (sc, other) = city_and_perturbed_from_step_13();
     for samples in [0, 4] {
         let a = mission_with(&sc, ForecasterKind::Transformer, samples, 2);
         let b = mission_with(&other, ForecasterKind::Transformer, samples, 2);
-        let before = |r: &MissionRecord| {
-            r.replans
-                .iter()
-                .filter(|x| x.slot <= 65)
-                .cloned()
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(before(&a), before(&b), "K={samples}");
-        let later = |r: &MissionRecord| {
-            r.replans
-                .iter()
-                .filter(|x| x.slot > 65)
-                .cloned()
-                .collect::<Vec<_>>()
-        };
+        assert_eq!(replans(&a, ..=65), replans(&b, ..=65), "K={samples}");
         assert_ne!(
-            later(&a),
-            later(&b),
+            replans(&a, 66..),
+            replans(&b, 66..),
             "K={samples}: the perturbation is seen later"
         );
     }
@@ -132,27 +137,17 @@ fn counts_not_yet_seen_change_nothing_before_they_arrive() {
 /// the re-plan at boundary 65 (and the product's missions never peek).
 #[test]
 fn peeking_one_step_shows_the_re_plans_one_step_more() {
-    let sc = presets::generate(Preset::City, 3, None).unwrap();
-    let mut other = sc.clone();
-    for p in other.pois.iter_mut().filter(|p| p.kind == PoiKind::TypeII) {
-        let obs = p.observations.as_mut().unwrap();
-        for c in obs.horizon_counts.as_mut().unwrap().iter_mut().skip(13) {
-            *c = (*c * 3.0 + 7.0).round();
-        }
-    }
+    let (sc, other) = city_and_perturbed_from_step_13();
     let peek = Uncertainty {
         peek_steps: 1,
         ..closed(ForecasterKind::Transformer, 0)
     };
-    let at_65 = |r: &MissionRecord| {
-        r.replans
-            .iter()
-            .filter(|x| x.slot <= 65)
-            .cloned()
-            .collect::<Vec<_>>()
-    };
     let (a, b) = (mission_u(&sc, &peek, 2), mission_u(&other, &peek, 2));
-    assert_ne!(at_65(&a), at_65(&b), "the peeked count is seen at 65");
+    assert_ne!(
+        replans(&a, ..=65),
+        replans(&b, ..=65),
+        "the peeked count is seen at 65"
+    );
     assert_ne!(
         a.without_timings(),
         mission_u(&sc, &closed(ForecasterKind::Transformer, 0), 2).without_timings(),
