@@ -205,8 +205,12 @@ impl Proc {
 
 /// The flags the children would refuse, refused here before anything
 /// starts (same checks, same messages): a value no clock can hold is bad
-/// input, exit 2, not a child's crash after the offline plan.
-fn check_flags(a: &UpArgs, sc: &fortune_model::Scenario) -> Result<()> {
+/// input, exit 2, not a child's crash after the offline plan. Returns the
+/// station's bridge end, checked once, when --bridge-listen is given.
+fn check_flags(
+    a: &UpArgs,
+    sc: &fortune_model::Scenario,
+) -> Result<Option<fortune_wire::bridge::BridgeEnd>> {
     use fortune_services::common as svc;
     let user = |e: anyhow::Error| bad(e.to_string());
     if a.realtime {
@@ -223,12 +227,6 @@ fn check_flags(a: &UpArgs, sc: &fortune_model::Scenario) -> Result<()> {
     }
     svc::seconds("--ready-timeout-s", a.ready_timeout_s, svc::MAX_WAIT_S).map_err(user)?;
     svc::seconds("--linger-s", a.linger_s, svc::MAX_WAIT_S).map_err(user)?;
-    listen_end(a)?;
-    Ok(())
-}
-
-/// The station's bridge end, when --bridge-listen is given.
-fn listen_end(a: &UpArgs) -> Result<Option<fortune_wire::bridge::BridgeEnd>> {
     fortune_wire::bridge::BridgeEnd::from_flags(
         "--bridge-listen",
         a.bridge_listen.as_deref(),
@@ -275,7 +273,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
             "--forecast {forecast} needs observation histories on every Type-II PoI; this scenario has none (use --forecast oracle)"
         )));
     }
-    check_flags(&a, &sc)?;
+    let bridge_end = check_flags(&a, &sc)?;
     // The closed loop as `fortune mission` decides it: only a planner that
     // sees a forecast re-plans, and only from counts to replay.
     let sees = a.offline.sees_forecast() && forecast != ForecasterKind::Oracle;
@@ -417,7 +415,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         proc("fortune-adjust", role::ADJUST, adjust_args.to_args()),
         proc("fortune-fleet", role::FLEET, fleet_args.to_args()),
     ];
-    if let Some(end) = listen_end(&a)? {
+    if let Some(end) = bridge_end {
         // First, so that field hosts can connect while the plan is made.
         procs.insert(
             0,
