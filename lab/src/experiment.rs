@@ -123,6 +123,8 @@ struct Row {
     off_tcr: f64,
     violations: usize,
     calls: u64,
+    /// Plans evaluated (`fortune`: also its incremental moves).
+    evaluated: u64,
     runtime_s: f64,
 }
 
@@ -253,6 +255,7 @@ pub fn run_offline(
                     off_tcr: ev.off_tcr.unwrap_or(f64::NAN),
                     violations,
                     calls: out.decoder_calls,
+                    evaluated: out.plans_evaluated,
                     runtime_s: out.runtime.as_secs_f64(),
                 });
             }
@@ -283,6 +286,7 @@ pub fn run_offline(
                     r.off_tcr = ev.off_tcr.unwrap_or(f64::NAN);
                     r.violations = violations;
                     r.calls = out.decoder_calls;
+                    r.evaluated = out.plans_evaluated;
                     r.runtime_s = out.runtime.as_secs_f64();
                 }
                 rows.push(r);
@@ -290,12 +294,12 @@ pub fn run_offline(
         }
     }
     let mut csv = String::from(
-        "preset,seed,method,budget,off_f2,off_tcr,violations,decoder_calls,runtime_s\n",
+        "preset,seed,method,budget,off_f2,off_tcr,violations,decoder_calls,runtime_s,plans_evaluated\n",
     );
     for r in &rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.6},{:.6},{},{},{:.4}",
+            "{},{},{},{},{:.6},{:.6},{},{},{:.4},{}",
             r.preset,
             r.seed,
             r.method,
@@ -304,7 +308,8 @@ pub fn run_offline(
             r.off_tcr,
             r.violations,
             r.calls,
-            r.runtime_s
+            r.runtime_s,
+            r.evaluated
         );
     }
     let mut md = String::new();
@@ -313,8 +318,10 @@ pub fn run_offline(
         "# Offline comparison\n\nSeeds 0..{} per preset; all plans scored against the true windows. \
          Mean ± std over seeds.\n\n\
          - **equal calls**: every searching method (the population methods and `fortune`) gets the same \
-         budget of {} decoder calls (a local-search move evaluated from a snapshot counts as one call, \
-         like a full decode).\n\
+         budget of {} decoder calls. A full decode is one call; a `fortune` move evaluated from a \
+         snapshot counts the share of the order it decodes until its decode rejoins the current \
+         order's (measured no cheaper per position than a full decode), so `fortune` evaluates more \
+         plans than it has calls: both counts are in the table.\n\
          - **equal time** (if run): on each scenario every searching method gets the wall time \
          `fortune` took there, as a call budget of its own calls per second on that scenario times that \
          time (`equal_time_budget`): each such run is deterministic, but its budget comes from measured \
@@ -323,9 +330,9 @@ pub fn run_offline(
     );
     let _ = writeln!(
         md,
-        "| preset | budget | method | OffF2 | OffTCR | violations | decoder calls | runtime s |"
+        "| preset | budget | method | OffF2 | OffTCR | violations | decoder calls | plans evaluated | runtime s |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     let mut summary = Vec::new();
     let budgets: &[Budget] = if a.equal_time {
         &[Budget::Calls, Budget::Time]
@@ -347,12 +354,14 @@ pub fn run_offline(
                 let rt: Vec<f64> = sel.iter().map(|r| r.runtime_s).collect();
                 let viol: usize = sel.iter().map(|r| r.violations).sum();
                 let calls = sel.iter().map(|r| r.calls).sum::<u64>() / sel.len().max(1) as u64;
+                let evaluated =
+                    sel.iter().map(|r| r.evaluated).sum::<u64>() / sel.len().max(1) as u64;
                 let (f2m, f2s) = mean_std(&f2);
                 let (tm, ts) = mean_std(&tcr);
                 let (rm, _) = mean_std(&rt);
                 let _ = writeln!(
                     md,
-                    "| {preset} | {} | {method} | {f2m:.3} ± {f2s:.3} | {tm:.3} ± {ts:.3} | {viol} | {calls} | {rm:.2} |",
+                    "| {preset} | {} | {method} | {f2m:.3} ± {f2s:.3} | {tm:.3} ± {ts:.3} | {viol} | {calls} | {evaluated} | {rm:.2} |",
                     budget.name()
                 );
                 summary.push(OfflineSummary {
@@ -365,6 +374,7 @@ pub fn run_offline(
                     off_tcr_std: ts,
                     violations: viol,
                     decoder_calls: calls,
+                    plans_evaluated: evaluated,
                     runtime_s_mean: rm,
                 });
             }

@@ -116,6 +116,9 @@ pub struct PlanReport {
     pub scenario: String,
     pub fitness: f64,
     pub decoder_calls: u64,
+    /// Plans evaluated: the decoder calls, and for `fortune` also the moves
+    /// it evaluated incrementally (a share of a call each).
+    pub plans_evaluated: u64,
     /// Expected fitness over the sampled windows, when planned on them.
     pub expected_fitness: Option<f64>,
     /// Credit evaluations on sampled windows (decoder calls × K).
@@ -266,6 +269,7 @@ pub struct OfflineSummary {
     pub off_tcr_std: f64,
     pub violations: usize,
     pub decoder_calls: u64,
+    pub plans_evaluated: u64,
     pub runtime_s_mean: f64,
 }
 

@@ -228,6 +228,7 @@ fn report_keys_are_the_published_ones() {
         scenario: sc.name.clone(),
         fitness: out.fitness,
         decoder_calls: out.decoder_calls,
+        plans_evaluated: out.plans_evaluated,
         expected_fitness: out.expected,
         evaluations: out.evaluations,
         generations: out.generations,

@@ -622,6 +622,7 @@ fn cmd_plan(a: PlanArgs) -> Result<ExitCode> {
             scenario: sc.name.clone(),
             fitness: out.fitness,
             decoder_calls: out.decoder_calls,
+            plans_evaluated: out.plans_evaluated,
             expected_fitness: out.expected,
             evaluations: out.evaluations,
             generations: out.generations,

@@ -145,6 +145,21 @@ struct UavState {
     home_eco: f64,
 }
 
+impl UavState {
+    /// Equal to the bit (so that a decode continued from either state
+    /// computes the same numbers).
+    fn same(&self, o: &Self) -> bool {
+        self.stop == o.stop
+            && self.airborne == o.airborne
+            && self.usable == o.usable
+            && self.free == o.free
+            && self.energy.to_bits() == o.energy.to_bits()
+            && self.eco.to_bits() == o.eco.to_bits()
+            && self.home_j.to_bits() == o.home_j.to_bits()
+            && self.home_eco.to_bits() == o.home_eco.to_bits()
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Cand {
     uav: usize,
@@ -218,6 +233,12 @@ pub struct Scratch {
     pub reward_not_ii: f64,
     /// The last decode's eco penalty.
     pub eco: f64,
+    /// Positions of the order the last decode went through (all of them
+    /// for a full decode; fewer for one resumed from snapshots).
+    pub positions: usize,
+    /// Did the last decode stop where it rejoined its base's
+    /// ([`Decoder::fitness_from`])? Then its plan is the base's.
+    pub rejoined: bool,
 }
 
 /// The decoder's state before one position of a task order.
@@ -247,6 +268,11 @@ pub struct Checkpoints {
     /// and a window not over before the floor)? A task that is not can
     /// never be completed, whatever the order.
     pub open: Vec<bool>,
+    /// The decode's fitness, reward from tasks other than Type II, and eco
+    /// penalty, for a resumed decode that rejoins this one.
+    fitness: f64,
+    reward_not_ii: f64,
+    eco: f64,
 }
 
 impl Checkpoints {
@@ -257,6 +283,29 @@ impl Checkpoints {
             return 0;
         }
         (changed / self.every).min(self.snaps.len() - 1) * self.every
+    }
+
+    /// Has a decode resumed from these snapshots rejoined this one before
+    /// position `oi` (a snapshot position): the same fleet state, rewards
+    /// and collections to the bit? Then, with the order unchanged from
+    /// `oi` on, the rest decodes exactly as here and the decode can stop.
+    fn rejoined(
+        &self,
+        oi: usize,
+        st: &[UavState],
+        reward: f64,
+        reward_not_ii: f64,
+        collections: &[Collection],
+    ) -> bool {
+        let Some(snap) = self.snaps.get(oi / self.every) else {
+            return false;
+        };
+        reward.to_bits() == snap.reward.to_bits()
+            && reward_not_ii.to_bits() == snap.reward_not_ii.to_bits()
+            && collections.len() == snap.n_collections
+            && snap.st.len() == st.len()
+            && snap.st.iter().zip(st).all(|(a, b)| a.same(b))
+            && collections == &self.collections[..snap.n_collections]
     }
 }
 
@@ -373,24 +422,36 @@ impl<'a> Decoder<'a> {
     }
 
     /// Fitness of `order` with `hints`, which agree with the ones `base`
-    /// was taken of for every position before `changed`: decoded from the
-    /// last snapshot before it.
+    /// was taken of for every position before `changed` and after `last`:
+    /// decoded from the last snapshot before `changed`, and only until the
+    /// decode rejoins `base`'s at a snapshot after `last` (most moves of a
+    /// local search change nothing in the plan, or only a few tasks' UAVs;
+    /// the rest of their decode is `base`'s, and is not repeated). The
+    /// result and the scratch's last decode are a full decode's, to the bit.
     pub fn fitness_from(
         &self,
         order: &[usize],
         hints: &[u8],
         base: &Checkpoints,
         changed: usize,
+        last: usize,
         scratch: &mut Scratch,
     ) -> f64 {
-        self.run_order(order, hints, Some((base, changed)), scratch, None, None)
+        self.run_order(
+            order,
+            hints,
+            Some((base, changed, last)),
+            scratch,
+            None,
+            None,
+        )
     }
 
     fn run_order(
         &self,
         order: &[usize],
         hints: &[u8],
-        resume: Option<(&Checkpoints, usize)>,
+        resume: Option<(&Checkpoints, usize, usize)>,
         scratch: &mut Scratch,
         mut rec: Option<&mut Decoded>,
         mut ckpt: Option<&mut Checkpoints>,
@@ -451,7 +512,9 @@ impl<'a> Decoder<'a> {
         let mut reward_not_ii = 0.0;
         scratch.collections.clear();
         let mut from = 0;
-        if let Some((base, changed)) = resume.filter(|(b, _)| !b.snaps.is_empty()) {
+        scratch.rejoined = false;
+        let resume = resume.filter(|(b, ..)| !b.snaps.is_empty());
+        if let Some((base, changed, _)) = resume {
             from = base.resume_at(changed);
             let snap = &base.snaps[from / base.every];
             st.clear();
@@ -474,6 +537,18 @@ impl<'a> Decoder<'a> {
         // arrays indexed by the same UAV (and task) number.
         #[allow(clippy::needless_range_loop)]
         for oi in from..order.len() {
+            if let Some((base, _, last)) = resume
+                && oi > last
+                && oi % base.every == 0
+                && base.rejoined(oi, st, reward, reward_not_ii, &scratch.collections)
+            {
+                scratch.collections.clone_from(&base.collections);
+                scratch.reward_not_ii = base.reward_not_ii;
+                scratch.eco = base.eco;
+                scratch.positions = oi - from;
+                scratch.rejoined = true;
+                return base.fitness;
+            }
             if let Some(c) = ckpt.as_deref_mut()
                 && oi % c.every == 0
             {
@@ -702,6 +777,7 @@ impl<'a> Decoder<'a> {
             }
         }
         scratch.reward_not_ii = reward_not_ii;
+        scratch.positions = order.len() - from;
         // Flights home: their cost was recorded at the last assignment.
         let mut eco = 0.0;
         #[allow(clippy::needless_range_loop)]
@@ -716,6 +792,9 @@ impl<'a> Decoder<'a> {
         scratch.eco = eco;
         if let Some(c) = ckpt {
             c.collections.clone_from(&scratch.collections);
+            c.fitness = fitness;
+            c.reward_not_ii = reward_not_ii;
+            c.eco = eco;
         }
         if let Some(o) = rec {
             for (m, s) in st.iter().enumerate() {

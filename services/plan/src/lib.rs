@@ -210,7 +210,11 @@ pub struct PlanOutcome {
     /// Fitness of the returned plan (the decoder's `R_net` on the planning
     /// windows).
     pub fitness: f64,
+    /// Decoder work in full decodes ([`opt::RunResult::calls`]).
     pub decoder_calls: u64,
+    /// Plans evaluated: the decoder calls of a population method; for
+    /// `fortune` also every move evaluated incrementally.
+    pub plans_evaluated: u64,
     pub generations: u32,
     pub trace: Vec<GenStats>,
     pub runtime: Duration,
@@ -314,10 +318,10 @@ pub fn run_in(
                 None => opt.run(&DecoderFitness { decoder }, stop, seed, on_generation),
             })
     };
-    let (priority, calls, generations, trace) = match searched {
-        Some(r) => (r.best, r.calls, r.generations, r.trace),
+    let (priority, calls, plans_evaluated, generations, trace) = match searched {
+        Some(r) => (r.best, r.calls, r.evaluated, r.generations, r.trace),
         // Fixed order: one decode (the task order does not depend on it).
-        None => (Vec::new(), 1, 0, Vec::new()),
+        None => (Vec::new(), 1, 1, 0, Vec::new()),
     };
     let decoded = decoder.decode(&priority, &mut scratch);
     // A re-plan's decoded visits continue kept routes; only the caller can
@@ -343,6 +347,7 @@ pub fn run_in(
         plan,
         decoded,
         decoder_calls: calls,
+        plans_evaluated,
         generations,
         trace,
         runtime: start.elapsed(),

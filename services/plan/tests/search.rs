@@ -103,9 +103,15 @@ proptest! {
                     };
                     let (mut moved, mut moved_hints) = (order.clone(), hints.clone());
                     e.apply(&mut moved, &mut moved_hints);
-                    let inc = obj.from(&moved, &moved_hints, &ck, e.first_changed());
+                    let (first, last) = (e.first_changed(), e.last_changed());
+                    let inc = obj.from(&moved, &moved_hints, &ck, first, last, base);
                     let full = obj.full(&moved, &moved_hints);
-                    prop_assert_eq!(inc.to_bits(), full.to_bits(), "{} {:?}", kind.name(), e);
+                    prop_assert_eq!(inc.fitness.to_bits(), full.to_bits(), "{} {:?}", kind.name(), e);
+                    // The decode starts at the snapshot before the move and
+                    // goes at least past it.
+                    let resumed = ck.resume_at(first);
+                    prop_assert!(inc.positions <= n - resumed);
+                    prop_assert!(resumed + inc.positions > last.min(n - 1));
                 }
             }
         }
@@ -358,9 +364,41 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
                 let mut moved = order.clone();
                 let t = moved.remove(from);
                 moved.insert(to, t);
-                let inc = obj.from(&moved, &[], &ck, from.min(to));
-                assert_eq!(inc.to_bits(), obj.full(&moved, &[]).to_bits());
+                let inc = obj.from(&moved, &[], &ck, from.min(to), from.max(to), base);
+                assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
             }
         }
     }
+}
+
+/// A move's decode stops where it rejoins the current order's: on
+/// `stress` (most tasks left out, so most local moves change nothing in
+/// the plan) moves of a task by one or two places decode a small share of
+/// the order, and still score as the full decode.
+#[test]
+fn local_moves_decode_only_until_they_rejoin_the_current_order() {
+    let sc = scenario(Preset::Stress, 1);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let n = pb.tasks.len();
+    let obj = Objective::Plain(Decoder::new(&pb, DecoderConfig::ES2A));
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let order = shuffled(n, &mut rng);
+    let mut ck = Checkpoints::default();
+    let base = obj.checkpoint(&order, &[], 8, &mut ck);
+    let (mut positions, mut moves) = (0, 0);
+    for _ in 0..200 {
+        let from = rng.random_range(0..n - 2);
+        let to = from + rng.random_range(1..=2);
+        let mut moved = order.clone();
+        let t = moved.remove(from);
+        moved.insert(to, t);
+        let inc = obj.from(&moved, &[], &ck, from, to, base);
+        assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
+        positions += inc.positions;
+        moves += 1;
+    }
+    // Without the rejoin, a move decodes from its snapshot to the end: on
+    // average half the order.
+    let mean = positions as f64 / moves as f64;
+    assert!(mean < n as f64 / 3.0, "{mean:.1} positions per move of {n}");
 }

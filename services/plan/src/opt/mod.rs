@@ -117,7 +117,12 @@ pub struct RunResult {
     pub best: Vec<f64>,
     pub best_fitness: f64,
     pub trace: Vec<GenStats>,
+    /// Decoder calls: full decodes, and for `fortune` the work of its
+    /// incremental move evaluations in full decodes.
     pub calls: u64,
+    /// Points (orders) evaluated: `calls` for the population methods.
+    #[serde(default)]
+    pub evaluated: u64,
     pub generations: u32,
     pub runtime: Duration,
 }

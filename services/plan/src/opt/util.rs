@@ -136,6 +136,7 @@ impl<'a> Run<'a> {
             best_fitness: self.best_fitness,
             runtime: self.tracker.elapsed(),
             calls: self.tracker.calls,
+            evaluated: self.tracker.calls,
             trace: self.tracker.trace,
             generations: self.generations,
         }

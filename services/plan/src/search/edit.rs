@@ -33,6 +33,19 @@ impl Edit {
         }
     }
 
+    /// The last position whose task (or hint) the edit changes: the order
+    /// after it is the same, so a decode that has rejoined the unchanged
+    /// order's past it can stop.
+    pub fn last_changed(&self) -> usize {
+        match *self {
+            Edit::Relocate { from, to } => from.max(to),
+            Edit::Swap { a, b } => a.max(b),
+            Edit::Reverse { hi, .. } => hi,
+            Edit::Block { from, len, to } => from.max(to) + len - 1,
+            Edit::Hint { pos, .. } => pos,
+        }
+    }
+
     /// Does the edit fit an order of `n` tasks and change it?
     pub fn is_valid(&self, n: usize) -> bool {
         match *self {
@@ -109,9 +122,10 @@ mod tests {
 
     proptest! {
         /// Applying an edit is the naive remove/insert, keeps a permutation,
-        /// and leaves every position before `first_changed` alone.
+        /// and leaves every position before `first_changed` and after
+        /// `last_changed` alone.
         #[test]
-        fn edits_are_permutations_changing_nothing_before_first_changed(
+        fn edits_are_permutations_changing_nothing_outside_first_to_last_changed(
             n in 2usize..40,
             e in edit(40),
         ) {
@@ -124,9 +138,15 @@ mod tests {
             prop_assert_eq!(&got, &naive(e, &order));
             let f = e.first_changed();
             prop_assert_eq!(&got[..f], &order[..f]);
-            // Only the task at `f` and later ones may see a new hint.
-            for &t in &order[..f] {
+            let l = e.last_changed();
+            prop_assert!(f <= l && l < n);
+            prop_assert_eq!(&got[l + 1..], &order[l + 1..]);
+            // Only the tasks at `f..=l` may see a new hint.
+            for &t in order[..f].iter().chain(&order[l + 1..]) {
                 prop_assert_eq!(got_hints[t], 0);
+            }
+            if !matches!(e, Edit::Hint { .. }) {
+                prop_assert_ne!(got[l], order[l]);
             }
             match e {
                 Edit::Hint { hint, .. } => prop_assert_eq!(got_hints[order[f]], hint),

@@ -22,10 +22,16 @@
 //!    perturbation of an elite (several random relocations) or from an
 //!    order crossover of two elites.
 //!
-//! Every evaluation, full or incremental, counts as one decoder call, and
-//! so does the decode that refreshes the snapshots after a move is taken;
-//! the run stops exactly at the call budget (earlier only on a wall-clock
-//! limit, or when no operator has a move: fewer than two tasks). All random draws happen on the
+//! The budget counts decoder work: a full decode (a seed, a kick, the
+//! decode that refreshes the snapshots after a move is taken) is one call,
+//! and a move's evaluation the share of the order it decodes — from the
+//! snapshot before the move until its decode rejoins the current order's
+//! (most moves change nothing in the plan, or a few tasks' UAVs, and their
+//! decode stops a few positions after the move). The run reports the
+//! orders it evaluated apart from the calls, and stops at the call budget
+//! (never past it: a batch starts only if all its moves fit as full
+//! decodes; earlier only on a wall-clock limit, or when no operator has a
+//! move: fewer than two tasks). All random draws happen on the
 //! calling thread and moves are chosen by index on ties, so the result does
 //! not depend on the thread count.
 
@@ -43,7 +49,7 @@ mod swap;
 use crate::decoder::{Checkpoints, Choice, weight_of_hint};
 use crate::opt::{GenStats, RunResult, Stopping};
 use edit::Edit;
-pub use objective::Objective;
+pub use objective::{Eval, Objective};
 use operator::{OperatorKind, View};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -205,10 +211,14 @@ impl Current {
     }
 }
 
-/// Run bookkeeping: calls, best, trace.
+/// Run bookkeeping: decoder work, best, trace.
 struct Book<'a> {
     start: Instant,
-    calls: u64,
+    /// Positions decoded so far; `n` of them make one decoder call.
+    work: u64,
+    n: u64,
+    /// Orders evaluated (full decodes and moves).
+    evaluated: u64,
     best: Scored,
     trace: Vec<GenStats>,
     next_trace: u64,
@@ -217,15 +227,28 @@ struct Book<'a> {
 }
 
 impl Book<'_> {
-    /// Calls left under `stop`. A generation limit counts `trace_every`
-    /// calls as a generation, after a first one for the seeds (as a
-    /// population method's initial population).
+    /// Decoder calls so far: the work in full decodes, rounded up.
+    fn calls(&self) -> u64 {
+        self.work.div_ceil(self.n)
+    }
+
+    /// Full decodes that still fit under `stop` (as many moves at least).
+    /// A generation limit counts `trace_every` calls as a generation,
+    /// after a first one for the seeds (as a population method's initial
+    /// population).
     fn remaining(&self, stop: &Stopping) -> u64 {
         if stop.max_wall.is_some_and(|w| self.start.elapsed() >= w) {
             return 0;
         }
         let by_gens = (u64::from(stop.max_generations) + 1).saturating_mul(self.trace_every);
-        stop.max_calls.min(by_gens).saturating_sub(self.calls)
+        let budget = stop.max_calls.min(by_gens).saturating_mul(self.n);
+        budget.saturating_sub(self.work) / self.n
+    }
+
+    /// Count `k` full decodes.
+    fn full(&mut self, k: u64) {
+        self.work += k * self.n;
+        self.evaluated += k;
     }
 
     fn offer(&mut self, order: &[usize], hints: &[u8], fitness: f64) {
@@ -239,14 +262,15 @@ impl Book<'_> {
     }
 
     fn trace(&mut self, current: f64, elites: &[Scored]) {
-        while self.calls >= self.next_trace {
+        let calls = self.calls();
+        while calls >= self.next_trace {
             let pool: Vec<Vec<f64>> = elites
                 .iter()
                 .map(|e| priority_of(&e.order, &e.hints))
                 .collect();
             let g = GenStats {
                 generation: self.trace.len() as u32,
-                calls: self.calls,
+                calls,
                 best: self.best.fitness,
                 mean: current,
                 diversity: crate::opt::diversity(&pool),
@@ -283,7 +307,9 @@ impl Fortune {
         let every = self.checkpoint_every.max(1);
         let mut book = Book {
             start: Instant::now(),
-            calls: 0,
+            work: 0,
+            n: n.max(1) as u64,
+            evaluated: 0,
             best: Scored {
                 order: (0..n).collect(),
                 hints: vec![0; n_hints],
@@ -315,7 +341,7 @@ impl Fortune {
             return self.finish(book);
         }
         let fits: Vec<f64> = seeds.par_iter().map(|(o, h)| obj.full(o, h)).collect();
-        book.calls += seeds.len() as u64;
+        book.full(seeds.len() as u64);
         let mut elites: Vec<Scored> = seeds
             .into_iter()
             .zip(fits)
@@ -334,7 +360,7 @@ impl Fortune {
             return self.finish(book);
         }
         let mut cur = Current::new(obj, book.best.order.clone(), book.best.hints.clone(), every);
-        book.calls += 1;
+        book.full(1);
 
         // 2–3. Local search with kicks.
         // `reassign` only where the decoder reads hints.
@@ -379,15 +405,18 @@ impl Fortune {
             if moves.is_empty() {
                 break; // one task, or no move changes anything
             }
-            let fits: Vec<f64> = moves
+            let evals: Vec<Eval> = moves
                 .par_iter()
                 .map(|(_, e)| {
                     let (mut o, mut h) = (cur.order.clone(), cur.hints.clone());
                     e.apply(&mut o, &mut h);
-                    obj.from(&o, &h, &cur.ckpt, e.first_changed())
+                    let (first, last) = (e.first_changed(), e.last_changed());
+                    obj.from(&o, &h, &cur.ckpt, first, last, cur.fitness)
                 })
                 .collect();
-            book.calls += moves.len() as u64;
+            book.work += evals.iter().map(|v| v.positions as u64).sum::<u64>();
+            book.evaluated += evals.len() as u64;
+            let fits: Vec<f64> = evals.iter().map(|v| v.fitness).collect();
             for w in &mut weight {
                 *w *= 0.98;
             }
@@ -413,7 +442,7 @@ impl Fortune {
                 // spent (the order is kept as the best either way).
                 if book.remaining(stop) > 0 {
                     let refreshed = obj.checkpoint(&cur.order, &cur.hints, every, &mut cur.ckpt);
-                    book.calls += 1;
+                    book.full(1);
                     debug_assert_eq!(refreshed.to_bits(), f.to_bits(), "incremental ≠ full");
                     cur.fitness = refreshed;
                     cur.index();
@@ -431,7 +460,7 @@ impl Fortune {
                 Self::keep_best(&mut elites, self.elites.max(1));
                 let (order, hints) = self.kick(&elites, &mut rng);
                 cur = Current::new(obj, order, hints, every);
-                book.calls += 1;
+                book.full(1);
                 book.offer(&cur.order, &cur.hints, cur.fitness);
                 stale = 0;
                 book.trace(cur.fitness, &elites);
@@ -480,19 +509,21 @@ impl Fortune {
     }
 
     fn finish(&self, mut book: Book) -> RunResult {
-        if book.trace.last().is_none_or(|g| g.calls != book.calls) {
-            book.next_trace = book.calls;
+        let calls = book.calls();
+        if book.trace.last().is_none_or(|g| g.calls != calls) {
+            book.next_trace = calls;
             let f = book.best.fitness;
             book.trace(f, &[]);
         }
-        let generations = book.calls.div_ceil(book.trace_every).saturating_sub(1);
+        let generations = calls.div_ceil(book.trace_every).saturating_sub(1);
         let generations = u32::try_from(generations).unwrap_or(u32::MAX);
         RunResult {
             method: "fortune".into(),
             best: priority_of(&book.best.order, &book.best.hints),
             best_fitness: book.best.fitness,
             trace: book.trace,
-            calls: book.calls,
+            calls,
+            evaluated: book.evaluated,
             generations,
             runtime: book.start.elapsed(),
         }

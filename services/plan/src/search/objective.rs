@@ -5,6 +5,14 @@
 use crate::decoder::{Checkpoints, Decoder};
 use crate::expected::{BUFFERS, Buffers, ExpectedFitness};
 
+/// A move's evaluation: its fitness and the decoder's work for it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Eval {
+    pub fitness: f64,
+    /// Positions of the order decoded (a full decode: every task).
+    pub positions: usize,
+}
+
 /// The search's fitness.
 #[derive(Clone, Copy)]
 pub enum Objective<'a> {
@@ -42,14 +50,35 @@ impl<'a> Objective<'a> {
     }
 
     /// Fitness of `order` and `hints`, which agree with `base`'s before
-    /// position `changed`: decoded from `base`'s last snapshot before that.
-    pub fn from(&self, order: &[usize], hints: &[u8], base: &Checkpoints, changed: usize) -> f64 {
+    /// position `changed` and after `last`: decoded from `base`'s last
+    /// snapshot before `changed` until it rejoins `base`'s decode
+    /// ([`Decoder::fitness_from`]). `base_fitness` is this objective's
+    /// fitness of `base`'s order: a decode that rejoins it has `base`'s
+    /// plan, so it is the move's too (the expected objective then skips
+    /// its evaluations on the realisations).
+    pub fn from(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        base: &Checkpoints,
+        changed: usize,
+        last: usize,
+        base_fitness: f64,
+    ) -> Eval {
         BUFFERS.with(|b| {
             let b = &mut *b.borrow_mut();
-            let plain = self
-                .decoder()
-                .fitness_from(order, hints, base, changed, &mut b.scratch);
-            self.score(plain, b)
+            let plain =
+                self.decoder()
+                    .fitness_from(order, hints, base, changed, last, &mut b.scratch);
+            let fitness = if b.scratch.rejoined {
+                base_fitness
+            } else {
+                self.score(plain, b)
+            };
+            Eval {
+                fitness,
+                positions: b.scratch.positions,
+            }
         })
     }
 
