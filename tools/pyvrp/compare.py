@@ -113,6 +113,94 @@ def pyvrp_run(fx, d, tag, inst, inst_path, scenario, seconds, seed):
     return out, r["routes"]
 
 
+def run_methods(fx, methods, seeds, sc, d, name, log):
+    """`fortune plan` of every method and seed on scenario `sc`, validated."""
+    out = {}
+    for meth in methods:
+        runs = []
+        for s in seeds:
+            plan = os.path.join(d, f"{name}.{meth}.s{s}.plan.json")
+            t = time.perf_counter()
+            rep = fx.json("plan", "--scenario", sc, "--method", meth, "--seed", s, "--json", "--out", plan)
+            wall = time.perf_counter() - t
+            r_net = fx.check_plan(sc, plan)
+            runs.append(
+                {
+                    "seed": s,
+                    "r_net": r_net,
+                    "runtime_s": rep["runtime_s"],
+                    "process_wall_s": wall,
+                    "decoder_calls": rep["decoder_calls"],
+                    "plans_evaluated": rep.get("plans_evaluated", rep["decoder_calls"]),
+                    "threads": rep["threads"],
+                }
+            )
+        out[meth] = runs
+        log(f"{meth}: " + ", ".join(f"{r['r_net']:.2f} in {r['runtime_s']:.3f}s" for r in runs))
+    return out
+
+
+def equal_time(fx, d, name, inst, ip, sc, methods):
+    """PyVRP at each method's wall time (the planner's search time, seed 0)."""
+    out = {}
+    for meth, runs in methods.items():
+        secs = max(runs[0]["runtime_s"], 0.001)
+        out[meth], _ = pyvrp_run(fx, d, f"{name}.pyvrp-eq-{meth}", inst, ip, sc, secs, 0)
+    return out
+
+
+def set_best_known(res):
+    """Best known: PyVRP's long run or a proven optimum; any better plan
+    that a method found (validated like the rest) raises it."""
+    cands = [res["pyvrp"]["long"]["r_net"]]
+    if res["mip"] and res["mip"]["optimal"]:
+        cands.append(res["mip"]["r_net"])
+    cands += [r["r_net"] for runs in res["methods"].values() for r in runs]
+    res["best_known"] = max(cands)
+    res["best_known_proven"] = bool(res["mip"] and res["mip"]["optimal"])
+    # Left out for lack of UAVs or because windows conflict: the two are not
+    # told apart here.
+    res["capacity_binds"] = res["best_known"] < res["servable_reward"] - 1e-9
+
+
+def rerun(fx, args, raw_path, work):
+    """Re-run `args.methods` (and PyVRP at their wall time) on every
+    instance of an earlier run, keeping its PyVRP long runs, MIP results
+    and decoder check; the best known is recomputed with the new plans."""
+    with open(raw_path) as f:
+        data = json.load(f)
+    meta = data["meta"]
+    seeds = meta["seeds"]
+    t = time.perf_counter()
+    for res in data["instances"]:
+        name = res["name"]
+        log = lambda msg, name=name: print(f"[{name}] {msg}", file=sys.stderr, flush=True)
+        sc = os.path.join(work, f"{name}.scenario.json")
+        ip = os.path.join(work, f"{name}.instance.json")
+        fx("vrp", "reduce", "--preset", res["preset"], "--tasks", res["tasks"], "--uavs", res["uavs"],
+           "--seed", res["seed"], "--out", sc)
+        fx("vrp", "export", sc, "--out", ip)
+        inst = vrp_instance.load(ip)
+        new = run_methods(fx, args.methods, seeds, sc, work, name, log)
+        res["methods"].update(new)
+        res["pyvrp_equal_time"].update(equal_time(fx, work, name, inst, ip, sc, new))
+        set_best_known(res)
+    for m in args.methods:
+        if m not in meta["methods"]:
+            meta["methods"].append(m)
+    meta.setdefault("reruns", []).append(
+        {
+            "command": f"tools/pyvrp/compare.py --methods {','.join(args.methods)} --rerun",
+            "methods": args.methods,
+            "wall_s": time.perf_counter() - t,
+            "note": args.note,
+        }
+    )
+    with open(raw_path, "w") as f:
+        json.dump(data, f, indent=1)
+        f.write("\n")
+
+
 def run_instance(fx, args, spec, d):
     preset, n, m, seed = spec
     name = f"{preset}-n{n}-m{m}-s{seed}"
@@ -133,27 +221,7 @@ def run_instance(fx, args, spec, d):
     }
     log = lambda msg: print(f"[{name}] {msg}", file=sys.stderr, flush=True)
 
-    res["methods"] = {}
-    for meth in args.methods:
-        runs = []
-        for s in args.seeds:
-            plan = os.path.join(d, f"{name}.{meth}.s{s}.plan.json")
-            t = time.perf_counter()
-            rep = fx.json("plan", "--scenario", sc, "--method", meth, "--seed", s, "--json", "--out", plan)
-            wall = time.perf_counter() - t
-            r_net = fx.check_plan(sc, plan)
-            runs.append(
-                {
-                    "seed": s,
-                    "r_net": r_net,
-                    "runtime_s": rep["runtime_s"],
-                    "process_wall_s": wall,
-                    "decoder_calls": rep["decoder_calls"],
-                    "threads": rep["threads"],
-                }
-            )
-        res["methods"][meth] = runs
-        log(f"{meth}: " + ", ".join(f"{r['r_net']:.2f} in {r['runtime_s']:.3f}s" for r in runs))
+    res["methods"] = run_methods(fx, args.methods, args.seeds, sc, d, name, log)
 
     solutions = {}
     res["pyvrp"] = {}
@@ -162,12 +230,7 @@ def run_instance(fx, args, spec, d):
         res["pyvrp"][label] = out
         solutions[f"pyvrp-{label}"] = (out["r_net"], routes)
         log(f"pyvrp {secs}s: {out['r_net']:.2f} feasible={out['feasible']}")
-    # PyVRP at each method's wall time (the planner's search time, seed 0).
-    res["pyvrp_equal_time"] = {}
-    for meth, runs in res["methods"].items():
-        secs = max(runs[0]["runtime_s"], 0.001)
-        out, _ = pyvrp_run(fx, d, f"{name}.pyvrp-eq-{meth}", inst, ip, sc, secs, 0)
-        res["pyvrp_equal_time"][meth] = out
+    res["pyvrp_equal_time"] = equal_time(fx, d, name, inst, ip, sc, res["methods"])
 
     res["mip"] = None
     if n <= args.mip_max_tasks:
@@ -179,17 +242,7 @@ def run_instance(fx, args, spec, d):
         res["mip"] = entry
         log(f"mip: {entry['status']} {entry.get('r_net')} bound {entry['bound']:.2f} in {entry['wall_s']:.1f}s")
 
-    # Best known: PyVRP's long run or a proven optimum; any better plan that
-    # a method found (validated like the rest) raises it.
-    cands = [res["pyvrp"]["long"]["r_net"]]
-    if res["mip"] and res["mip"]["optimal"]:
-        cands.append(res["mip"]["r_net"])
-    cands += [r["r_net"] for runs in res["methods"].values() for r in runs]
-    res["best_known"] = max(cands)
-    res["best_known_proven"] = bool(res["mip"] and res["mip"]["optimal"])
-    # Left out for lack of UAVs or because windows conflict: the two are not
-    # told apart here.
-    res["capacity_binds"] = res["best_known"] < res["servable_reward"] - 1e-9
+    set_best_known(res)
 
     # Decoder check: the best route set's tasks in collection-start order.
     src = max(solutions, key=lambda k: solutions[k][0])
@@ -319,8 +372,17 @@ def write_readme(path, meta, results, methods):
         f"Machine: {meta['machine']}; {meta['cpus']} CPUs; methods at their default budget, "
         f"seeds {meta['seeds']}; PyVRP {meta['pyvrp']} single-threaded, seed 0; MIP: HiGHS "
         f"{meta['highs']}, {meta['mip_time_s']} s limit on instances of <= {meta['mip_max_tasks']} "
-        f"tasks. Command: `{meta['command']}`. Run took {meta['wall_s']/60:.1f} min.\n"
+        f"tasks. Command: `{meta['command']}`. Run took {meta['wall_s']/60:.1f} min"
+        + (f", {meta['note']}" if meta.get("note") else "")
+        + ".\n"
     )
+    for r in meta.get("reruns", []):
+        L.append(
+            f"Re-run of {', '.join(r['methods'])} (`{r['command']}`, {r['wall_s']/60:.1f} min"
+            + (f"; {r['note']}" if r.get("note") else "")
+            + "): their rows, their equal-time PyVRP runs and the best known are from it; the "
+            "PyVRP long runs, the MIP and the decoder check are the first run's.\n"
+        )
     L.append(
         "Best known = the best of PyVRP at "
         f"{meta['long_s']:g} s, the MIP's proven optimum, and any validated plan a method "
@@ -424,6 +486,10 @@ def main():
     ap.add_argument("--work", help="folder for scenarios, instances and plans (default: a temp dir)")
     ap.add_argument("--recheck-decoder", metavar="WORK", help="re-run the decoder check of OUT/results.json from its work folder")
     ap.add_argument("--report", action="store_true", help="only rewrite README.md and the summary from OUT/results.json")
+    ap.add_argument("--note", help="a line on the machine's load or the binary, kept with a --rerun")
+    ap.add_argument("--rerun", action="store_true",
+                    help="re-run --methods (and PyVRP at their wall time) on OUT/results.json's instances, "
+                    "keeping its PyVRP long runs and MIP results")
     args = ap.parse_args()
     if args.recheck_decoder:
         recheck_decoder(Fortune(args.fortune), os.path.join(args.out, "results.json"), args.recheck_decoder)
@@ -435,6 +501,13 @@ def main():
     if not os.path.exists(args.fortune):
         raise SystemExit(f"{args.fortune}: no fortune binary (cargo build --release --workspace --bins)")
     fx = Fortune(args.fortune)
+    raw = os.path.join(args.out, "results.json")
+    if args.rerun:
+        work = args.work or tempfile.mkdtemp(prefix="fortune-pyvrp-")
+        os.makedirs(work, exist_ok=True)
+        rerun(fx, args, raw, work)
+        report(raw, args.out)
+        return
     specs = QUICK if args.quick else INSTANCES
     if args.only:
         want = set(args.only.split(","))

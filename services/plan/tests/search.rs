@@ -402,3 +402,30 @@ fn local_moves_decode_only_until_they_rejoin_the_current_order() {
     let mean = positions as f64 / moves as f64;
     assert!(mean < n as f64 / 3.0, "{mean:.1} positions per move of {n}");
 }
+
+/// Both budget rules stop at the budget; a move costs one call under
+/// `MoveCost::Call` (as many plans evaluated as calls) and a share of one
+/// under `MoveCost::Work` (more plans than calls).
+#[test]
+fn the_budget_counts_moves_as_calls_or_as_decoder_work() {
+    use fortune_plan::search::{Fortune, MoveCost};
+    let sc = scenario(Preset::Stress, 2);
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let obj = Objective::Plain(Decoder::new(&pb, DecoderConfig::ES2A));
+    let stop = Stopping::with_limits(Some(2000), None).unwrap();
+    for (cost, more) in [(MoveCost::Call, false), (MoveCost::Work, true)] {
+        let f = Fortune {
+            move_cost: cost,
+            ..Fortune::default()
+        };
+        let out = f.run(&obj, &stop, 4, None, &mut |_| {});
+        assert_eq!(out.calls, 2000, "{cost:?}");
+        assert_eq!(
+            out.evaluated > out.calls,
+            more,
+            "{cost:?}: {} plans",
+            out.evaluated
+        );
+        assert!(out.evaluated >= out.calls, "{cost:?}");
+    }
+}

@@ -78,6 +78,21 @@ pub struct Fortune {
     /// population's worth: the other methods trace one line per generation
     /// of 50).
     pub trace_every: u64,
+    /// What a move's evaluation costs of the call budget.
+    pub move_cost: MoveCost,
+}
+
+/// What a move's evaluation costs of the call budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MoveCost {
+    /// One call, like a full decode: the search then spends less decoder
+    /// work than a population method of as many calls. Measured on the
+    /// offline suite's stress seeds it loses 1.8 % of OffF2 to `Work`
+    /// (232.2 vs 236.3) and takes about 35 % less time.
+    Call,
+    /// The share of the order its decode went through (the default: a
+    /// call is the same unit of decoder work for every method).
+    Work,
 }
 
 impl Default for Fortune {
@@ -91,6 +106,7 @@ impl Default for Fortune {
             kick_share: 0.08,
             checkpoint_every: 8,
             trace_every: 50,
+            move_cost: MoveCost::Work,
         }
     }
 }
@@ -414,7 +430,10 @@ impl Fortune {
                     obj.from(&o, &h, &cur.ckpt, first, last, cur.fitness)
                 })
                 .collect();
-            book.work += evals.iter().map(|v| v.positions as u64).sum::<u64>();
+            book.work += match self.move_cost {
+                MoveCost::Call => evals.len() as u64 * book.n,
+                MoveCost::Work => evals.iter().map(|v| v.positions as u64).sum::<u64>(),
+            };
             book.evaluated += evals.len() as u64;
             let fits: Vec<f64> = evals.iter().map(|v| v.fitness).collect();
             for w in &mut weight {
