@@ -309,6 +309,16 @@ impl Checkpoints {
     }
 }
 
+/// Where a decode may resume from a base order's snapshots: the order
+/// agrees with the base's before position `first` and after `last` (a
+/// local-search move changes `first..=last`).
+#[derive(Clone, Copy, Debug)]
+pub struct Resume<'a> {
+    pub base: &'a Checkpoints,
+    pub first: usize,
+    pub last: usize,
+}
+
 #[derive(Clone, Copy)]
 pub struct Decoder<'a> {
     pub problem: &'a Problem,
@@ -421,10 +431,11 @@ impl<'a> Decoder<'a> {
         self.run_order(order, hints, None, scratch, None, Some(out))
     }
 
-    /// Fitness of `order` with `hints`, which agree with the ones `base`
-    /// was taken of for every position before `changed` and after `last`:
-    /// decoded from the last snapshot before `changed`, and only until the
-    /// decode rejoins `base`'s at a snapshot after `last` (most moves of a
+    /// Fitness of `order` with `hints`, which agree with the ones
+    /// `resume.base` was taken of for every position before `resume.first`
+    /// and after `resume.last`: decoded from the last snapshot before
+    /// `first`, and only until the decode rejoins the base's at a snapshot
+    /// after `last` (most moves of a
     /// local search change nothing in the plan, or only a few tasks' UAVs;
     /// the rest of their decode is `base`'s, and is not repeated). The
     /// result and the scratch's last decode are a full decode's, to the bit.
@@ -432,26 +443,17 @@ impl<'a> Decoder<'a> {
         &self,
         order: &[usize],
         hints: &[u8],
-        base: &Checkpoints,
-        changed: usize,
-        last: usize,
+        resume: Resume,
         scratch: &mut Scratch,
     ) -> f64 {
-        self.run_order(
-            order,
-            hints,
-            Some((base, changed, last)),
-            scratch,
-            None,
-            None,
-        )
+        self.run_order(order, hints, Some(resume), scratch, None, None)
     }
 
     fn run_order(
         &self,
         order: &[usize],
         hints: &[u8],
-        resume: Option<(&Checkpoints, usize, usize)>,
+        resume: Option<Resume>,
         scratch: &mut Scratch,
         mut rec: Option<&mut Decoded>,
         mut ckpt: Option<&mut Checkpoints>,
@@ -513,9 +515,9 @@ impl<'a> Decoder<'a> {
         scratch.collections.clear();
         let mut from = 0;
         scratch.rejoined = false;
-        let resume = resume.filter(|(b, ..)| !b.snaps.is_empty());
-        if let Some((base, changed, _)) = resume {
-            from = base.resume_at(changed);
+        let resume = resume.filter(|r| !r.base.snaps.is_empty());
+        if let Some(Resume { base, first, .. }) = resume {
+            from = base.resume_at(first);
             let snap = &base.snaps[from / base.every];
             st.clear();
             st.extend_from_slice(&snap.st);
@@ -537,7 +539,7 @@ impl<'a> Decoder<'a> {
         // arrays indexed by the same UAV (and task) number.
         #[allow(clippy::needless_range_loop)]
         for oi in from..order.len() {
-            if let Some((base, _, last)) = resume
+            if let Some(Resume { base, last, .. }) = resume
                 && oi > last
                 && oi % base.every == 0
                 && base.rejoined(oi, st, reward, reward_not_ii, &scratch.collections)

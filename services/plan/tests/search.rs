@@ -7,7 +7,7 @@ use fortune_model::evaluate::evaluate;
 use fortune_model::presets::{self, Preset};
 use fortune_model::validate::validate;
 use fortune_model::{PoiKind, Scenario};
-use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, HINT_LEVELS, Scratch};
+use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, HINT_LEVELS, Resume, Scratch};
 use fortune_plan::opt::Stopping;
 use fortune_plan::search::operator::{OperatorKind, View};
 use fortune_plan::search::{Objective, priority_of};
@@ -104,7 +104,7 @@ proptest! {
                     let (mut moved, mut moved_hints) = (order.clone(), hints.clone());
                     e.apply(&mut moved, &mut moved_hints);
                     let (first, last) = (e.first_changed(), e.last_changed());
-                    let inc = obj.from(&moved, &moved_hints, &ck, first, last, base);
+                    let inc = obj.from(&moved, &moved_hints, e.resume(&ck), base);
                     let full = obj.full(&moved, &moved_hints);
                     prop_assert_eq!(inc.fitness.to_bits(), full.to_bits(), "{} {:?}", kind.name(), e);
                     // The decode starts at the snapshot before the move and
@@ -364,7 +364,12 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
                 let mut moved = order.clone();
                 let t = moved.remove(from);
                 moved.insert(to, t);
-                let inc = obj.from(&moved, &[], &ck, from.min(to), from.max(to), base);
+                let resume = Resume {
+                    base: &ck,
+                    first: from.min(to),
+                    last: from.max(to),
+                };
+                let inc = obj.from(&moved, &[], resume, base);
                 assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
             }
         }
@@ -392,7 +397,16 @@ fn local_moves_decode_only_until_they_rejoin_the_current_order() {
         let mut moved = order.clone();
         let t = moved.remove(from);
         moved.insert(to, t);
-        let inc = obj.from(&moved, &[], &ck, from, to, base);
+        let inc = obj.from(
+            &moved,
+            &[],
+            Resume {
+                base: &ck,
+                first: from,
+                last: to,
+            },
+            base,
+        );
         assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
         positions += inc.positions;
         moves += 1;

@@ -46,6 +46,16 @@ impl Edit {
         }
     }
 
+    /// Where a decode of the edited order may resume from `base`, the
+    /// snapshots of the order before the edit.
+    pub fn resume<'a>(&self, base: &'a crate::decoder::Checkpoints) -> crate::decoder::Resume<'a> {
+        crate::decoder::Resume {
+            base,
+            first: self.first_changed(),
+            last: self.last_changed(),
+        }
+    }
+
     /// Does the edit fit an order of `n` tasks and change it?
     pub fn is_valid(&self, n: usize) -> bool {
         match *self {

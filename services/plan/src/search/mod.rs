@@ -426,8 +426,7 @@ impl Fortune {
                 .map(|(_, e)| {
                     let (mut o, mut h) = (cur.order.clone(), cur.hints.clone());
                     e.apply(&mut o, &mut h);
-                    let (first, last) = (e.first_changed(), e.last_changed());
-                    obj.from(&o, &h, &cur.ckpt, first, last, cur.fitness)
+                    obj.from(&o, &h, e.resume(&cur.ckpt), cur.fitness)
                 })
                 .collect();
             book.work += match self.move_cost {

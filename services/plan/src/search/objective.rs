@@ -2,7 +2,7 @@
 //! `R_net`, or the expected `R_net` over window realisations. Both are
 //! evaluated incrementally from [`Checkpoints`] of the current order.
 
-use crate::decoder::{Checkpoints, Decoder};
+use crate::decoder::{Checkpoints, Decoder, Resume};
 use crate::expected::{BUFFERS, Buffers, ExpectedFitness};
 
 /// A move's evaluation: its fitness and the decoder's work for it.
@@ -49,27 +49,18 @@ impl<'a> Objective<'a> {
         })
     }
 
-    /// Fitness of `order` and `hints`, which agree with `base`'s before
-    /// position `changed` and after `last`: decoded from `base`'s last
-    /// snapshot before `changed` until it rejoins `base`'s decode
-    /// ([`Decoder::fitness_from`]). `base_fitness` is this objective's
-    /// fitness of `base`'s order: a decode that rejoins it has `base`'s
-    /// plan, so it is the move's too (the expected objective then skips
-    /// its evaluations on the realisations).
-    pub fn from(
-        &self,
-        order: &[usize],
-        hints: &[u8],
-        base: &Checkpoints,
-        changed: usize,
-        last: usize,
-        base_fitness: f64,
-    ) -> Eval {
+    /// Fitness of `order` and `hints`, decoded from `resume`'s snapshots
+    /// until it rejoins the base's decode ([`Decoder::fitness_from`]).
+    /// `base_fitness` is this objective's fitness of the base order: a
+    /// decode that rejoins it has the base's plan, so it is the move's too
+    /// (the expected objective then skips its evaluations on the
+    /// realisations).
+    pub fn from(&self, order: &[usize], hints: &[u8], resume: Resume, base_fitness: f64) -> Eval {
         BUFFERS.with(|b| {
             let b = &mut *b.borrow_mut();
-            let plain =
-                self.decoder()
-                    .fitness_from(order, hints, base, changed, last, &mut b.scratch);
+            let plain = self
+                .decoder()
+                .fitness_from(order, hints, resume, &mut b.scratch);
             let fitness = if b.scratch.rejoined {
                 base_fitness
             } else {
