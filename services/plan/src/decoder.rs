@@ -435,10 +435,10 @@ impl<'a> Decoder<'a> {
     /// `resume.base` was taken of for every position before `resume.first`
     /// and after `resume.last`: decoded from the last snapshot before
     /// `first`, and only until the decode rejoins the base's at a snapshot
-    /// after `last` (most moves of a
-    /// local search change nothing in the plan, or only a few tasks' UAVs;
-    /// the rest of their decode is `base`'s, and is not repeated). The
-    /// result and the scratch's last decode are a full decode's, to the bit.
+    /// after `last` (most moves of a local search change nothing in the
+    /// plan, or only a few tasks' UAVs; the rest of their decode is the
+    /// base's, and is not repeated). The result and the scratch's last
+    /// decode are a full decode's, to the bit.
     pub fn fitness_from(
         &self,
         order: &[usize],
