@@ -9,7 +9,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fortune_model::presets::{self, Preset};
-use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, Scratch};
+use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, Resume, Scratch};
 use fortune_plan::opt::Stopping;
 use fortune_plan::search::Objective;
 use fortune_plan::{Method, Problem};
@@ -61,22 +61,27 @@ fn incremental_move(c: &mut Criterion) {
         }
         let hints: Vec<u8> = Vec::new();
         let mut ck = Checkpoints::default();
-        obj.checkpoint(&order, &hints, 8, &mut ck);
-        let moves: Vec<(Vec<usize>, usize)> = (0..64)
+        let base = obj.checkpoint(&order, &hints, 8, &mut ck);
+        let moves: Vec<(Vec<usize>, usize, usize)> = (0..64)
             .map(|_| {
                 let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
                 let mut o = order.clone();
                 let t = o.remove(from);
                 o.insert(to, t);
-                (o, from.min(to))
+                (o, from.min(to), from.max(to))
             })
             .collect();
         let mut i = 0;
         g.bench_function(preset.to_string(), |b| {
             b.iter(|| {
                 i = (i + 1) % moves.len();
-                let (o, p) = &moves[i];
-                black_box(obj.from(black_box(o), &hints, &ck, *p))
+                let &(ref o, first, last) = &moves[i];
+                let resume = Resume {
+                    base: &ck,
+                    first,
+                    last,
+                };
+                black_box(obj.from(black_box(o), &hints, resume, base))
             })
         });
     }
