@@ -849,7 +849,7 @@ fn basel_dense_preset_from_the_command_line() {
 
 /// `fortune plan --samples K` plans on the expected reward over K sampled
 /// window realisations: it reports the expected fitness and K credit
-/// evaluations per decoder call; `--samples 0` plans on the point windows.
+/// evaluations per plan scored; `--samples 0` plans on the point windows.
 #[test]
 fn plan_on_sampled_windows_reports_its_evaluations() {
     let dir = TempDir::new("samples");
@@ -862,8 +862,15 @@ fn plan_on_sampled_windows_reports_its_evaluations() {
         &["--samples", "8", "--budget", "300", "--seed", "2"],
     );
     assert_eq!(m["violations"], json!(0));
+    // K credit evaluations per plan scored on the samples: every full
+    // decode and every move whose decode did not rejoin the current plan's
+    // (`fortune`'s default search).
     let calls = m["decoder_calls"].as_u64().unwrap();
-    assert_eq!(m["evaluations"], json!(calls * 8));
+    let plans = m["plans_evaluated"].as_u64().unwrap();
+    let evaluations = m["evaluations"].as_u64().unwrap();
+    assert!(plans >= calls, "{m:?}");
+    assert_eq!(evaluations % 8, 0, "{m:?}");
+    assert!((8..=plans * 8).contains(&evaluations), "{m:?}");
     assert!(m["expected_fitness"].is_number(), "{m:?}");
     assert_eq!(
         m["planning"],

@@ -121,7 +121,8 @@ pub struct PlanReport {
     pub plans_evaluated: u64,
     /// Expected fitness over the sampled windows, when planned on them.
     pub expected_fitness: Option<f64>,
-    /// Credit evaluations on sampled windows (decoder calls × K).
+    /// Credit evaluations on sampled windows: K per plan scored on them
+    /// (a `fortune` move whose decode rejoins the current plan needs none).
     pub evaluations: u64,
     pub generations: u32,
     pub runtime_s: f64,

@@ -68,10 +68,17 @@ fn closed_loop_missions_are_deterministic_and_valid() {
         assert_eq!(one.replans.len(), 27, "K={samples}");
         assert!(one.replans.iter().any(|r| !r.changed.is_empty()));
         if samples > 0 {
+            // K evaluations per plan scored on the samples (a `fortune`
+            // move whose decode rejoins the current plan needs none).
             assert!(
                 one.replans
                     .iter()
-                    .all(|r| r.evaluations == r.decoder_calls * 8)
+                    .all(|r| r.evaluations > 0 && r.evaluations % 8 == 0),
+                "{:?}",
+                one.replans
+                    .iter()
+                    .map(|r| r.evaluations)
+                    .collect::<Vec<_>>()
             );
         } else {
             assert!(one.replans.iter().all(|r| r.evaluations == 0));

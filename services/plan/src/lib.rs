@@ -223,8 +223,9 @@ pub struct PlanOutcome {
     /// Expected `R_net` of the returned plan over the realisations, when
     /// it was planned on them ([`Context::realisations`]).
     pub expected: Option<f64>,
-    /// Credit evaluations on realisations (decoder calls × K), apart from
-    /// the decoder calls.
+    /// Credit evaluations on realisations, apart from the decoder calls:
+    /// K per plan scored on them (a population method's decoder calls; a
+    /// `fortune` move whose decode rejoins the current plan needs none).
     pub evaluations: u64,
 }
 
