@@ -81,7 +81,7 @@ fn the_offline_suite_writes_one_row_per_run_reproducibly() {
             .collect();
         assert_eq!(
             rows[0].join(","),
-            "preset,seed,method,budget,off_f2,off_tcr,violations,decoder_calls,runtime_s"
+            "preset,seed,method,budget,off_f2,off_tcr,violations,decoder_calls,runtime_s,plans_evaluated"
         );
         let ids: Vec<String> = rows[1..].iter().map(|r| r[..4].join(",")).collect();
         assert_eq!(
@@ -258,6 +258,7 @@ fn report_keys_are_the_published_ones() {
         "scenario",
         "fitness",
         "decoder_calls",
+        "plans_evaluated",
         "expected_fitness",
         "evaluations",
         "generations",
