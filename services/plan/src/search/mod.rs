@@ -267,6 +267,15 @@ impl Book<'_> {
         self.evaluated += k;
     }
 
+    /// Count a batch of move evaluations at `cost`.
+    fn moves(&mut self, evals: &[Eval], cost: MoveCost) {
+        self.work += match cost {
+            MoveCost::Call => evals.len() as u64 * self.n,
+            MoveCost::Work => evals.iter().map(|v| v.positions as u64).sum::<u64>(),
+        };
+        self.evaluated += evals.len() as u64;
+    }
+
     fn offer(&mut self, order: &[usize], hints: &[u8], fitness: f64) {
         if fitness > self.best.fitness {
             self.best.order.clear();
@@ -429,11 +438,7 @@ impl Fortune {
                     obj.from(&o, &h, e.resume(&cur.ckpt), cur.fitness)
                 })
                 .collect();
-            book.work += match self.move_cost {
-                MoveCost::Call => evals.len() as u64 * book.n,
-                MoveCost::Work => evals.iter().map(|v| v.positions as u64).sum::<u64>(),
-            };
-            book.evaluated += evals.len() as u64;
+            book.moves(&evals, self.move_cost);
             let fits: Vec<f64> = evals.iter().map(|v| v.fitness).collect();
             for w in &mut weight {
                 *w *= 0.98;
