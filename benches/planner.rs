@@ -1,5 +1,6 @@
 //! Planner benchmarks (issue: Module B targets on the 2-core CI machine):
-//! one decoder call on s1 and s3 (target ≥ 20 000 calls/s per core on s1),
+//! one decoder call on s1, s3 and 200 UAVs × 200 tasks, with the ground
+//! table and exhaustive (target ≥ 20 000 calls/s per core on s1),
 //! one incremental `fortune` move evaluation (from the current order's
 //! decoder snapshots) on s1 and s3, and a full default run (15 050 decoder
 //! calls) of ES²A and of `fortune` on s1 and s3 with 1 and 2 threads
@@ -22,23 +23,40 @@ fn problem(preset: Preset) -> Problem {
     Problem::new(&sc, sc.offline_tasks()).expect("problem")
 }
 
+/// One decode of random priority vectors: s1, s3, and the 200-UAV ×
+/// 200-task scaled scenario of `fortune bench plan`, as planners decode
+/// (with the ground table) and exhaustive (every UAV ranked from its state
+/// for every task; the same plans).
 fn decoder_call(c: &mut Criterion) {
     let mut g = c.benchmark_group("decoder_call");
-    for preset in [Preset::S1, Preset::S3] {
-        let pb = problem(preset);
-        let dec = Decoder::new(&pb, DecoderConfig::ES2A);
+    let scaled = fortune_model::presets::scaled::generate_scaled(200, 200, 1).expect("scaled");
+    let cases = [
+        ("s1".to_string(), problem(Preset::S1)),
+        ("s3".to_string(), problem(Preset::S3)),
+        (
+            "uavs200".to_string(),
+            Problem::new(&scaled, scaled.offline_tasks()).expect("problem"),
+        ),
+    ];
+    for (name, pb) in &cases {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let xs: Vec<Vec<f64>> = (0..64)
             .map(|_| (0..pb.tasks.len()).map(|_| rng.random::<f64>()).collect())
             .collect();
-        let mut scratch = Scratch::default();
-        let mut i = 0;
-        g.bench_function(preset.to_string(), |b| {
-            b.iter(|| {
-                i = (i + 1) % xs.len();
-                black_box(dec.fitness(black_box(&xs[i]), &mut scratch))
-            })
-        });
+        let dec = Decoder::new(pb, DecoderConfig::ES2A);
+        for (label, dec) in [
+            (name.clone(), dec),
+            (format!("{name}_exhaustive"), dec.exhaustive()),
+        ] {
+            let mut scratch = Scratch::default();
+            let mut i = 0;
+            g.bench_function(label, |b| {
+                b.iter(|| {
+                    i = (i + 1) % xs.len();
+                    black_box(dec.fitness(black_box(&xs[i]), &mut scratch))
+                })
+            });
+        }
     }
     g.finish();
 }

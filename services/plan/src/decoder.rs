@@ -11,6 +11,12 @@
 //! first few together (cooperation, at most `max_collectors` so that C2
 //! holds) until the data requirement is met inside the window. A task the
 //! fleet cannot complete is left out: partial collection earns nothing.
+//!
+//! Only UAVs in the air are ranked from their state at each task: those
+//! still on the ground are as at take-off in every decode, so their
+//! candidacies are computed once per problem ([`GroundTable`]) and only the
+//! first few in rank order are read. On 200 UAVs × 200 tasks this halves a
+//! decode; the plans are the exhaustive ranking's, bit for bit.
 
 use crate::problem::Problem;
 use fortune_model::{Target, TaskKind};
@@ -146,6 +152,20 @@ struct UavState {
 }
 
 impl UavState {
+    /// UAV `m` on its start depot, free from `floor`.
+    fn fresh(pb: &Problem, m: usize, floor: u32) -> Self {
+        Self {
+            stop: pb.start_stop[m],
+            airborne: false,
+            usable: true,
+            free: floor,
+            energy: 0.0,
+            eco: 0.0,
+            home_j: 0.0,
+            home_eco: 0.0,
+        }
+    }
+
     /// Equal to the bit (so that a decode continued from either state
     /// computes the same numbers).
     fn same(&self, o: &Self) -> bool {
@@ -159,6 +179,36 @@ impl UavState {
             && self.home_eco.to_bits() == o.home_eco.to_bits()
     }
 }
+
+/// A task as the candidate computation sees it.
+struct At {
+    poi: usize,
+    s: u32,
+    e: u32,
+    /// Data to collect, Mbit.
+    need: f64,
+}
+
+/// Per task of a problem: the feasible UAVs still on the ground (as at
+/// take-off) as candidates, sorted by (cost, id). A UAV on the ground has
+/// the same state in every decode, so its candidacy is computed once.
+#[derive(Debug, Default)]
+pub struct GroundTable {
+    /// `cands[starts[t]..starts[t + 1]]`: task `t`'s.
+    starts: Vec<usize>,
+    cands: Vec<Cand>,
+}
+
+impl GroundTable {
+    fn of(&self, task: usize) -> &[Cand] {
+        &self.cands[self.starts[task]..self.starts[task + 1]]
+    }
+}
+
+/// A problem's ground tables, one per (rank, departure) rule, built on
+/// first use.
+#[derive(Debug, Default)]
+pub struct GroundTables([std::sync::OnceLock<GroundTable>; 4]);
 
 #[derive(Clone, Copy, Debug)]
 struct Cand {
@@ -227,6 +277,12 @@ pub struct Scratch {
     group: Vec<Cand>,
     by_id: Vec<usize>,
     hints: Vec<u8>,
+    /// The UAVs in the air (ranked from their state when the ground
+    /// table stands in for those on the ground).
+    air: Vec<usize>,
+    /// UAVs ranked from their state, summed over the decodes with this
+    /// scratch (a measurement: what the ground table saves).
+    pub ranked: u64,
     /// The last decode's Type-II collections.
     pub collections: Vec<Collection>,
     /// The last decode's reward from tasks other than Type II.
@@ -325,6 +381,8 @@ pub struct Decoder<'a> {
     pub config: DecoderConfig,
     /// Decode from a re-plan's start instead of take-off.
     pub start: Option<&'a Start>,
+    /// Use the problem's [`GroundTable`] (see [`Decoder::exhaustive`]).
+    tables: bool,
 }
 
 impl<'a> Decoder<'a> {
@@ -333,7 +391,65 @@ impl<'a> Decoder<'a> {
             problem,
             config,
             start: None,
+            tables: true,
         }
+    }
+
+    /// The same decoder ranking every UAV from its state for every task,
+    /// without the ground table: the reference the table is tested and
+    /// measured against (same plans, bit for bit).
+    pub fn exhaustive(self) -> Self {
+        Self {
+            tables: false,
+            ..self
+        }
+    }
+
+    /// The ground table of this decoder's rules, if it decodes from
+    /// take-off (a re-plan's start puts UAVs on the ground in other states).
+    fn ground(&self) -> Option<&'a GroundTable> {
+        if self.start.is_some() || !self.tables {
+            return None;
+        }
+        let i = match (self.config.rank, self.config.depart) {
+            (Rank::Cost, Depart::Planned) => 0,
+            (Rank::Cost, Depart::OnActivation) => 1,
+            (Rank::Distance, Depart::Planned) => 2,
+            (Rank::Distance, Depart::OnActivation) => 3,
+        };
+        let problem: &'a Problem = self.problem;
+        // Built once per problem and shared by every thread's decoder.
+        Some(problem.ground.0[i].get_or_init(|| self.build_ground()))
+    }
+
+    fn build_ground(&self) -> GroundTable {
+        let pb = self.problem;
+        let floor = pb.params().t0;
+        let mut table = GroundTable::default();
+        table.starts.push(0);
+        for task in &pb.tasks {
+            if let Target::Poi(poi) = task.target
+                && task.data.0 > 0.0
+                && task.end.0 >= floor
+            {
+                let at = At {
+                    poi: poi.idx(),
+                    s: task.start.0,
+                    e: task.end.0,
+                    need: task.data.0,
+                };
+                let from = table.cands.len();
+                for m in 0..pb.n_uav() {
+                    if let Some(c) = self.candidate(m, &UavState::fresh(pb, m, floor), &at) {
+                        table.cands.push(c);
+                    }
+                }
+                table.cands[from..]
+                    .sort_by(|a, b| a.cost.total_cmp(&b.cost).then(a.uav.cmp(&b.uav)));
+            }
+            table.starts.push(table.cands.len());
+        }
+        table
     }
 
     /// A decoder that continues from `start` (see [`Start`]).
@@ -342,6 +458,7 @@ impl<'a> Decoder<'a> {
             problem,
             config,
             start: Some(start),
+            tables: true,
         }
     }
 
@@ -449,6 +566,121 @@ impl<'a> Decoder<'a> {
         self.run_order(order, hints, Some(resume), scratch, None, None)
     }
 
+    /// UAV `m` in state `us` as a candidate for a task at `at`, or `None`
+    /// if it cannot complete its share and fly home (Strategy 3's speed,
+    /// C1, C3); its cost ranks it.
+    #[inline(always)]
+    fn candidate(&self, m: usize, us: &UavState, at: &At) -> Option<Cand> {
+        let pb = self.problem;
+        let sc = &pb.scenario;
+        let p = &sc.params;
+        let last_slot = p.slots - 1;
+        let g2 = p.gamma2_per_j();
+        let hover_j = pb.hover_slot_j;
+        let ns = pb.n_speeds;
+        let (s, e, need) = (at.s, at.e, at.need);
+        let poi = at.poi;
+        let u = &sc.uavs[m];
+        // Cheap rejections first: busy past the window, or no energy
+        // left for even one slot of hover.
+        if !us.usable || (us.airborne && us.free > e) {
+            return None;
+        }
+        if u.battery_j - us.energy < hover_j {
+            return None;
+        }
+        let k = pb.uav_poi(m, poi);
+        let to = pb.poi_stop[k];
+        let li = pb.leg_index(us.stop, to)?;
+        let hi = pb.leg_index(to, pb.end_stop[m])?;
+        let hc = hi * ns + pb.leg_cheapest[hi] as usize;
+        let (home_slots, home_j, home_eco) = (pb.leg_slots[hc], pb.leg_energy[hc], pb.leg_eco[hc]);
+        if home_slots == u32::MAX {
+            return None;
+        }
+        // Strategy 3: speed by energy + lateness cost.
+        let pre_base = us.free;
+        let mut best: Option<(f64, usize, u32, u32)> = None;
+        for j in 0..ns {
+            let slots = pb.leg_slots[li * ns + j];
+            if slots == u32::MAX {
+                continue;
+            }
+            let depart = match (self.config.depart, us.airborne) {
+                (Depart::Planned, false) => us.free.max(s.saturating_sub(slots)),
+                (Depart::Planned, true) => us.free,
+                (Depart::OnActivation, _) => us.free.max(s),
+            };
+            let arrive = depart + slots;
+            if arrive > e {
+                continue;
+            }
+            let pre = if us.airborne { depart - pre_base } else { 0 };
+            let wait = s.saturating_sub(arrive) + pre;
+            let late = arrive.saturating_sub(s);
+            let jv =
+                g2 * (pb.leg_energy[li * ns + j] + hover_j * wait as f64) + p.omega * late as f64;
+            if best.is_none_or(|b| jv < b.0) {
+                best = Some((jv, j, depart, arrive));
+            }
+        }
+        let (_, j, depart, arrive) = best?;
+        let (leg_j, leg_eco) = (pb.leg_energy[li * ns + j], pb.leg_eco[li * ns + j]);
+        let first = arrive.max(s);
+        let pre_wait = if us.airborne { depart - us.free } else { 0 };
+        let wait = first - arrive + pre_wait;
+        // Time: the flight home must land by the end of slot T−1.
+        let latest = last_slot.checked_sub(home_slots)?;
+        let end_c = e.min(latest);
+        if end_c < first {
+            return None;
+        }
+        let n_time = end_c - first + 1;
+        // Energy: leg, waits, collection and the flight home (C1).
+        let spare = u.battery_j - us.energy - leg_j - hover_j * wait as f64 - home_j;
+        if spare < hover_j {
+            return None;
+        }
+        // Integer casts instead of `floor`/`ceil`, which compile to
+        // library calls on the baseline x86-64 target (5 % of a
+        // decode); both quotients are positive here (spare ≥ one
+        // hover slot, need > 0), where the casts round the same way.
+        let n_energy = (spare / hover_j) as u32;
+        let n_need = ceil_u32(need / u.data_rate_mbit);
+        let n_max = n_time.min(n_energy).min(n_need.max(1));
+        let cost = match self.config.rank {
+            Rank::Cost => {
+                let (old_home_j, old_home_eco) = if us.airborne {
+                    (us.home_j, us.home_eco)
+                } else {
+                    (0.0, 0.0)
+                };
+                let pre_eco = pb.stop_eco[us.stop] * pre_wait as f64;
+                g2 * (leg_j + hover_j * wait as f64 + home_j - old_home_j)
+                    + p.gamma1
+                        * (leg_eco + pb.eco_hover[k] * (first - arrive) as f64 + pre_eco + home_eco
+                            - old_home_eco)
+                    + p.omega * arrive.saturating_sub(s) as f64
+            }
+            Rank::Distance => (pb.stops[to].pos - pb.stops[us.stop].pos).norm(),
+        };
+        Some(Cand {
+            uav: m,
+            speed: j,
+            pre_wait,
+            depart,
+            arrive,
+            first,
+            n_max,
+            cost,
+            rate: u.data_rate_mbit,
+            last: 0,
+            counted: 0,
+            home_j,
+            home_eco,
+        })
+    }
+
     fn run_order(
         &self,
         order: &[usize],
@@ -462,24 +694,13 @@ impl<'a> Decoder<'a> {
         let sc = &pb.scenario;
         let p = &sc.params;
         let n_uav = pb.n_uav();
-        let last_slot = p.slots - 1;
-        let g2 = p.gamma2_per_j();
         let hover_j = pb.hover_slot_j;
 
         let floor = self.start.map_or(p.t0, |s| s.floor.max(p.t0));
         let st = &mut scratch.st;
         st.clear();
         st.extend((0..n_uav).map(|m| {
-            let fresh = UavState {
-                stop: pb.start_stop[m],
-                airborne: false,
-                usable: true,
-                free: floor,
-                energy: 0.0,
-                eco: 0.0,
-                home_j: 0.0,
-                home_eco: 0.0,
-            };
+            let fresh = UavState::fresh(pb, m, floor);
             match self.start.map(|s| s.uavs.get(m).copied().flatten()) {
                 None => fresh,
                 Some(None) => UavState {
@@ -527,6 +748,11 @@ impl<'a> Decoder<'a> {
                 .collections
                 .extend_from_slice(&base.collections[..snap.n_collections]);
         }
+        let ground = self.ground();
+        scratch.air.clear();
+        scratch
+            .air
+            .extend((0..n_uav).filter(|&m| st[m].airborne && st[m].usable));
         if let Some(c) = ckpt.as_deref_mut() {
             c.snaps.clear();
             c.assigned.clear();
@@ -575,120 +801,52 @@ impl<'a> Decoder<'a> {
                 c.open[ti] = true;
             }
             scratch.cands.clear();
-            let ns = pb.n_speeds;
-            for m in 0..n_uav {
-                let u = &sc.uavs[m];
-                let us = st[m];
-                // Cheap rejections first: busy past the window, or no energy
-                // left for even one slot of hover.
-                if !us.usable || (us.airborne && us.free > e) {
-                    continue;
-                }
-                if u.battery_j - us.energy < hover_j {
-                    continue;
-                }
-                let k = pb.uav_poi(m, poi.idx());
-                let to = pb.poi_stop[k];
-                let Some(li) = pb.leg_index(us.stop, to) else {
-                    continue;
-                };
-                let Some(hi) = pb.leg_index(to, pb.end_stop[m]) else {
-                    continue;
-                };
-                let hc = hi * ns + pb.leg_cheapest[hi] as usize;
-                let (home_slots, home_j, home_eco) =
-                    (pb.leg_slots[hc], pb.leg_energy[hc], pb.leg_eco[hc]);
-                if home_slots == u32::MAX {
-                    continue;
-                }
-                // Strategy 3: speed by energy + lateness cost.
-                let pre_base = us.free;
-                let mut best: Option<(f64, usize, u32, u32)> = None;
-                for j in 0..ns {
-                    let slots = pb.leg_slots[li * ns + j];
-                    if slots == u32::MAX {
-                        continue;
+            let at = At {
+                poi: poi.idx(),
+                s,
+                e,
+                need,
+            };
+            let lead_hint = match self.config.choice {
+                Choice::First => 0,
+                Choice::Hinted => usize::from(hints.get(ti).copied().unwrap_or(0)),
+            };
+            match ground {
+                // Airborne UAVs are ranked from their state; of those still
+                // on the ground (all alike: as at take-off) only the first
+                // `keep` in rank order can join the group (the hinted
+                // lead's rank and up to `max_collectors` members), and the
+                // table has them sorted. Same candidates ranked first as
+                // a scan of the fleet, so the same plan; `cands.len() ≥
+                // keep` whenever one is left out, so the lead's clamp
+                // below is unchanged too.
+                Some(table) => {
+                    scratch.ranked += scratch.air.len() as u64;
+                    for &m in &scratch.air {
+                        if let Some(c) = self.candidate(m, &st[m], &at) {
+                            scratch.cands.push(c);
+                        }
                     }
-                    let depart = match (self.config.depart, us.airborne) {
-                        (Depart::Planned, false) => us.free.max(s.saturating_sub(slots)),
-                        (Depart::Planned, true) => us.free,
-                        (Depart::OnActivation, _) => us.free.max(s),
-                    };
-                    let arrive = depart + slots;
-                    if arrive > e {
-                        continue;
-                    }
-                    let pre = if us.airborne { depart - pre_base } else { 0 };
-                    let wait = s.saturating_sub(arrive) + pre;
-                    let late = arrive.saturating_sub(s);
-                    let jv = g2 * (pb.leg_energy[li * ns + j] + hover_j * wait as f64)
-                        + p.omega * late as f64;
-                    if best.is_none_or(|b| jv < b.0) {
-                        best = Some((jv, j, depart, arrive));
+                    let keep = (lead_hint + 1).max(pb.max_collectors as usize);
+                    let mut taken = 0;
+                    for c in table.of(ti) {
+                        if taken == keep {
+                            break;
+                        }
+                        if !st[c.uav].airborne {
+                            scratch.cands.push(*c);
+                            taken += 1;
+                        }
                     }
                 }
-                let Some((_, j, depart, arrive)) = best else {
-                    continue;
-                };
-                let (leg_j, leg_eco) = (pb.leg_energy[li * ns + j], pb.leg_eco[li * ns + j]);
-                let first = arrive.max(s);
-                let pre_wait = if us.airborne { depart - us.free } else { 0 };
-                let wait = first - arrive + pre_wait;
-                // Time: the flight home must land by the end of slot T−1.
-                let Some(latest) = last_slot.checked_sub(home_slots) else {
-                    continue;
-                };
-                let end_c = e.min(latest);
-                if end_c < first {
-                    continue;
-                }
-                let n_time = end_c - first + 1;
-                // Energy: leg, waits, collection and the flight home (C1).
-                let spare = u.battery_j - us.energy - leg_j - hover_j * wait as f64 - home_j;
-                if spare < hover_j {
-                    continue;
-                }
-                // Integer casts instead of `floor`/`ceil`, which compile to
-                // library calls on the baseline x86-64 target (5 % of a
-                // decode); both quotients are positive here (spare ≥ one
-                // hover slot, need > 0), where the casts round the same way.
-                let n_energy = (spare / hover_j) as u32;
-                let n_need = ceil_u32(need / u.data_rate_mbit);
-                let n_max = n_time.min(n_energy).min(n_need.max(1));
-                let cost = match self.config.rank {
-                    Rank::Cost => {
-                        let (old_home_j, old_home_eco) = if us.airborne {
-                            (us.home_j, us.home_eco)
-                        } else {
-                            (0.0, 0.0)
-                        };
-                        let pre_eco = pb.stop_eco[us.stop] * pre_wait as f64;
-                        g2 * (leg_j + hover_j * wait as f64 + home_j - old_home_j)
-                            + p.gamma1
-                                * (leg_eco
-                                    + pb.eco_hover[k] * (first - arrive) as f64
-                                    + pre_eco
-                                    + home_eco
-                                    - old_home_eco)
-                            + p.omega * arrive.saturating_sub(s) as f64
+                None => {
+                    scratch.ranked += n_uav as u64;
+                    for m in 0..n_uav {
+                        if let Some(c) = self.candidate(m, &st[m], &at) {
+                            scratch.cands.push(c);
+                        }
                     }
-                    Rank::Distance => (pb.stops[to].pos - pb.stops[us.stop].pos).norm(),
-                };
-                scratch.cands.push(Cand {
-                    uav: m,
-                    speed: j,
-                    pre_wait,
-                    depart,
-                    arrive,
-                    first,
-                    n_max,
-                    cost,
-                    rate: u.data_rate_mbit,
-                    last: 0,
-                    counted: 0,
-                    home_j,
-                    home_eco,
-                });
+                }
             }
             if scratch.cands.is_empty() {
                 continue;
@@ -700,11 +858,7 @@ impl<'a> Decoder<'a> {
             let cands = &mut scratch.cands;
             // A hinted lead: rank the first `lead + 1`, then move the
             // lead's to the front (the others follow in rank order).
-            let lead = match self.config.choice {
-                Choice::First => 0,
-                Choice::Hinted => usize::from(hints.get(ti).copied().unwrap_or(0)),
-            }
-            .min(cands.len() - 1);
+            let lead = lead_hint.min(cands.len() - 1);
             for ci in 0..=lead {
                 select_min(cands, ci);
             }
@@ -768,6 +922,9 @@ impl<'a> Decoder<'a> {
                         first: c.first,
                         last: c.last,
                     });
+                }
+                if !st[m].airborne {
+                    scratch.air.push(m);
                 }
                 st[m].stop = to;
                 st[m].airborne = true;

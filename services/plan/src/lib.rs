@@ -294,10 +294,10 @@ pub fn run_in(
     on_generation: &mut dyn FnMut(&GenStats),
 ) -> PlanOutcome {
     let start = Instant::now();
-    let decoder = Decoder {
-        problem,
-        config: decoder_config(method),
-        start: ctx.start,
+    let config = decoder_config(method);
+    let decoder = match ctx.start {
+        Some(st) => Decoder::from_start(problem, config, st),
+        None => Decoder::new(problem, config),
     };
     let mut scratch = Scratch::default();
     let expected = ctx

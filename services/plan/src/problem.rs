@@ -114,6 +114,8 @@ pub struct Problem {
     /// Energy of one hover slot, J.
     pub hover_slot_j: f64,
     pub max_collectors: u32,
+    /// The decoder's candidates on the ground, built on first use.
+    pub(crate) ground: crate::decoder::GroundTables,
     n_poi: usize,
     /// PoIs with legs to and from them (those some task needed, or all).
     legs_for: Vec<bool>,
@@ -173,6 +175,7 @@ impl Problem {
             leg_cheapest: self.leg_cheapest.clone(),
             hover_slot_j: self.hover_slot_j,
             max_collectors: self.max_collectors,
+            ground: Default::default(),
             n_poi: self.n_poi,
             legs_for: self.legs_for.clone(),
             geo: Arc::clone(&self.geo),
@@ -335,6 +338,7 @@ impl Problem {
             legs,
             hover_slot_j: physics::hover_power_w(p) * p.dt_s,
             max_collectors: physics::max_collectors(p),
+            ground: Default::default(),
             n_poi,
             legs_for: needed,
             geo: Arc::new(Mutex::new(geo)),

@@ -350,3 +350,49 @@ fn the_ga_runs_the_shared_budget_and_honours_a_generation_limit() {
         assert_eq!(out.generations, 10, "{method}");
     }
 }
+
+/// The ground table stands in only for UAVs that are still as at
+/// take-off, so the decoder builds the exhaustive one's plan, bit for bit,
+/// for every ranking, departure and choice rule, and ranks far fewer UAVs
+/// from their state on fleets as large as the tasks.
+#[test]
+fn the_ground_table_changes_no_plan() {
+    use fortune_model::presets::scaled::generate_scaled;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut scenarios: Vec<Scenario> = [Preset::S1, Preset::Stress, Preset::City]
+        .into_iter()
+        .map(|p| scenario(p, 3))
+        .collect();
+    scenarios.push(generate_scaled(60, 60, 5).expect("scaled scenario"));
+    scenarios.push(generate_scaled(120, 80, 6).expect("scaled scenario"));
+    let (mut tabled, mut all) = (0, 0);
+    for sc in &scenarios {
+        let problem = Problem::new(sc, sc.offline_tasks()).unwrap();
+        let n = problem.tasks.len();
+        for config in [
+            DecoderConfig::ES2A,
+            DecoderConfig::HINTED,
+            decoder_config(Method::Disg),
+            decoder_config(Method::Pureon),
+        ] {
+            let fast = Decoder::new(&problem, config);
+            let exhaustive = Decoder::new(&problem, config).exhaustive();
+            for _ in 0..6 {
+                let pr: Vec<f64> = (0..2 * n).map(|_| rng.random()).collect();
+                let (mut sa, mut sb) = (Scratch::default(), Scratch::default());
+                let a = fast.decode(&pr, &mut sa);
+                let b = exhaustive.decode(&pr, &mut sb);
+                assert_eq!(a, b, "{config:?}: the plans differ");
+                assert_eq!(a.fitness.to_bits(), b.fitness.to_bits());
+                tabled += sa.ranked;
+                assert_eq!(fast.fitness(&pr, &mut sa).to_bits(), b.fitness.to_bits());
+                all += sb.ranked;
+            }
+        }
+    }
+    eprintln!("ranked from state: {tabled} with the ground table, {all} without");
+    assert!(
+        tabled * 2 < all,
+        "the ground table saved little: {tabled} of {all} UAVs ranked from state"
+    );
+}
