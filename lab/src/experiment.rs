@@ -320,8 +320,9 @@ pub fn run_offline(
          - **equal calls**: every searching method (the population methods and `fortune`) gets the same \
          budget of {} decoder calls. A full decode is one call; a `fortune` move evaluated from a \
          snapshot counts the share of the order it decodes until its decode rejoins the current \
-         order's (measured no cheaper per position than a full decode), so `fortune` evaluates more \
-         plans than it has calls: both counts are in the table.\n\
+         order's, so `fortune` evaluates more plans than it has calls: both counts are in the table. \
+         A position a move decodes is not cheaper than one of a full decode (it is later in the order, \
+         where more UAVs are in the air to rank): compare the runtimes, and the equal-time rows.\n\
          - **equal time** (if run): on each scenario every searching method gets the wall time \
          `fortune` took there, as a call budget of its own calls per second on that scenario times that \
          time (`equal_time_budget`): each such run is deterministic, but its budget comes from measured \
