@@ -70,7 +70,13 @@ pub struct Fortune {
     pub random_seeds: usize,
     /// Relocations of a kick: at least this many ...
     pub kick_min: usize,
-    /// ... and up to this share of the tasks.
+    /// ... and up to this share of the tasks. Small kicks pay: the search
+    /// is short of budget, not of diversity (10× the calls gets 3 % more
+    /// on 150 tasks), and a kick of 8 % of the order loses most of what
+    /// the local search built. Measured with the default budget, mean of 3
+    /// seeds: on the 10 `stress` seeds 0.04 gets 1.3 % more `R_net` than
+    /// 0.08 (2392.3 vs 2361.6 summed), on 5 reduced instances of 80–150
+    /// tasks outside the PyVRP set 0.2 % more; 0.02 and 0.03 are no better.
     pub kick_share: f64,
     /// Positions between two decoder snapshots.
     pub checkpoint_every: usize,
@@ -103,7 +109,7 @@ impl Default for Fortune {
             elites: 6,
             random_seeds: 4,
             kick_min: 2,
-            kick_share: 0.08,
+            kick_share: 0.04,
             checkpoint_every: 8,
             trace_every: 50,
             move_cost: MoveCost::Work,

@@ -1,0 +1,79 @@
+//! Mean `R_net` of the `fortune` search with given parameters on scenario
+//! files, planning on their true windows (as the offline suite does where
+//! there are no histories) — the tool the defaults of
+//! [`fortune_plan::search::Fortune`] were chosen with.
+//!
+//!     cargo run --release -p fortune-plan --example fortune_params -- \
+//!         seeds=3 kick_share=0.04 a.json b.json
+//!
+//! Parameters: `batch`, `patience`, `elites`, `kick_min`, `kick_share`,
+//! `every` (checkpoint spacing), `seeds` (search seeds 0.., default 3),
+//! `calls` (budget, default 15 050). Scenario files: `fortune scenario` or
+//! `fortune vrp reduce`.
+
+use fortune_model::Scenario;
+use fortune_plan::decoder::Decoder;
+use fortune_plan::opt::Stopping;
+use fortune_plan::search::{Fortune, Objective};
+use fortune_plan::{Method, Problem, decoder_config};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run() -> Result<(), String> {
+    let mut f = Fortune::default();
+    let (mut seeds, mut calls) = (3u64, Stopping::default().max_calls);
+    let mut files = Vec::new();
+    for a in std::env::args().skip(1) {
+        let Some((k, v)) = a.split_once('=') else {
+            files.push(a);
+            continue;
+        };
+        let bad = |e: &dyn std::fmt::Display| format!("{k}={v}: {e}");
+        match k {
+            "batch" => f.batch = v.parse().map_err(|e| bad(&e))?,
+            "patience" => f.patience = v.parse().map_err(|e| bad(&e))?,
+            "elites" => f.elites = v.parse().map_err(|e| bad(&e))?,
+            "kick_min" => f.kick_min = v.parse().map_err(|e| bad(&e))?,
+            "kick_share" => f.kick_share = v.parse().map_err(|e| bad(&e))?,
+            "every" => f.checkpoint_every = v.parse().map_err(|e| bad(&e))?,
+            "seeds" => seeds = v.parse().map_err(|e| bad(&e))?,
+            "calls" => calls = v.parse().map_err(|e| bad(&e))?,
+            _ => return Err(format!("unknown parameter '{k}'")),
+        }
+    }
+    if files.is_empty() || seeds == 0 {
+        return Err("give scenario files and seeds ≥ 1 (see the example's doc)".into());
+    }
+    let stop = Stopping {
+        max_calls: calls,
+        ..Stopping::default()
+    };
+    let mut total = 0.0;
+    for file in &files {
+        let text = std::fs::read_to_string(file).map_err(|e| format!("{file}: {e}"))?;
+        let sc = Scenario::from_json(&text).map_err(|e| format!("{file}: {e}"))?;
+        let pb = Problem::new(&sc, sc.offline_tasks()).map_err(|e| format!("{file}: {e}"))?;
+        let obj = Objective::Plain(Decoder::new(&pb, decoder_config(Method::Fortune)));
+        let t = std::time::Instant::now();
+        let sum: f64 = (0..seeds)
+            .map(|s| f.run(&obj, &stop, s, None, &mut |_| {}).best_fitness)
+            .sum();
+        let mean = sum / seeds as f64;
+        total += mean;
+        println!(
+            "{file}: mean R_net {mean:.2} ({:.2} s)",
+            t.elapsed().as_secs_f64()
+        );
+    }
+    println!("sum of means {total:.2}");
+    Ok(())
+}
