@@ -151,8 +151,11 @@ def equal_time(fx, d, name, inst, ip, sc, methods):
 
 def set_best_known(res):
     """Best known: PyVRP's long run or a proven optimum; any better plan
-    that a method found (validated like the rest) raises it."""
+    that a method found (validated like the rest) raises it. A re-run never
+    lowers it: the plans of earlier runs were validated and still exist."""
     cands = [res["pyvrp"]["long"]["r_net"]]
+    if res.get("best_known") is not None:
+        cands.append(res["best_known"])
     if res["mip"] and res["mip"]["optimal"]:
         cands.append(res["mip"]["r_net"])
     cands += [r["r_net"] for runs in res["methods"].values() for r in runs]
@@ -380,8 +383,10 @@ def write_readme(path, meta, results, methods):
         L.append(
             f"Re-run of {', '.join(r['methods'])} (`{r['command']}`, {r['wall_s']/60:.1f} min"
             + (f"; {r['note']}" if r.get("note") else "")
-            + "): their rows, their equal-time PyVRP runs and the best known are from it; the "
-            "PyVRP long runs, the MIP and the decoder check are the first run's.\n"
+            + "): their rows and their equal-time PyVRP runs are from it, and its plans count "
+            "towards the best known (which a re-run never lowers); the PyVRP long runs, the MIP "
+            "and the decoder check are the first run's; a later re-run of the same method replaces "
+            "its rows.\n"
         )
     L.append(
         "Best known = the best of PyVRP at "
