@@ -21,7 +21,7 @@ use std::process::ExitCode;
 #[command(
     name = "fortune-bench",
     version,
-    about = "Latency and scale benchmarks of FORTUNE: ES²A planning for growing fleets, forecast inference.",
+    about = "Latency and scale benchmarks of FORTUNE: offline planning (`fortune` by default) for growing fleets, forecast inference.",
     long_about = "Latency and scale benchmarks of FORTUNE.\n\n\
         Human-readable tables go to stderr; with --json one JSON object goes to stdout.\n\
         Build in release first: cargo build --release -p fortune-benches.\n\
@@ -34,8 +34,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// ES²A wall time, decoder calls/s and peak memory for fleets of growing size
-    /// (N UAVs and N offline tasks on a map of s3 density), plus the s3 preset.
+    /// Planning wall time (`fortune` by default, see `--method`), decoder calls/s and peak
+    /// memory for fleets of growing size (N UAVs and N offline tasks on a map of s3
+    /// density), plus the s3 preset.
     Plan(PlanArgs),
     /// tract inference latency (p50/p99/max) of the committed Transformer and LSTM.
     Forecast(ForecastArgs),
@@ -99,7 +100,7 @@ struct PlanArgs {
     /// rayon worker-thread counts to run each case with (a pool is built per run).
     #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = thread_count)]
     threads: Vec<usize>,
-    /// Seed of the scenarios and of ES²A (same seed ⇒ same scenarios and plans).
+    /// Seed of the scenarios and of the planner (same seed ⇒ same scenarios and plans).
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Runs per (case, threads), each in its own process; the median is reported.
