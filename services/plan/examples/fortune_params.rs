@@ -1,7 +1,8 @@
 //! Mean `R_net` of the `fortune` search with given parameters on scenario
 //! files, planning on their true windows (as the offline suite does where
-//! there are no histories) — the tool the defaults of
-//! [`fortune_plan::search::Fortune`] were chosen with.
+//! there are no histories) — the tool the default `kick_share` of
+//! [`fortune_plan::search::Fortune`] was chosen with (the other defaults
+//! predate it; its probes of them are in the README).
 //!
 //!     cargo run --release -p fortune-plan --example fortune_params -- \
 //!         seeds=3 kick_share=0.04 a.json b.json
