@@ -11,10 +11,12 @@
 
 pub mod futex;
 pub mod msg;
+pub mod spin;
 pub mod topics;
 
 pub use iceoryx2;
 pub use msg::*;
+pub use spin::Spin;
 pub use topics::{HasHeader, In, Out, Ports, Qos, Topic};
 
 use iceoryx2::prelude::*;

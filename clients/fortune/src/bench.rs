@@ -53,7 +53,8 @@ struct AlertsArgs {
     /// Seconds each rate runs.
     #[arg(long, default_value_t = 30.0, value_name = "S")]
     duration_s: f64,
-    /// Adjuster latency mode: µs of polling after activity before blocking.
+    /// Adjuster latency mode: at most this many µs of polling before
+    /// blocking, in a window that adapts to the gaps between alerts.
     #[arg(long, default_value_t = 500, value_name = "US")]
     spin_us: u64,
     #[arg(long, default_value_t = 1)]

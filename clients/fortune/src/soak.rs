@@ -56,7 +56,8 @@ pub struct SoakArgs {
     /// Offline method of the plan the adjuster works on.
     #[arg(long, default_value = "es2a")]
     offline: fortune_plan::Method,
-    /// Adjuster latency mode: µs of polling after activity before blocking.
+    /// Adjuster latency mode: at most this many µs of polling before
+    /// blocking, in a window that adapts to the gaps between alerts.
     #[arg(long, default_value_t = 500, value_name = "US")]
     spin_us: u64,
     /// Directory for the records, the injectors' logs, the services' stderr

@@ -99,8 +99,9 @@ pub struct UpArgs {
     /// mission; 0: as fast as the services answer).
     #[arg(long, default_value_t = 0, value_name = "MS")]
     pub pace_ms: u64,
-    /// Adjuster latency mode: poll this many µs after activity before
-    /// blocking (default: 0 in lock-step, 500 in real time).
+    /// Adjuster latency mode: poll at most this many µs before blocking, in
+    /// a window that adapts to the gaps between alerts (default: 0 in
+    /// lock-step, 500 in real time).
     #[arg(long, value_name = "US")]
     pub spin_us: Option<u64>,
     /// Write the mission record here.

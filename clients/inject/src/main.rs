@@ -849,7 +849,9 @@ fn poisson(
                         return Ok(true);
                     }
                 } else {
-                    std::hint::spin_loop();
+                    // Yield, not spin: the adjuster this just woke may have
+                    // been placed on this CPU.
+                    std::thread::yield_now();
                 }
             }
         } else {

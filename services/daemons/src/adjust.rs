@@ -43,8 +43,8 @@ pub struct AdjustConfig {
     pub seed: u64,
     /// Decide on arrival (real time) instead of at the injector's close.
     pub realtime: bool,
-    /// Latency mode: keep polling this long after activity before blocking
-    /// (a blocking wake-up costs 15-70 µs on small VMs, a poll ~1 µs).
+    /// Latency mode: poll at most this long before blocking, in a window
+    /// that adapts to the gaps between messages ([`fortune_interfaces::Spin`]).
     pub spin: Duration,
     pub journal: Option<PathBuf>,
     pub adjuster: AdjusterConfig,
@@ -367,7 +367,7 @@ pub fn serve<S: Transport>(
         journal: &mut journal,
         plan_revision,
     };
-    let mut last_activity = Instant::now();
+    let mut spin = fortune_interfaces::Spin::new(cfg.spin);
     let mut connected_at = Instant::now();
     let mut received: HashMap<u32, std::collections::HashSet<u32>> = HashMap::new();
     for (id, m) in &seen {
@@ -417,9 +417,7 @@ pub fn serve<S: Transport>(
             }
         }
         alerts_in.clear_events();
-        let mut any = false;
         while let Some(s) = alerts_in.receive()? {
-            any = true;
             let m = *s;
             let mut code = None;
             let verdict = g_alerts.judge(&m.header, || {
@@ -483,7 +481,6 @@ pub fn serve<S: Transport>(
         }
         clock_in.clear_events();
         while let Some(c) = clock_in.receive()? {
-            any = true;
             if g_clock.admit(&c.header, || check::clock(sc, &c)) {
                 closes.push(*c);
             }
@@ -543,11 +540,14 @@ pub fn serve<S: Transport>(
             })?;
             hb.slot = open;
         }
+        if cfg.realtime {
+            // Move the fleet state to the open boundary now, while idle,
+            // rather than in front of its first alert (it is the state that
+            // alert is decided on either way).
+            advance_to(&mut mission, open);
+        }
         if fortune_wire::gate::control_requests(&control, &mut g_control)?.shutdown {
             break;
-        }
-        if any {
-            last_activity = Instant::now();
         }
         if connected_at.elapsed() >= Duration::from_millis(100) {
             // A restarted fleet gets the decisions and paths it missed from
@@ -558,19 +558,26 @@ pub fn serve<S: Transport>(
             ctx.update_routes_out.update_connections();
         }
         hb.tick()?;
-        // Latency mode: poll while activity is recent, block otherwise.
-        if last_activity.elapsed() < cfg.spin {
-            let until = Instant::now() + (cfg.spin - last_activity.elapsed().min(cfg.spin));
-            while Instant::now() < until && !alerts_in.has_samples() && !clock_in.has_samples() {
-                std::hint::spin_loop();
-            }
-            if alerts_in.has_samples() || clock_in.has_samples() {
-                continue;
-            }
-        }
-        if fortune_interfaces::wait(&ws, Duration::from_millis(200))? == Wake::Terminate {
+        // Latency mode: poll for the adaptive window, then block.
+        let idle_from = Instant::now();
+        let polled = spin.poll(|| alerts_in.has_samples() || clock_in.has_samples());
+        let wake = if polled {
+            Wake::Activity
+        } else {
+            fortune_interfaces::wait(&ws, Duration::from_millis(200))?
+        };
+        spin.idle(idle_from.elapsed());
+        if wake == Wake::Terminate {
             break;
         }
+    }
+    if !cfg.spin.is_zero() {
+        tracing::info!(
+            hits = spin.hits,
+            misses = spin.misses,
+            window_us = spin.window().as_micros() as u64,
+            "latency-mode polls"
+        );
     }
     hb.set(state::STOPPING)?;
     fortune_wire::gate::log_summary();

@@ -178,9 +178,10 @@ pub struct AdjustArgs {
     /// injector closes a boundary (lock-step).
     #[arg(long)]
     pub realtime: bool,
-    /// Latency mode: keep polling this many microseconds after activity
-    /// before blocking (0: always block). Only one service should spin on a
-    /// 2-core machine.
+    /// Latency mode: poll (yielding the CPU) at most this many microseconds
+    /// before blocking, in a window that grows while messages come within
+    /// it and shrinks to nothing when they come further apart (0: always
+    /// block).
     #[arg(long, default_value_t = 0, value_name = "US")]
     pub spin_us: u64,
     /// Decision journal (append-only JSONL) replayed on restart.
