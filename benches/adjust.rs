@@ -5,14 +5,22 @@
 //! for an accepted one. Only the decision is timed: cloning the state
 //! before it and freeing it after are not.
 //!
+//! `injected_*`: the same state and 40 alerts drawn as `fortune-inject
+//! --rate` draws them (uniform over the map, SPEC §1 ranges) at slot 60,
+//! the alerts `fortune bench alerts` measures end to end.
+//!
 //! Run: `cargo bench -p fortune-benches --bench adjust`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod};
+use fortune_model::AlertId;
+use fortune_model::alerts::random_alert;
 use fortune_model::presets::{self, Preset};
 use fortune_plan::opt::Stopping;
 use fortune_plan::route::Route;
 use fortune_plan::{Method, Problem};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 
 fn decision(c: &mut Criterion) {
@@ -46,14 +54,35 @@ fn decision(c: &mut Criterion) {
             rejected.push(a.clone());
         }
     }
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let injected: Vec<_> = (0..40)
+        .map(|i| random_alert(&mut rng, &sc, AlertId(1_000_000 + i), mid))
+        .collect();
+    let (mut inj_accepted, mut inj_rejected) = (Vec::new(), Vec::new());
+    for a in &injected {
+        let mut probe = adj.clone();
+        if probe.decide(a, a.start).accepted() {
+            inj_accepted.push(a.clone());
+        } else {
+            inj_rejected.push(a.clone());
+        }
+    }
     eprintln!(
-        "s3 at slot {mid}: {} pending alerts, {} accepted, {} rejected",
+        "s3 at slot {mid}: {} pending alerts, {} accepted, {} rejected; {} injected alerts, {} accepted, {} rejected",
         pending.len(),
         accepted.len(),
-        rejected.len()
+        rejected.len(),
+        injected.len(),
+        inj_accepted.len(),
+        inj_rejected.len()
     );
     let mut g = c.benchmark_group("module_c_decision_s3");
-    for (name, list) in [("accepted", &accepted), ("rejected", &rejected)] {
+    for (name, list) in [
+        ("accepted", &accepted),
+        ("rejected", &rejected),
+        ("injected_accepted", &inj_accepted),
+        ("injected_rejected", &inj_rejected),
+    ] {
         if list.is_empty() {
             continue;
         }

@@ -11,12 +11,13 @@ use fortune_interfaces::{
     AlertMsg, ClockMsg, DecisionMsg, Header, ObservationMsg, SCHEMA_VERSION, Wake, clock, now_ns,
     phase, reason, role,
 };
+use fortune_model::alerts::random_alert;
 use fortune_model::observations::{DueObservation, replay_schedule};
 use fortune_model::{Alert, AlertId, Scenario};
 use fortune_wire::convert::alert_to_msg;
 use fortune_wire::gate::{Gate, check};
 use fortune_wire::service::{self as common, CommonArgs, bad};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Value, json};
 use std::collections::{BTreeMap, HashMap};
@@ -759,33 +760,6 @@ fn close(inj: &mut Injector<'_>, slot: u32, alerts: u32) -> Result<()> {
     Ok(())
 }
 
-/// A random alert (SPEC §1 ranges: 5-10 slots, 50-100 m, 40-120 Mbit,
-/// reward 4-8) at a uniform position clear of buildings, appearing at the
-/// open boundary.
-fn random_alert(rng: &mut ChaCha8Rng, sc: &Scenario, id: u32, start: u32) -> AlertMsg {
-    let p = &sc.params;
-    let dur = rng.random_range(5..=10u32);
-    let end = (start + dur - 1).min(p.slots.saturating_sub(1));
-    let (mut x, mut y) = (0.0, 0.0);
-    for _ in 0..10_000 {
-        x = rng.random_range(0.0..sc.map.width_m);
-        y = rng.random_range(0.0..sc.map.height_m);
-        if sc.inside_inflated_footprint(x, y).is_none() {
-            break;
-        }
-    }
-    alert_to_msg(&Alert {
-        id: AlertId(id),
-        x,
-        y,
-        h: rng.random_range(50.0..100.0),
-        start,
-        end,
-        data_mbit: rng.random_range(40.0..120.0),
-        reward: rng.random_range(4.0..8.0),
-    })
-}
-
 /// Open-loop Poisson stream. Returns whether terminated.
 fn poisson(
     inj: &mut Injector<'_>,
@@ -866,12 +840,12 @@ fn poisson(
             return Ok(false);
         }
         let open = inj.fleet.map(|f| f.open).unwrap_or(sc.params.t0);
-        let m = random_alert(
+        let m = alert_to_msg(&random_alert(
             &mut rng,
             sc,
-            id,
+            AlertId(id),
             open.min(sc.params.slots.saturating_sub(1)),
-        );
+        ));
         inj.send(&m, open)?;
         sent += 1;
     }

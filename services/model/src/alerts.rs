@@ -2,8 +2,37 @@
 //! wire or a file may be malformed, and must be rejected with a reason, never
 //! misread.
 
-use crate::{Alert, Scenario};
+use crate::{Alert, AlertId, Scenario};
+use rand::Rng;
 use serde::{Deserialize, Serialize};
+
+/// A random alert (SPEC §1 ranges: 5-10 slots, 50-100 m, 40-120 Mbit,
+/// reward 4-8) at a uniform position clear of buildings, appearing at slot
+/// `start`: what `fortune-inject --rate` sends, and what the Module C
+/// benchmark decides beside the preset's own alerts.
+pub fn random_alert<R: Rng + ?Sized>(rng: &mut R, sc: &Scenario, id: AlertId, start: u32) -> Alert {
+    let p = &sc.params;
+    let dur = rng.random_range(5..=10u32);
+    let end = (start + dur - 1).min(p.slots.saturating_sub(1));
+    let (mut x, mut y) = (0.0, 0.0);
+    for _ in 0..10_000 {
+        x = rng.random_range(0.0..sc.map.width_m);
+        y = rng.random_range(0.0..sc.map.height_m);
+        if sc.inside_inflated_footprint(x, y).is_none() {
+            break;
+        }
+    }
+    Alert {
+        id,
+        x,
+        y,
+        h: rng.random_range(50.0..100.0),
+        start,
+        end,
+        data_mbit: rng.random_range(40.0..120.0),
+        reward: rng.random_range(4.0..8.0),
+    }
+}
 
 /// Why an alert cannot be considered at all.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -114,4 +143,37 @@ pub fn alerts_from_lines(lines: &[AlertLine]) -> Vec<Alert> {
             reward: a.reward,
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets::{Preset, generate};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn random_alerts_are_valid_within_the_spec_ranges_and_seeded() {
+        let sc = generate(Preset::S3, 1, None).unwrap();
+        let draw = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            (0..200)
+                .map(|i| random_alert(&mut rng, &sc, AlertId(i), 60))
+                .collect::<Vec<_>>()
+        };
+        let alerts = draw(7);
+        assert_eq!(alerts, draw(7), "same seed, same alerts");
+        assert_ne!(alerts, draw(8));
+        for a in &alerts {
+            assert_eq!(check_alert(&sc, a, 60), Ok(()), "{a:?}");
+            assert!((5..=10).contains(&(a.end - a.start + 1)), "{a:?}");
+            assert!((50.0..100.0).contains(&a.h), "{a:?}");
+            assert!((40.0..120.0).contains(&a.data_mbit), "{a:?}");
+            assert!((4.0..8.0).contains(&a.reward), "{a:?}");
+        }
+        // The last boundary: the window is cut at the horizon.
+        let last = sc.params.slots - 1;
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        assert_eq!(random_alert(&mut rng, &sc, AlertId(0), last).end, last);
+    }
 }
