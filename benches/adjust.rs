@@ -13,9 +13,9 @@
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod};
-use fortune_model::AlertId;
 use fortune_model::alerts::random_alert;
 use fortune_model::presets::{self, Preset};
+use fortune_model::{Alert, AlertId};
 use fortune_plan::opt::Stopping;
 use fortune_plan::route::Route;
 use fortune_plan::{Method, Problem};
@@ -45,28 +45,19 @@ fn decision(c: &mut Criterion) {
         .take(10)
         .cloned()
         .collect();
-    let (mut accepted, mut rejected) = (Vec::new(), Vec::new());
-    for a in &pending {
-        let mut probe = adj.clone();
-        if probe.decide(a, a.start).accepted() {
-            accepted.push(a.clone());
-        } else {
-            rejected.push(a.clone());
-        }
-    }
+    // Accepted and rejected apart, each decided alone from this state.
+    let split = |alerts: &[Alert]| -> (Vec<Alert>, Vec<Alert>) {
+        alerts
+            .iter()
+            .cloned()
+            .partition(|a| adj.clone().decide(a, a.start).accepted())
+    };
+    let (accepted, rejected) = split(&pending);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let injected: Vec<_> = (0..40)
         .map(|i| random_alert(&mut rng, &sc, AlertId(1_000_000 + i), mid))
         .collect();
-    let (mut inj_accepted, mut inj_rejected) = (Vec::new(), Vec::new());
-    for a in &injected {
-        let mut probe = adj.clone();
-        if probe.decide(a, a.start).accepted() {
-            inj_accepted.push(a.clone());
-        } else {
-            inj_rejected.push(a.clone());
-        }
-    }
+    let (inj_accepted, inj_rejected) = split(&injected);
     eprintln!(
         "s3 at slot {mid}: {} pending alerts, {} accepted, {} rejected; {} injected alerts, {} accepted, {} rejected",
         pending.len(),
