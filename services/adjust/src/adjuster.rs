@@ -10,8 +10,9 @@ use nalgebra::Point2;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rustc_hash::{FxHashMap, FxHashSet};
 use serde::{Deserialize, Serialize};
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
 
@@ -130,8 +131,8 @@ struct Trial {
 /// Legs known to the adjuster: the precomputed ones plus legs to alerts.
 pub struct View<'a> {
     pb: &'a Problem,
-    legs: &'a HashMap<(Place, Place), Leg>,
-    stops: &'a HashMap<Place, Stop>,
+    legs: &'a FxHashMap<(Place, Place), Leg>,
+    stops: &'a FxHashMap<Place, Stop>,
 }
 
 impl LegSource for View<'_> {
@@ -173,22 +174,23 @@ pub struct Adjuster<'a> {
     /// every airborne second costs at least this much.
     p_min_w: f64,
 
-    legs: HashMap<(Place, Place), Leg>,
+    legs: FxHashMap<(Place, Place), Leg>,
     /// Legs the exact check would have laid out and did not: from an alert
     /// to a screened-out UAV's next visit, and from an alert to a UAV's
     /// depot. The exact check lays out those legs for every UAV it looks
     /// at, and a trial whose route drops a visit flies on to the next one
     /// (or home) if that leg is known; so a trial lays out the deferred legs
     /// it could look up, and sees the same legs as without the deferral.
-    deferred: HashSet<(Place, Place)>,
-    stops: HashMap<Place, Stop>,
-    /// [`Problem::adhoc_fastest_slots_bound`] from an alert's place to a
-    /// visit's, as the screen asked it (UAVs share places and next visits).
-    fastest_bounds: HashMap<(Place, Place), Option<u32>>,
+    deferred: FxHashSet<(Place, Place)>,
+    stops: FxHashMap<Place, Stop>,
+    /// [`Problem::adhoc_fastest_slots_within`] from an alert's place to a
+    /// visit's, as the screen asked it last (UAVs share places and next
+    /// visits): the limit asked and the answer.
+    fastest_bounds: FxHashMap<(Place, Place), (u32, bool)>,
     /// Collection altitude per (alert, UAV's `rho` bits).
-    alert_altitudes: HashMap<(u32, u64), f64>,
+    alert_altitudes: FxHashMap<(u32, u64), f64>,
     /// The place of each (alert, collection altitude bits).
-    alert_places: HashMap<(u32, u64), Place>,
+    alert_places: FxHashMap<(u32, u64), Place>,
     /// Keys put into `legs`, `deferred` and `fastest_bounds` while the
     /// current alert is decided: what [`Adjuster::forget`] looks at.
     made: Vec<(Place, Place)>,
@@ -250,12 +252,12 @@ impl<'a> Adjuster<'a> {
                 .iter()
                 .map(|&v| physics::power_w(pb.params(), v))
                 .fold(physics::hover_power_w(pb.params()), f64::min),
-            legs: HashMap::new(),
-            deferred: HashSet::new(),
-            stops: HashMap::new(),
-            alert_places: HashMap::new(),
-            alert_altitudes: HashMap::new(),
-            fastest_bounds: HashMap::new(),
+            legs: FxHashMap::default(),
+            deferred: FxHashSet::default(),
+            stops: FxHashMap::default(),
+            alert_places: FxHashMap::default(),
+            alert_altitudes: FxHashMap::default(),
+            fastest_bounds: FxHashMap::default(),
             made: Vec::new(),
             forget: true,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x6f6e_6c69_6e65),
@@ -697,12 +699,25 @@ impl<'a> Adjuster<'a> {
 
     /// The route of candidate `c` with the alert inserted for `n` collecting
     /// slots from `c.c0`, the rest re-timed; `None` if infeasible.
-    fn trial(&mut self, a: &Alert, ci: usize, cands: &mut [Cand], n: u32) -> Option<Trial> {
-        if let Some(t) = &cands[ci].trials[n as usize - 1] {
-            return t.clone();
+    fn trial<'c>(
+        &mut self,
+        a: &Alert,
+        ci: usize,
+        cands: &'c mut [Cand],
+        n: u32,
+    ) -> Option<&'c Trial> {
+        // Looked up once per group a candidate is in: borrowed, not cloned.
+        if cands[ci].trials[n as usize - 1].is_none() {
+            let t = self.new_trial(a, &cands[ci], n);
+            cands[ci].trials[n as usize - 1] = Some(t);
         }
-        self.lay_out_deferred(cands[ci].uav, cands[ci].k, cands[ci].place);
-        let c = &cands[ci];
+        cands[ci].trials[n as usize - 1]
+            .as_ref()
+            .and_then(Option::as_ref)
+    }
+
+    fn new_trial(&mut self, a: &Alert, c: &Cand, n: u32) -> Option<Trial> {
+        self.lay_out_deferred(c.uav, c.k, c.place);
         let pb = self.pb;
         let old_cost = c.old_cost;
         let mut r = self.routes[c.uav].clone();
@@ -730,38 +745,34 @@ impl<'a> Adjuster<'a> {
             self.ensure_leg(last, end, LegEnd::Land);
             ok = r.plan_home(&self.view(), 0);
         }
+        if !ok {
+            return None;
+        }
         let view = self.view();
-        let result = (|| {
-            if !ok {
-                return None;
+        let new_cost = r.cost(&view)?;
+        if new_cost.energy_j > pb.scenario.uavs[c.uav].battery_j + 1e-6 {
+            return None;
+        }
+        let old_cost = old_cost?;
+        // Slots lost per pre-planned task.
+        let rate = pb.scenario.uavs[c.uav].data_rate_mbit;
+        let mut lost: Vec<(TaskRef, f64)> = Vec::new();
+        for ov in &tail {
+            let kept: u32 = r.visits[c.k + 1..]
+                .iter()
+                .filter(|v| v.task == ov.task && v.place == ov.place)
+                .map(|v| v.slots())
+                .sum();
+            if kept < ov.slots() {
+                lost.push((ov.task, rate * (ov.slots() - kept) as f64));
             }
-            let new_cost = r.cost(&view)?;
-            if new_cost.energy_j > pb.scenario.uavs[c.uav].battery_j + 1e-6 {
-                return None;
-            }
-            let old_cost = old_cost?;
-            // Slots lost per pre-planned task.
-            let rate = pb.scenario.uavs[c.uav].data_rate_mbit;
-            let mut lost: Vec<(TaskRef, f64)> = Vec::new();
-            for ov in &tail {
-                let kept: u32 = r.visits[c.k + 1..]
-                    .iter()
-                    .filter(|v| v.task == ov.task && v.place == ov.place)
-                    .map(|v| v.slots())
-                    .sum();
-                if kept < ov.slots() {
-                    lost.push((ov.task, rate * (ov.slots() - kept) as f64));
-                }
-            }
-            Some(Trial {
-                d_energy: new_cost.energy_j - old_cost.energy_j,
-                d_eco: new_cost.eco - old_cost.eco,
-                lost,
-                route: r.clone(),
-            })
-        })();
-        cands[ci].trials[n as usize - 1] = Some(result.clone());
-        result
+        }
+        Some(Trial {
+            d_energy: new_cost.energy_j - old_cost.energy_j,
+            d_eco: new_cost.eco - old_cost.eco,
+            lost,
+            route: r,
+        })
     }
 
     /// Remember a leg the exact check lays out, to lay it out only when a
@@ -836,7 +847,7 @@ impl<'a> Adjuster<'a> {
     /// that ends hovering fills its last slot); it climbs to the alert's
     /// altitude; and if its next visit is certainly kept (even leaving the
     /// alert at its window's end, the fastest leg there arrives in that
-    /// visit's window: [`Problem::adhoc_fastest_slots_bound`]), it stays up
+    /// visit's window: [`Problem::adhoc_fastest_slots_within`]), it stays up
     /// until that visit's slots are collected, then flies home from some
     /// visit of its route.
     fn cannot_take(&mut self, a: &Alert, now: u32, pr: &Pre, place: Place) -> bool {
@@ -899,17 +910,22 @@ impl<'a> Adjuster<'a> {
         if !exceeds(until, home_j) {
             return false;
         }
-        let next_place = v0.place;
-        let window_end = v0.window.1;
-        let made = &mut self.made;
-        let bound = *self
-            .fastest_bounds
-            .entry((place, next_place))
-            .or_insert_with(|| {
-                made.push((place, next_place));
-                pb.adhoc_fastest_slots_bound(&here, &next, LegEnd::Hover)
-            });
-        bound.is_some_and(|k| a.end + 1 + k <= window_end)
+        // Leaving at the end of the alert's window, the fastest leg arrives
+        // by the end of the next visit's.
+        let Some(limit) = v0.window.1.checked_sub(a.end + 1) else {
+            return false;
+        };
+        let key = (place, v0.place);
+        if let Some(&(asked, within)) = self.fastest_bounds.get(&key)
+            && asked == limit
+        {
+            return within;
+        }
+        let within = pb.adhoc_fastest_slots_within(&here, &next, LegEnd::Hover, limit);
+        if self.fastest_bounds.insert(key, (limit, within)).is_none() {
+            self.made.push(key);
+        }
+        within
     }
 
     /// Collecting slots per member when `members` collect together (counted
@@ -953,11 +969,12 @@ impl<'a> Adjuster<'a> {
         let mut cost = 0.0;
         let mut lost: Vec<(TaskRef, f64)> = Vec::new();
         for (&ci, &ni) in members.iter().zip(n) {
+            let q = cands[ci].q;
             let t = self.trial(a, ci, cands, ni)?;
-            reward += p.delta_r * cands[ci].q * ni as f64;
+            reward += p.delta_r * q * ni as f64;
             // C_fly + C_hov + energy part of C_dist, and C_eco.
             cost += g2 * t.d_energy + g1 * t.d_eco;
-            for (task, mbit) in t.lost {
+            for &(task, mbit) in &t.lost {
                 match lost.iter_mut().find(|x| x.0 == task) {
                     Some(x) => x.1 += mbit,
                     None => lost.push((task, mbit)),

@@ -9,6 +9,8 @@
 //! more than the validator so their paths pass it robustly.
 
 use nalgebra::{Point2, Point3};
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
 
 /// An axis-aligned rectangle in the horizontal plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -351,6 +353,31 @@ pub enum TreePath {
     Tie,
 }
 
+/// A corner `.1` and the length `.0` of the path through it, ordered by
+/// length (total order), then corner.
+#[derive(Clone, Copy, Debug)]
+struct Through(f64, usize);
+
+impl PartialEq for Through {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Through {}
+
+impl PartialOrd for Through {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Through {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0.total_cmp(&other.0).then(self.1.cmp(&other.1))
+    }
+}
+
 impl VisibilityGraph {
     /// Is the corner `c` visible from the root, tested in the direction A*
     /// tests it (from the path's start to its end)?
@@ -462,21 +489,29 @@ impl VisibilityGraph {
         // The length through each corner next to `other`; the corners are
         // tested for visibility from `other` in increasing order of it,
         // until one is visible and none other within TIE_M can be.
-        let mut through: Vec<f64> = self
+        // A heap, not a scan per look: a few looks each time, over every
+        // corner. Popped by length, then index: the order in which a
+        // repeated `min_by` (first of equal minima) would visit them.
+        let mut through: BinaryHeap<Reverse<Through>> = self
             .nodes
             .iter()
             .zip(&tree.dist)
-            .map(|(&c, &d)| match tree.end {
-                TreeEnd::Start => d + (b - c).norm(),
-                TreeEnd::End => (c - a).norm() + d,
+            .enumerate()
+            // A corner the root cannot reach is never on the path.
+            .filter(|(_, (_, d))| d.is_finite())
+            .map(|(j, (&c, &d))| {
+                let len = match tree.end {
+                    TreeEnd::Start => d + (b - c).norm(),
+                    TreeEnd::End => (c - a).norm() + d,
+                };
+                Reverse(Through(len, j))
             })
             .collect();
         let mut found: Option<(f64, usize)> = None;
-        while let Some((j, &len)) = through.iter().enumerate().min_by(|x, y| x.1.total_cmp(y.1)) {
-            if !len.is_finite() || found.is_some_and(|(best, _)| len > best + TIE_M) {
+        while let Some(Reverse(Through(len, j))) = through.pop() {
+            if found.is_some_and(|(best, _)| len > best + TIE_M) {
                 break;
             }
-            through[j] = f64::INFINITY;
             let visible = match tree.end {
                 TreeEnd::Start => self.is_free(self.nodes[j], b),
                 TreeEnd::End => self.is_free(a, self.nodes[j]),

@@ -6,6 +6,12 @@ use crate::params::Params;
 /// Rotary-wing propulsion power `P(v)` in W at horizontal speed `v` m/s.
 pub fn power_w(p: &Params, v: f64) -> f64 {
     let m = &p.power;
+    if v == 0.0 {
+        // Hover, the commonest piece of a timeline: what the terms below
+        // give at v = 0, bit for bit (1 + 0, √1 − 0, and a zero parasite
+        // term), without their two square roots.
+        return m.p0_w + m.pi_w + 0.0;
+    }
     let v2 = v * v;
     let blade = m.p0_w * (1.0 + 3.0 * v2 / (m.u_tip * m.u_tip));
     let v04 = m.v0.powi(4);
@@ -104,6 +110,44 @@ mod tests {
         assert!((power_w(&p(), 8.0) - 129.0).abs() < 0.1);
         assert!((power_w(&p(), 14.0) - 133.9).abs() < 0.1);
         assert!((power_w(&p(), 20.0) - 178.3).abs() < 0.1);
+    }
+
+    /// The hover shortcut gives what the general terms give at v = 0, bit
+    /// for bit, for power models scaled around the default.
+    #[test]
+    fn hover_power_is_the_general_formula_at_zero() {
+        let general = |m: &crate::params::PowerModel, v: f64| {
+            let v2 = v * v;
+            let blade = m.p0_w * (1.0 + 3.0 * v2 / (m.u_tip * m.u_tip));
+            let v04 = m.v0.powi(4);
+            let inner = (1.0 + v2 * v2 / (4.0 * v04)).sqrt() - v2 / (2.0 * m.v0 * m.v0);
+            let parasite = 0.5 * m.d0 * m.rho_air * m.solidity * m.disc_area * v2 * v;
+            blade + m.pi_w * inner.max(0.0).sqrt() + parasite
+        };
+        for k in 0..50 {
+            let f = 0.5 + k as f64 * 0.037;
+            let mut q = p();
+            q.power.p0_w *= f;
+            q.power.pi_w *= 2.0 - f;
+            q.power.u_tip *= f;
+            q.power.v0 *= 1.5 - f / 2.0;
+            assert_eq!(
+                power_w(&q, 0.0).to_bits(),
+                general(&q.power, 0.0).to_bits(),
+                "{f}"
+            );
+            assert_eq!(
+                power_w(&q, -0.0).to_bits(),
+                general(&q.power, 0.0).to_bits(),
+                "{f}"
+            );
+            // Away from zero the general terms are what it computes.
+            assert_eq!(
+                power_w(&q, 9.5).to_bits(),
+                general(&q.power, 9.5).to_bits(),
+                "{f}"
+            );
+        }
     }
 
     #[test]

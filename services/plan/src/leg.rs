@@ -188,14 +188,24 @@ pub fn layout_cost(
 /// longer path or a slower level, so the real count is never below this.
 /// Screening (Module C) uses it to discard a UAV before laying out its legs.
 pub fn min_slots(p: &Params, length: f64) -> Option<u32> {
+    min_slots_at(p, length, p.v_max(), 0.0)
+}
+
+/// [`min_slots`] at the speed level `v`, for a leg that also changes
+/// altitude for `vertical_s` seconds at its ends (time its first and last
+/// slots cannot cruise): no such leg of that level whose path is at least
+/// `length` metres long takes fewer slots.
+pub(crate) fn min_slots_at(p: &Params, length: f64, v: f64, vertical_s: f64) -> Option<u32> {
     if length <= 1e-9 {
         return Some(0);
     }
-    let v = p.v_max();
     let dt = p.dt_s;
     let step = p.max_dv_xy * dt * C5_SAFETY;
+    // The vertical time fits in the first and last slot or not at all; a
+    // cap is never below zero, so only what fits is taken off.
+    let vertical_s = vertical_s.clamp(0.0, dt);
     (1..=MAX_LEG_SLOTS).find(|&kk| {
-        kk as f64 * (v * dt) * (1.0 + 1e-9) >= length
+        (kk as f64 * (v * dt) - vertical_s * v) * (1.0 + 1e-9) >= length
             && ramp_sum(kk) * step * (1.0 + 1e-9) >= length
     })
 }

@@ -11,7 +11,8 @@ use fortune_model::geometry::{
 use fortune_model::physics;
 use fortune_model::{Params, PoiId, Scenario, Target, Task};
 use nalgebra::Point2;
-use std::collections::{HashMap, HashSet};
+use rustc_hash::{FxHashMap, FxHashSet};
+use std::collections::{HashMap, VecDeque};
 use std::sync::{Arc, Mutex};
 use thiserror::Error;
 
@@ -451,7 +452,22 @@ impl Problem {
     /// late arrival from an early one before the leg is laid out.
     pub fn adhoc_fastest_slots_bound(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<u32> {
         let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
-        fastest_slots_bound(self.params(), from, to, end, &mut geo)
+        fastest_slots_bound(self.params(), from, to, end, &mut geo, u32::MAX)
+    }
+
+    /// `adhoc_fastest_slots_bound(from, to, end).is_some_and(|k| k <=
+    /// limit)`, found with less work: it stops at the first candidate
+    /// altitude over `limit`, and looks at the cheap ones (no detour) first.
+    pub fn adhoc_fastest_slots_within(
+        &self,
+        from: &Stop,
+        to: &Stop,
+        end: LegEnd,
+        limit: u32,
+    ) -> bool {
+        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        fastest_slots_bound(self.params(), from, to, end, &mut geo, limit)
+            .is_some_and(|k| k <= limit)
     }
 
     /// [`Problem::adhoc_leg`] by A* alone, without the stops' trees: the
@@ -491,7 +507,7 @@ fn collection_altitude(p: &Params, rho: f64, h_low: f64, h_eco: f64) -> f64 {
     best
 }
 
-/// How [`GeometryCache::path`] finds a detour.
+/// How [`GeometryCache::detour`] finds a path.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Search {
     /// A* on the band's visibility graph (the precomputed legs: every
@@ -533,21 +549,29 @@ struct GeometryCache {
     /// Distinct obstacle tops, ascending.
     tops: Vec<f64>,
     bounds: Rect,
-    graphs: HashMap<usize, VisibilityGraph>,
+    graphs: FxHashMap<usize, VisibilityGraph>,
     scratch: leg::Scratch,
     /// Buffers of `best_leg`'s pricing, kept between legs.
     priced: Vec<Priced>,
     /// Horizontal positions (bit patterns) of the problem's stops: the
     /// places that get shortest-path trees.
-    fixed: HashSet<(u64, u64)>,
+    fixed: FxHashSet<(u64, u64)>,
     /// Per (band, stop position, end held fixed).
-    trees: HashMap<(usize, (u64, u64), TreeEnd), PathTree>,
+    trees: FxHashMap<(usize, (u64, u64), TreeEnd), PathTree>,
+    /// The last detours found, by (band, ends, search): a few, so the
+    /// cache stays small over a long mission.
+    recent: VecDeque<(DetourKey, Option<Path2>)>,
 }
+
+type DetourKey = (usize, (u64, u64), (u64, u64), Search);
+
+/// How many detours [`GeometryCache`] remembers.
+const RECENT_DETOURS: usize = 8;
 
 /// The visibility graph of `band` (the obstacles taller than `h`, an
 /// altitude of that band), built if it is not yet; `true` if built now.
 fn band_graph<'g>(
-    graphs: &'g mut HashMap<usize, VisibilityGraph>,
+    graphs: &'g mut FxHashMap<usize, VisibilityGraph>,
     obstacles: &[Obstacle],
     bounds: Rect,
     band: usize,
@@ -588,11 +612,12 @@ impl GeometryCache {
             obstacles,
             tops,
             bounds: Rect::new(0.0, 0.0, sc.map.width_m, sc.map.height_m),
-            graphs: HashMap::new(),
+            graphs: FxHashMap::default(),
             scratch: leg::Scratch::default(),
             priced: Vec::new(),
             fixed: stops.iter().map(|s| pos_key(s.pos)).collect(),
-            trees: HashMap::new(),
+            trees: FxHashMap::default(),
+            recent: VecDeque::with_capacity(RECENT_DETOURS),
         }
     }
 
@@ -601,6 +626,9 @@ impl GeometryCache {
         self.tops.partition_point(|&t| t <= h)
     }
 
+    /// The shortest path at altitude `h`: straight if nothing blocks it
+    /// (the reference `best_leg` of the tests asks this way).
+    #[cfg(test)]
     fn path(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
         let blocked = self
             .obstacles
@@ -612,10 +640,32 @@ impl GeometryCache {
         self.detour(a, b, h, search)
     }
 
-    /// [`GeometryCache::path`] where the straight segment is known to be
-    /// blocked at `h`.
+    /// The shortest path at altitude `h` where the straight segment is
+    /// known to be blocked there.
     fn detour(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
         let band = self.band(h);
+        // Candidate altitudes often share a band (h_ct next to h_eco), and
+        // the screen's bound asks for the paths a leg then lays out.
+        let key = (band, pos_key(a), pos_key(b), search);
+        if let Some((_, path)) = self.recent.iter().find(|(k, _)| *k == key) {
+            return path.clone();
+        }
+        let path = self.find_detour(a, b, h, band, search);
+        if self.recent.len() == RECENT_DETOURS {
+            self.recent.pop_front();
+        }
+        self.recent.push_back((key, path.clone()));
+        path
+    }
+
+    fn find_detour(
+        &mut self,
+        a: Point2<f64>,
+        b: Point2<f64>,
+        h: f64,
+        band: usize,
+        search: Search,
+    ) -> Option<Path2> {
         let (g, _) = band_graph(&mut self.graphs, &self.obstacles, self.bounds, band, h);
         if search == Search::Trees {
             // Online legs join an alert and a stop (the visit before or
@@ -668,7 +718,14 @@ fn cruise_candidates(p: &Params, from: &Stop, to: &Stop, tallest: Option<f64>) -
     }
     cands.push(clamp(physics::h_eco(p)));
     cands.push(clamp(physics::h_mid(p)));
-    cands.dedup();
+    // An altitude met again (h_ct can equal h_mid) prices the same and comes
+    // after its first: it never wins, so it is not priced twice.
+    let mut seen = Vec::with_capacity(cands.len());
+    cands.retain(|h| {
+        let first = !seen.contains(&h.to_bits());
+        seen.push(h.to_bits());
+        first
+    });
     cands
 }
 
@@ -677,17 +734,20 @@ fn cruise_candidates(p: &Params, from: &Stop, to: &Stop, tallest: Option<f64>) -
 /// candidate altitudes on that altitude's path, and the fastest level never
 /// takes more slots than a slower one, so the most slots over the
 /// candidates' fastest layouts bounds it. `None` if no candidate can be
-/// flown (then there may be no leg at all), or if a candidate's band has no
-/// visibility graph yet.
+/// flown (then there may be no leg at all), if a candidate's band has no
+/// visibility graph yet, or once the bound is known to exceed `limit` (the
+/// maximum does not depend on the order the candidates are looked at in).
 fn fastest_slots_bound(
     p: &Params,
     from: &Stop,
     to: &Stop,
     end: LegEnd,
     geo: &mut GeometryCache,
+    limit: u32,
 ) -> Option<u32> {
     let v = p.v_max();
-    if (to.pos - from.pos).norm() <= 1e-9 {
+    let straight_m = (to.pos - from.pos).norm();
+    if straight_m <= 1e-9 {
         let path = [from.pos, to.pos];
         let g = LegGeometry {
             path: &path,
@@ -699,6 +759,11 @@ fn fastest_slots_bound(
         };
         return leg::slots_at(p, &g, p.speeds[0], &mut geo.scratch);
     }
+    // No candidate's path is shorter than the straight line (round-off
+    // allowance: its length is summed in another order).
+    if leg::min_slots(p, straight_m * (1.0 - 1e-9)).is_none_or(|k| k > limit) {
+        return None;
+    }
     // One pass over the obstacles for every candidate: the straight
     // segment is blocked at `h` by those it crosses that reach above `h`.
     let crossed: Vec<f64> = geo
@@ -707,10 +772,18 @@ fn fastest_slots_bound(
         .filter(|o| segment_hits_rect(from.pos, to.pos, &o.rect, 0.0))
         .map(|o| o.top)
         .collect();
-    let mut bound: Option<u32> = None;
     let tallest = crossed.iter().copied().reduce(f64::max);
-    for h in cruise_candidates(p, from, to, tallest) {
-        let path = if crossed.iter().any(|&top| top > h) {
+    let (blocked, free): (Vec<f64>, Vec<f64>) = cruise_candidates(p, from, to, tallest)
+        .into_iter()
+        .partition(|&h| crossed.iter().any(|&top| top > h));
+    let mut bound: Option<u32> = None;
+    // The straight candidates first: no detour to find.
+    for (h, detour) in free
+        .into_iter()
+        .map(|h| (h, false))
+        .chain(blocked.into_iter().map(|h| (h, true)))
+    {
+        let path = if detour {
             // A band's visibility graph costs milliseconds to build; a
             // screen that may not need it gives up instead (the bound is
             // only used to discard a UAV sooner).
@@ -733,10 +806,56 @@ fn fastest_slots_bound(
             end,
         };
         if let Some(k) = leg::slots_at(p, &g, v, &mut geo.scratch) {
+            if k > limit {
+                return None;
+            }
             bound = Some(bound.map_or(k, |b| b.max(k)));
         }
     }
     bound
+}
+
+/// A lower bound, without a layout, on what [`best_leg`]'s pricing gives
+/// for cruising at `h` over a path of at least `length` metres. At each
+/// level `v` the leg takes at least [`leg::min_slots_at`] slots `k` (its
+/// first and last slot also change altitude), is
+/// airborne through all of them (a hovering end fills its last slot; a
+/// landing one the slots before its last), cruises `length / v` seconds at
+/// `P(v)` and spends the rest at hover power (climbs cost extra), and each
+/// full airborne slot pays at least the eco penalty of the highest altitude
+/// flown (`f_eco` falls with altitude). Shrunk for round-off: the layout
+/// sums its pieces in another order.
+#[allow(clippy::too_many_arguments)]
+fn cheap_cost_bound(
+    p: &Params,
+    h_from: f64,
+    h: f64,
+    h_to: f64,
+    length: f64,
+    end: LegEnd,
+    hover_w: f64,
+    level_w: &[f64],
+) -> f64 {
+    let vertical_s = ((h - h_from).abs() + (h - h_to).abs()) / p.v_vertical;
+    let climb_j = physics::climb_energy_j(p, h - h_from) + physics::climb_energy_j(p, h_to - h);
+    let f_low = physics::eco_penalty(p, h_from.max(h).max(h_to));
+    p.speeds
+        .iter()
+        .zip(level_w)
+        .filter_map(|(&v, &w)| {
+            let k = leg::min_slots_at(p, length, v, vertical_s)?;
+            let full_slots = match end {
+                LegEnd::Hover => k,
+                LegEnd::Land => k.saturating_sub(1),
+            };
+            let cruise_s = length / v;
+            let airborne_s = (f64::from(full_slots) * p.dt_s).max(cruise_s + vertical_s);
+            let energy_j = w * cruise_s + hover_w * (airborne_s - cruise_s) + climb_j;
+            let eco = f_low * f64::from(full_slots);
+            Some(p.gamma1 * eco + p.gamma2_per_j() * energy_j)
+        })
+        .fold(f64::INFINITY, f64::min)
+        * (1.0 - 1e-9)
 }
 
 /// Strategy 1: among {h_ct, h_limit, h_eco, h_mid}, the cruise altitude
@@ -772,7 +891,8 @@ fn best_leg(
             cheapest: 0,
         });
     }
-    let cands = cruise_candidates(p, from, to, geo.tallest_on(from.pos, to.pos));
+    let tallest = geo.tallest_on(from.pos, to.pos);
+    let cands = cruise_candidates(p, from, to, tallest);
     // Every layout priced is kept (slots, energy, eco, segments) in
     // `priced[i]` for candidate `i` on the straight line, `priced[n]` for
     // the detour being priced, so the chosen leg's profiles are these
@@ -815,24 +935,69 @@ fn best_leg(
             .map(|&(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
             .min_by(|a, b| a.total_cmp(b))
     };
-    // A detour is never shorter than the straight line, so the straight-line
-    // cost bounds each candidate from below: try the cheapest bound first
-    // and skip candidates that cannot win (saves most detour searches).
+    // The candidates are tried by the cost of their straight line, the
+    // least first, and one is skipped if that is no less than the best cost
+    // found (a detour is no shorter than the straight line, though its
+    // layout can price a hair lower: the order decides such near-ties, so
+    // it is kept). `cheap_cost_bound` bounds a straight line's cost from
+    // below without a layout: a candidate's straight line is laid out only
+    // when the cheap bound leaves it a chance to be tried, or to come first.
     let straight = [from.pos, to.pos];
-    let mut bounded: Vec<(f64, usize, f64)> = cands
+    let hover_w = physics::hover_power_w(p);
+    let level_w: Vec<f64> = p.speeds.iter().map(|&v| physics::power_w(p, v)).collect();
+    // Not yet laid out: (cheap bound, index), greatest first (popped last).
+    let mut unpriced: Vec<(f64, usize)> = cands
         .iter()
         .enumerate()
-        .filter_map(|(i, &h)| {
-            price(&straight, straight_m, h, &mut geo.scratch, &mut priced[i]).map(|j| (j, i, h))
+        .map(|(i, &h)| {
+            let cheap = cheap_cost_bound(p, from.h, h, to.h, straight_m, end, hover_w, &level_w);
+            (cheap, i)
         })
         .collect();
-    bounded.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    unpriced.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
+    // Laid out on the straight line: (its cost, index).
+    let mut priced_at: Vec<(f64, usize)> = Vec::with_capacity(n);
     let mut best: Option<(f64, Leg)> = None;
-    for (bound, i, h) in bounded {
+    loop {
+        if let Some((bj, _)) = &best {
+            // Skipped whenever they come: their straight line costs no less.
+            unpriced.retain(|&(cheap, _)| cheap < *bj);
+        }
+        let least = |known: &[(f64, usize)]| {
+            known
+                .iter()
+                .copied()
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        };
+        while let Some(&(cheap, i)) = unpriced.last() {
+            if least(&priced_at).is_some_and(|(bound, _)| cheap > bound) {
+                break; // every unpriced one comes after the least priced
+            }
+            unpriced.pop();
+            if let Some(j) = price(
+                &straight,
+                straight_m,
+                cands[i],
+                &mut geo.scratch,
+                &mut priced[i],
+            ) {
+                priced_at.push((j, i));
+            }
+        }
+        let Some((bound, i)) = least(&priced_at) else {
+            break;
+        };
+        priced_at.retain(|&(_, k)| k != i);
         if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
             continue;
         }
-        let Some(path) = geo.path(from.pos, to.pos, h, search) else {
+        let h = cands[i];
+        let path = if tallest.is_some_and(|t| t > h) {
+            geo.detour(from.pos, to.pos, h, search)
+        } else {
+            Some(Path2::straight(from.pos, to.pos))
+        };
+        let Some(path) = path else {
             continue;
         };
         // On the straight line the bound is the cost itself.
@@ -1038,6 +1203,119 @@ mod tests {
                 [(stop, here, LegEnd::Hover), (here, stop, end)]
             })
             .collect()
+    }
+
+    /// [`Problem::adhoc_fastest_slots_within`] answers what the full bound
+    /// does, for limits on both sides of it, though it stops early.
+    #[test]
+    fn fastest_slots_within_agrees_with_the_full_bound() {
+        for (preset, seed) in [(Preset::S1, 7), (Preset::S3, 3)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            pb.warm_adhoc_geometry();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut yes, mut no) = (0, 0);
+            for legs in random_adhoc_legs(&sc, &pb, &mut rng, 150) {
+                for (from, to, end) in legs {
+                    let bound = pb.adhoc_fastest_slots_bound(&from, &to, end);
+                    let around = bound.unwrap_or(8);
+                    for limit in around.saturating_sub(2)..=around + 2 {
+                        let within = pb.adhoc_fastest_slots_within(&from, &to, end, limit);
+                        assert_eq!(
+                            within,
+                            bound.is_some_and(|k| k <= limit),
+                            "{preset}: {:?} → {:?}, bound {bound:?}, limit {limit}",
+                            from.pos,
+                            to.pos
+                        );
+                        if within {
+                            yes += 1;
+                        } else {
+                            no += 1;
+                        }
+                    }
+                }
+            }
+            assert!(yes >= 100 && no >= 100, "{preset}: {yes} within, {no} not");
+        }
+    }
+
+    /// `cheap_cost_bound` is below the cost `best_leg` prices for every
+    /// candidate altitude, on the straight line and on the detour, at both
+    /// kinds of end, and close enough to skip layouts (its point).
+    #[test]
+    fn cheap_cost_bound_is_below_every_priced_layout() {
+        for (preset, seed) in [(Preset::S1, 11), (Preset::S3, 4), (Preset::City, 2)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let p = pb.params();
+            let hover_w = physics::hover_power_w(p);
+            let level_w: Vec<f64> = p.speeds.iter().map(|&v| physics::power_w(p, v)).collect();
+            let mut geo = pb.geo.lock().expect("geometry");
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut ratios = Vec::new();
+            for legs in random_adhoc_legs(&sc, &pb, &mut rng, 120) {
+                for (from, to, end) in legs {
+                    let straight_m = (to.pos - from.pos).norm();
+                    if straight_m <= 1e-9 {
+                        continue;
+                    }
+                    let tallest = geo.tallest_on(from.pos, to.pos);
+                    for h in cruise_candidates(p, &from, &to, tallest) {
+                        let mut paths = vec![Path2::straight(from.pos, to.pos)];
+                        if tallest.is_some_and(|t| t > h)
+                            && let Some(d) = geo.detour(from.pos, to.pos, h, Search::AStar)
+                        {
+                            paths.push(d);
+                        }
+                        for path in paths {
+                            let g = LegGeometry {
+                                path: &path.points,
+                                length: path.length,
+                                h_from: from.h,
+                                h_cruise: h,
+                                h_to: to.h,
+                                end,
+                            };
+                            let Some(cost) = p
+                                .speeds
+                                .iter()
+                                .filter_map(|&v| leg::layout_cost(p, &g, v, &mut geo.scratch))
+                                .map(|(_, e, eco)| p.gamma1 * eco + p.gamma2_per_j() * e)
+                                .min_by(f64::total_cmp)
+                            else {
+                                continue;
+                            };
+                            let cheap = cheap_cost_bound(
+                                p,
+                                from.h,
+                                h,
+                                to.h,
+                                path.length,
+                                end,
+                                hover_w,
+                                &level_w,
+                            );
+                            assert!(
+                                cheap <= cost,
+                                "{preset}: {:?} → {:?} at {h} ({end:?}): bound {cheap} > cost {cost}",
+                                from.pos,
+                                to.pos
+                            );
+                            ratios.push(cheap / cost);
+                        }
+                    }
+                }
+            }
+            ratios.sort_by(f64::total_cmp);
+            let median = ratios[ratios.len() / 2];
+            eprintln!(
+                "{preset}: {} layouts, bound / cost median {median:.3}",
+                ratios.len()
+            );
+            assert!(ratios.len() >= 500, "{preset}: {} layouts", ratios.len());
+            assert!(median >= 0.9, "{preset}: bound / cost median {median}");
+        }
     }
 
     /// The screen's bounds on a leg's slots hold for the leg it would get:

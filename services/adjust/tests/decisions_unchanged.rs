@@ -1,0 +1,88 @@
+//! Module C's decisions and the routes they fly, pinned: a change that
+//! makes Module C faster must decide the same (issue 14). The reference
+//! file was written by the code before that work (commit 8e62a51) with
+//! `FORTUNE_BLESS_DECISIONS=1 cargo test --release -p fortune-adjust --test
+//! decisions_unchanged`; a change that means to decide differently
+//! rewrites it the same way and says why in its commit.
+//!
+//! Per preset (s1, s3, city), ES²A's plan, greedy and random online, the
+//! preset's alerts plus 60 drawn as the injector draws them: every decision
+//! record, and a digest of every UAV's flown segments.
+
+use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod};
+use fortune_model::alerts::random_alert;
+use fortune_model::presets::{self, Preset};
+use fortune_model::{AlertId, UavId};
+use fortune_plan::opt::Stopping;
+use fortune_plan::route::Route;
+use fortune_plan::{Method, Problem};
+use rand::SeedableRng;
+use std::path::Path;
+
+/// FNV-1a: a digest stable across platforms and runs.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+fn record() -> Vec<String> {
+    let mut out = Vec::new();
+    for preset in [Preset::S1, Preset::S3, Preset::City] {
+        let sc = presets::generate(preset, 2, None).expect("preset");
+        let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+        let off = fortune_plan::run(&pb, Method::Es2a, 1, &Stopping::default(), &mut |_| {});
+        out.push(format!("{preset} offline fitness {}", off.fitness));
+        for method in [OnlineMethod::Greedy, OnlineMethod::Random] {
+            let routes = Route::from_decoded(&pb, &off.decoded);
+            let mut adj = Adjuster::new(&pb, routes, method, AdjusterConfig::default(), 1);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+            let mut alerts = sc.alerts.clone();
+            for i in 0..60 {
+                let at = (i * 3) % sc.params.slots;
+                alerts.push(random_alert(&mut rng, &sc, AlertId(500_000 + i), at));
+            }
+            alerts.sort_by_key(|a| (a.start, a.id.0));
+            for a in &alerts {
+                let d = adj.decide(a, a.start);
+                out.push(format!(
+                    "{preset} {method} {}",
+                    serde_json::to_string(&d).expect("json")
+                ));
+            }
+            for m in 0..pb.n_uav() {
+                let segs = serde_json::to_string(&adj.segments_of(UavId(m as u32))).expect("json");
+                out.push(format!(
+                    "{preset} {method} uav {m} {:016x}",
+                    fnv1a(segs.as_bytes())
+                ));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn decisions_and_flown_routes_equal_the_reference() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/decisions.txt");
+    let got = record();
+    if std::env::var_os("FORTUNE_BLESS_DECISIONS").is_some() {
+        std::fs::write(&path, got.join("\n") + "\n").expect("write the reference");
+        return;
+    }
+    let want = std::fs::read_to_string(&path).expect("tests/data/decisions.txt");
+    let want: Vec<&str> = want.lines().collect();
+    let differ: Vec<usize> = (0..got.len().max(want.len()))
+        .filter(|&i| want.get(i).copied() != got.get(i).map(String::as_str))
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "{} of {} lines differ; first, line {}:\n want {:?}\n got  {:?}",
+        differ.len(),
+        want.len(),
+        differ[0] + 1,
+        want.get(differ[0]),
+        got.get(differ[0])
+    );
+    assert!(got.len() > 700, "{} lines", got.len());
+}
