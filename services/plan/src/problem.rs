@@ -700,6 +700,26 @@ impl GeometryCache {
     }
 }
 
+/// The geometry of a leg from `from` to `to` cruising at `h` along `path`
+/// (`length` metres long).
+fn leg_geometry<'a>(
+    from: &Stop,
+    to: &Stop,
+    path: &'a [Point2<f64>],
+    length: f64,
+    h: f64,
+    end: LegEnd,
+) -> LegGeometry<'a> {
+    LegGeometry {
+        path,
+        length,
+        h_from: from.h,
+        h_cruise: h,
+        h_to: to.h,
+        end,
+    }
+}
+
 /// Strategy 1's candidate cruise altitudes {h_ct, h_limit, h_eco, h_mid}
 /// between two places that are not at the same spot.
 /// `tallest` is the tallest obstacle top the straight segment crosses.
@@ -749,14 +769,7 @@ fn fastest_slots_bound(
     let straight_m = (to.pos - from.pos).norm();
     if straight_m <= 1e-9 {
         let path = [from.pos, to.pos];
-        let g = LegGeometry {
-            path: &path,
-            length: 0.0,
-            h_from: from.h,
-            h_cruise: to.h,
-            h_to: to.h,
-            end,
-        };
+        let g = leg_geometry(from, to, &path, 0.0, to.h, end);
         return leg::slots_at(p, &g, p.speeds[0], &mut geo.scratch);
     }
     // No candidate's path is shorter than the straight line (round-off
@@ -797,14 +810,7 @@ fn fastest_slots_bound(
         let Some(path) = path else {
             continue;
         };
-        let g = LegGeometry {
-            path: &path.points,
-            length: path.length,
-            h_from: from.h,
-            h_cruise: h,
-            h_to: to.h,
-            end,
-        };
+        let g = leg_geometry(from, to, &path.points, path.length, h, end);
         if let Some(k) = leg::slots_at(p, &g, v, &mut geo.scratch) {
             if k > limit {
                 return None;
@@ -873,14 +879,7 @@ fn best_leg(
     if straight_m <= 1e-9 {
         // Same place: at most an altitude change.
         let path = Path2::straight(from.pos, to.pos);
-        let g = LegGeometry {
-            path: &path.points,
-            length: 0.0,
-            h_from: from.h,
-            h_cruise: to.h,
-            h_to: to.h,
-            end,
-        };
+        let g = leg_geometry(from, to, &path.points, 0.0, to.h, end);
         let prof = leg::layout(p, &g, p.speeds[0])?;
         let profiles = p.speeds.iter().map(|_| Some(prof.clone())).collect();
         return Some(Leg {
@@ -909,14 +908,7 @@ fn best_leg(
                  h: f64,
                  scratch: &mut leg::Scratch,
                  out: &mut Priced| {
-        let g = LegGeometry {
-            path,
-            length,
-            h_from: from.h,
-            h_cruise: h,
-            h_to: to.h,
-            end,
-        };
+        let g = leg_geometry(from, to, path, length, h, end);
         out.costs.clear();
         out.segments.resize_with(n_speeds, Vec::new);
         for (i, &v) in p.speeds.iter().enumerate() {
@@ -1060,14 +1052,7 @@ mod tests {
         if straight_m <= 1e-9 {
             // Same place: at most an altitude change.
             let path = Path2::straight(from.pos, to.pos);
-            let g = LegGeometry {
-                path: &path.points,
-                length: 0.0,
-                h_from: from.h,
-                h_cruise: to.h,
-                h_to: to.h,
-                end,
-            };
+            let g = leg_geometry(from, to, &path.points, 0.0, to.h, end);
             let prof = leg::layout(p, &g, p.speeds[0])?;
             let profiles = p.speeds.iter().map(|_| Some(prof.clone())).collect();
             return Some(Leg {
@@ -1095,14 +1080,7 @@ mod tests {
         cands.dedup();
         let cost = |pr: &LegProfile| p.gamma1 * pr.eco + p.gamma2_per_j() * pr.energy_j;
         let layouts = |path: &[Point2<f64>], length: f64, h: f64| -> Vec<Option<LegProfile>> {
-            let g = LegGeometry {
-                path,
-                length,
-                h_from: from.h,
-                h_cruise: h,
-                h_to: to.h,
-                end,
-            };
+            let g = leg_geometry(from, to, path, length, h, end);
             p.speeds.iter().map(|&v| leg::layout(p, &g, v)).collect()
         };
         let best_cost = |profiles: &[Option<LegProfile>]| {
@@ -1269,14 +1247,7 @@ mod tests {
                             paths.push(d);
                         }
                         for path in paths {
-                            let g = LegGeometry {
-                                path: &path.points,
-                                length: path.length,
-                                h_from: from.h,
-                                h_cruise: h,
-                                h_to: to.h,
-                                end,
-                            };
+                            let g = leg_geometry(&from, &to, &path.points, path.length, h, end);
                             let Some(cost) = p
                                 .speeds
                                 .iter()
