@@ -824,13 +824,13 @@ fn fastest_slots_bound(
 /// A lower bound, without a layout, on what [`best_leg`]'s pricing gives
 /// for cruising at `h` over a path of at least `length` metres. At each
 /// level `v` the leg takes at least [`leg::min_slots_at`] slots `k` (its
-/// first and last slot also change altitude), is
-/// airborne through all of them (a hovering end fills its last slot; a
-/// landing one the slots before its last), cruises `length / v` seconds at
-/// `P(v)` and spends the rest at hover power (climbs cost extra), and each
-/// full airborne slot pays at least the eco penalty of the highest altitude
-/// flown (`f_eco` falls with altitude). Shrunk for round-off: the layout
-/// sums its pieces in another order.
+/// first and last slot also change altitude), is airborne through all of
+/// them (a hovering end fills its last slot; a landing one the slots before
+/// its last), cruises `length / v` seconds at `P(v)` and spends the rest at
+/// hover power (climbs cost extra), and each full airborne slot pays at
+/// least the eco penalty of the highest altitude flown (`f_eco` falls with
+/// altitude). Shrunk for round-off: the layout sums its pieces in another
+/// order.
 #[allow(clippy::too_many_arguments)]
 fn cheap_cost_bound(
     p: &Params,
