@@ -561,6 +561,23 @@ struct GeometryCache {
     /// The last detours found, by (band, ends, search): a few, so the
     /// cache stays small over a long mission.
     recent: VecDeque<(DetourKey, Option<Path2>)>,
+    power: LevelPower,
+}
+
+/// Propulsion power at hover and at each speed level: constants of the
+/// scenario that [`cheap_cost_bound`] reads for every candidate.
+struct LevelPower {
+    hover_w: f64,
+    level_w: Vec<f64>,
+}
+
+impl LevelPower {
+    fn of(p: &Params) -> Self {
+        Self {
+            hover_w: physics::hover_power_w(p),
+            level_w: p.speeds.iter().map(|&v| physics::power_w(p, v)).collect(),
+        }
+    }
 }
 
 type DetourKey = (usize, (u64, u64), (u64, u64), Search);
@@ -618,6 +635,7 @@ impl GeometryCache {
             fixed: stops.iter().map(|s| pos_key(s.pos)).collect(),
             trees: FxHashMap::default(),
             recent: VecDeque::with_capacity(RECENT_DETOURS),
+            power: LevelPower::of(&sc.params),
         }
     }
 
@@ -831,23 +849,22 @@ fn fastest_slots_bound(
 /// least the eco penalty of the highest altitude flown (`f_eco` falls with
 /// altitude). Shrunk for round-off: the layout sums its pieces in another
 /// order.
-#[allow(clippy::too_many_arguments)]
 fn cheap_cost_bound(
     p: &Params,
-    h_from: f64,
+    power: &LevelPower,
+    from: &Stop,
+    to: &Stop,
     h: f64,
-    h_to: f64,
     length: f64,
     end: LegEnd,
-    hover_w: f64,
-    level_w: &[f64],
 ) -> f64 {
+    let (h_from, h_to) = (from.h, to.h);
     let vertical_s = ((h - h_from).abs() + (h - h_to).abs()) / p.v_vertical;
     let climb_j = physics::climb_energy_j(p, h - h_from) + physics::climb_energy_j(p, h_to - h);
     let f_low = physics::eco_penalty(p, h_from.max(h).max(h_to));
     p.speeds
         .iter()
-        .zip(level_w)
+        .zip(&power.level_w)
         .filter_map(|(&v, &w)| {
             let k = leg::min_slots_at(p, length, v, vertical_s)?;
             let full_slots = match end {
@@ -856,7 +873,7 @@ fn cheap_cost_bound(
             };
             let cruise_s = length / v;
             let airborne_s = (f64::from(full_slots) * p.dt_s).max(cruise_s + vertical_s);
-            let energy_j = w * cruise_s + hover_w * (airborne_s - cruise_s) + climb_j;
+            let energy_j = w * cruise_s + power.hover_w * (airborne_s - cruise_s) + climb_j;
             let eco = f_low * f64::from(full_slots);
             Some(p.gamma1 * eco + p.gamma2_per_j() * energy_j)
         })
@@ -935,14 +952,12 @@ fn best_leg(
     // below without a layout: a candidate's straight line is laid out only
     // when the cheap bound leaves it a chance to be tried, or to come first.
     let straight = [from.pos, to.pos];
-    let hover_w = physics::hover_power_w(p);
-    let level_w: Vec<f64> = p.speeds.iter().map(|&v| physics::power_w(p, v)).collect();
     // Not yet laid out: (cheap bound, index), greatest first (popped last).
     let mut unpriced: Vec<(f64, usize)> = cands
         .iter()
         .enumerate()
         .map(|(i, &h)| {
-            let cheap = cheap_cost_bound(p, from.h, h, to.h, straight_m, end, hover_w, &level_w);
+            let cheap = cheap_cost_bound(p, &geo.power, from, to, h, straight_m, end);
             (cheap, i)
         })
         .collect();
@@ -1227,8 +1242,6 @@ mod tests {
             let sc = presets::generate(preset, seed, None).expect("preset");
             let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
             let p = pb.params();
-            let hover_w = physics::hover_power_w(p);
-            let level_w: Vec<f64> = p.speeds.iter().map(|&v| physics::power_w(p, v)).collect();
             let mut geo = pb.geo.lock().expect("geometry");
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let mut ratios = Vec::new();
@@ -1257,16 +1270,8 @@ mod tests {
                             else {
                                 continue;
                             };
-                            let cheap = cheap_cost_bound(
-                                p,
-                                from.h,
-                                h,
-                                to.h,
-                                path.length,
-                                end,
-                                hover_w,
-                                &level_w,
-                            );
+                            let cheap =
+                                cheap_cost_bound(p, &geo.power, &from, &to, h, path.length, end);
                             assert!(
                                 cheap <= cost,
                                 "{preset}: {:?} → {:?} at {h} ({end:?}): bound {cheap} > cost {cost}",
