@@ -22,7 +22,7 @@ use fortune_model::{Params, physics};
 use nalgebra::Point2;
 
 /// Where a leg ends.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum LegEnd {
     /// Hover at the destination until the end of the last slot.
     Hover,

@@ -13,7 +13,7 @@ use fortune_model::{Params, PoiId, Scenario, Target, Task};
 use nalgebra::Point2;
 use rustc_hash::{FxHashMap, FxHashSet};
 use std::collections::{HashMap, VecDeque};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock};
 use thiserror::Error;
 
 /// Planners inflate buildings this much beyond `delta_safe`, and keep
@@ -123,7 +123,7 @@ pub struct Problem {
     /// Obstacles and per-band visibility graphs, kept for legs to places
     /// that are not known in advance (Type-III alerts); shared by the
     /// problems [`Problem::with_tasks`] derives.
-    geo: Arc<Mutex<GeometryCache>>,
+    geo: Arc<Geometry>,
 }
 
 impl Problem {
@@ -252,23 +252,27 @@ impl Problem {
                 max: MAX_LEG_TABLE.isqrt(),
             });
         }
-        let mut geo = GeometryCache::new(sc, &stops);
+        let geometry = Geometry::new(sc, &stops);
+        let mut geo = geometry.cache();
         let mut leg_of = vec![u32::MAX; n_stops * n_stops];
         let mut legs = Vec::new();
-        let mut want =
-            |from: usize, to: usize, end: LegEnd, legs: &mut Vec<Leg>, geo: &mut GeometryCache| {
-                let slot = &mut leg_of[from * n_stops + to];
-                if *slot != u32::MAX {
-                    return;
-                }
-                if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo, Search::AStar) {
-                    legs.push(l);
-                    *slot = (legs.len() - 1) as u32;
-                } else {
-                    // Remember "unreachable" too, so it is not recomputed.
-                    *slot = u32::MAX - 1;
-                }
-            };
+        let mut want = |from: usize,
+                        to: usize,
+                        end: LegEnd,
+                        legs: &mut Vec<Leg>,
+                        geo: &mut GeometryCache<'_>| {
+            let slot = &mut leg_of[from * n_stops + to];
+            if *slot != u32::MAX {
+                return;
+            }
+            if let Some(l) = best_leg(p, &stops[from], &stops[to], end, geo, Search::AStar) {
+                legs.push(l);
+                *slot = (legs.len() - 1) as u32;
+            } else {
+                // Remember "unreachable" too, so it is not recomputed.
+                *slot = u32::MAX - 1;
+            }
+        };
         // Only the PoIs that some task needs.
         let mut needed = vec![all_pois; n_poi];
         for t in &tasks {
@@ -304,6 +308,7 @@ impl Problem {
                 *v = u32::MAX;
             }
         }
+        drop(geo);
         let stop_eco = stops.iter().map(|s| physics::eco_penalty(p, s.h)).collect();
         let n_speeds = p.speeds.len();
         let mut leg_slots = vec![u32::MAX; legs.len() * n_speeds];
@@ -342,7 +347,7 @@ impl Problem {
             ground: Default::default(),
             n_poi,
             legs_for: needed,
-            geo: Arc::new(Mutex::new(geo)),
+            geo: Arc::new(geometry),
         })
     }
 
@@ -394,7 +399,7 @@ impl Problem {
     /// comes from the stop's shortest-path tree in that altitude band, built
     /// on first use and kept.
     pub fn adhoc_leg(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<Leg> {
-        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        let mut geo = self.geo.cache();
         best_leg(self.params(), from, to, end, &mut geo, Search::Trees)
     }
 
@@ -406,10 +411,8 @@ impl Problem {
     /// Only caches of pure functions are filled: every leg is the same.
     /// Returns (graphs, trees) built.
     pub fn warm_adhoc_geometry(&self) -> (usize, usize) {
-        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
-        let geo = &mut *geo;
+        let geo = &*self.geo;
         let top_band = geo.band(self.params().h_max);
-        let stops: Vec<Point2<f64>> = self.stops.iter().map(|s| s.pos).collect();
         let (mut graphs, mut trees) = (0, 0);
         for band in 0..=top_band {
             // Any altitude of the band blocks the same obstacles.
@@ -421,16 +424,11 @@ impl Problem {
             if geo.obstacles.iter().all(|o| o.top <= h) {
                 continue; // nothing blocks: every path is straight
             }
-            let (g, built) = band_graph(&mut geo.graphs, &geo.obstacles, geo.bounds, band, h);
+            let (g, built) = geo.graph(band, h);
             graphs += usize::from(built);
-            for &pos in &stops {
+            for s in &self.stops {
                 for end in [TreeEnd::Start, TreeEnd::End] {
-                    geo.trees
-                        .entry((band, pos_key(pos), end))
-                        .or_insert_with(|| {
-                            trees += 1;
-                            g.tree(pos, end)
-                        });
+                    trees += usize::from(geo.tree(&g, band, s.pos, end).1);
                 }
             }
         }
@@ -440,8 +438,7 @@ impl Problem {
     /// Visibility graphs and shortest-path trees built so far (tests).
     #[doc(hidden)]
     pub fn adhoc_geometry_built(&self) -> (usize, usize) {
-        let geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
-        (geo.graphs.len(), geo.trees.len())
+        (read(&self.geo.graphs).len(), read(&self.geo.trees).len())
     }
 
     /// An upper bound on the fewest slots [`Problem::adhoc_leg`]'s leg
@@ -451,7 +448,7 @@ impl Problem {
     /// [`leg::min_slots`] of the straight line below, a screen can tell a
     /// late arrival from an early one before the leg is laid out.
     pub fn adhoc_fastest_slots_bound(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<u32> {
-        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        let mut geo = self.geo.cache();
         fastest_slots_bound(self.params(), from, to, end, &mut geo, u32::MAX)
     }
 
@@ -465,7 +462,7 @@ impl Problem {
         end: LegEnd,
         limit: u32,
     ) -> bool {
-        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        let mut geo = self.geo.cache();
         fastest_slots_bound(self.params(), from, to, end, &mut geo, limit)
             .is_some_and(|k| k <= limit)
     }
@@ -474,7 +471,7 @@ impl Problem {
     /// reference the trees are tested against.
     #[doc(hidden)]
     pub fn adhoc_leg_a_star(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<Leg> {
-        let mut geo = self.geo.lock().unwrap_or_else(|e| e.into_inner());
+        let mut geo = self.geo.cache();
         best_leg(self.params(), from, to, end, &mut geo, Search::AStar)
     }
 }
@@ -543,25 +540,75 @@ impl Priced {
     }
 }
 
-/// Planner-side obstacles and visibility graphs, per altitude band.
-struct GeometryCache {
+/// Planner-side obstacles and visibility graphs, per altitude band, shared
+/// by every thread that lays out legs (a Module C prefetch runs beside the
+/// decisions, issue 14). Graphs and trees are caches of pure functions,
+/// built once under a write lock and then only read; what a caller
+/// changes while it lays a leg out lives in its [`Workspace`].
+struct Geometry {
     obstacles: Vec<Obstacle>,
     /// Distinct obstacle tops, ascending.
     tops: Vec<f64>,
     bounds: Rect,
-    graphs: FxHashMap<usize, VisibilityGraph>,
-    scratch: leg::Scratch,
-    /// Buffers of `best_leg`'s pricing, kept between legs.
-    priced: Vec<Priced>,
+    graphs: RwLock<FxHashMap<usize, Arc<VisibilityGraph>>>,
     /// Horizontal positions (bit patterns) of the problem's stops: the
     /// places that get shortest-path trees.
     fixed: FxHashSet<(u64, u64)>,
     /// Per (band, stop position, end held fixed).
-    trees: FxHashMap<(usize, (u64, u64), TreeEnd), PathTree>,
+    trees: RwLock<FxHashMap<TreeKey, Arc<PathTree>>>,
+    power: LevelPower,
+    /// Workspaces of callers that finished: one per concurrent caller is
+    /// ever made.
+    spare: Mutex<Vec<Workspace>>,
+}
+
+type TreeKey = (usize, (u64, u64), TreeEnd);
+
+/// What one caller changes while it lays legs out: buffers and the last
+/// detours it found (values of pure functions, so which workspace a call
+/// gets changes no leg).
+#[derive(Default)]
+struct Workspace {
+    scratch: leg::Scratch,
+    /// Buffers of `best_leg`'s pricing, kept between legs.
+    priced: Vec<Priced>,
     /// The last detours found, by (band, ends, search): a few, so the
     /// cache stays small over a long mission.
     recent: VecDeque<(DetourKey, Option<Path2>)>,
-    power: LevelPower,
+}
+
+/// The shared geometry and one caller's workspace, given back on drop.
+struct GeometryCache<'g> {
+    shared: &'g Geometry,
+    ws: Workspace,
+}
+
+impl std::ops::Deref for GeometryCache<'_> {
+    type Target = Geometry;
+    fn deref(&self) -> &Geometry {
+        self.shared
+    }
+}
+
+impl Drop for GeometryCache<'_> {
+    fn drop(&mut self) {
+        let ws = std::mem::take(&mut self.ws);
+        lock(&self.shared.spare).push(ws);
+    }
+}
+
+/// A poisoned lock only means another caller panicked: the caches hold
+/// finished values (a graph or tree is inserted whole), so go on.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn read<T>(l: &RwLock<T>) -> std::sync::RwLockReadGuard<'_, T> {
+    l.read().unwrap_or_else(|e| e.into_inner())
+}
+
+fn write<T>(l: &RwLock<T>) -> std::sync::RwLockWriteGuard<'_, T> {
+    l.write().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Propulsion power at hover and at each speed level: constants of the
@@ -585,33 +632,11 @@ type DetourKey = (usize, (u64, u64), (u64, u64), Search);
 /// How many detours [`GeometryCache`] remembers.
 const RECENT_DETOURS: usize = 8;
 
-/// The visibility graph of `band` (the obstacles taller than `h`, an
-/// altitude of that band), built if it is not yet; `true` if built now.
-fn band_graph<'g>(
-    graphs: &'g mut FxHashMap<usize, VisibilityGraph>,
-    obstacles: &[Obstacle],
-    bounds: Rect,
-    band: usize,
-    h: f64,
-) -> (&'g mut VisibilityGraph, bool) {
-    let mut built = false;
-    let g = graphs.entry(band).or_insert_with(|| {
-        built = true;
-        let rects = obstacles
-            .iter()
-            .filter(|o| o.top > h)
-            .map(|o| o.rect)
-            .collect();
-        VisibilityGraph::new(rects, bounds, CORNER_MARGIN)
-    });
-    (g, built)
-}
-
 fn pos_key(p: Point2<f64>) -> (u64, u64) {
     (p.x.to_bits(), p.y.to_bits())
 }
 
-impl GeometryCache {
+impl Geometry {
     fn new(sc: &Scenario, stops: &[Stop]) -> Self {
         let d = sc.params.delta_safe + PLAN_EXTRA_INFLATE;
         let obstacles: Vec<Obstacle> = sc
@@ -629,14 +654,67 @@ impl GeometryCache {
             obstacles,
             tops,
             bounds: Rect::new(0.0, 0.0, sc.map.width_m, sc.map.height_m),
-            graphs: FxHashMap::default(),
-            scratch: leg::Scratch::default(),
-            priced: Vec::new(),
+            graphs: RwLock::default(),
             fixed: stops.iter().map(|s| pos_key(s.pos)).collect(),
-            trees: FxHashMap::default(),
-            recent: VecDeque::with_capacity(RECENT_DETOURS),
+            trees: RwLock::default(),
             power: LevelPower::of(&sc.params),
+            spare: Mutex::default(),
         }
+    }
+
+    /// This geometry with a workspace of its own for one caller.
+    fn cache(&self) -> GeometryCache<'_> {
+        let ws = lock(&self.spare).pop().unwrap_or_default();
+        GeometryCache { shared: self, ws }
+    }
+
+    fn has_graph(&self, band: usize) -> bool {
+        read(&self.graphs).contains_key(&band)
+    }
+
+    /// The visibility graph of `band` (the obstacles taller than `h`, an
+    /// altitude of that band), built if it is not yet; `true` if built now.
+    fn graph(&self, band: usize, h: f64) -> (Arc<VisibilityGraph>, bool) {
+        if let Some(g) = read(&self.graphs).get(&band) {
+            return (Arc::clone(g), false);
+        }
+        // Built under the write lock: two callers never build one band
+        // twice (milliseconds each).
+        let mut graphs = write(&self.graphs);
+        let mut built = false;
+        let g = graphs.entry(band).or_insert_with(|| {
+            built = true;
+            let rects = self
+                .obstacles
+                .iter()
+                .filter(|o| o.top > h)
+                .map(|o| o.rect)
+                .collect();
+            Arc::new(VisibilityGraph::new(rects, self.bounds, CORNER_MARGIN))
+        });
+        (Arc::clone(g), built)
+    }
+
+    /// The shortest-path tree of `root` in `band`'s graph `g`, built if it
+    /// is not yet; `true` if built now.
+    fn tree(
+        &self,
+        g: &VisibilityGraph,
+        band: usize,
+        root: Point2<f64>,
+        end: TreeEnd,
+    ) -> (Arc<PathTree>, bool) {
+        let key = (band, pos_key(root), end);
+        if let Some(t) = read(&self.trees).get(&key) {
+            return (Arc::clone(t), false);
+        }
+        let mut trees = write(&self.trees);
+        let mut built = false;
+        let t = trees.entry(key).or_insert_with(|| {
+            built = true;
+            Arc::new(g.tree(root, end))
+        });
+        (Arc::clone(t), built)
     }
 
     /// Band index of altitude `h`: obstacles with `top > h` block.
@@ -644,6 +722,17 @@ impl GeometryCache {
         self.tops.partition_point(|&t| t <= h)
     }
 
+    /// Tallest obstacle top whose footprint the straight segment crosses.
+    fn tallest_on(&self, a: Point2<f64>, b: Point2<f64>) -> Option<f64> {
+        self.obstacles
+            .iter()
+            .filter(|o| segment_hits_rect(a, b, &o.rect, 0.0))
+            .map(|o| o.top)
+            .reduce(f64::max)
+    }
+}
+
+impl GeometryCache<'_> {
     /// The shortest path at altitude `h`: straight if nothing blocks it
     /// (the reference `best_leg` of the tests asks this way).
     #[cfg(test)]
@@ -661,30 +750,30 @@ impl GeometryCache {
     /// The shortest path at altitude `h` where the straight segment is
     /// known to be blocked there.
     fn detour(&mut self, a: Point2<f64>, b: Point2<f64>, h: f64, search: Search) -> Option<Path2> {
-        let band = self.band(h);
+        let band = self.shared.band(h);
         // Candidate altitudes often share a band (h_ct next to h_eco), and
         // the screen's bound asks for the paths a leg then lays out.
         let key = (band, pos_key(a), pos_key(b), search);
-        if let Some((_, path)) = self.recent.iter().find(|(k, _)| *k == key) {
+        if let Some((_, path)) = self.ws.recent.iter().find(|(k, _)| *k == key) {
             return path.clone();
         }
         let path = self.find_detour(a, b, h, band, search);
-        if self.recent.len() == RECENT_DETOURS {
-            self.recent.pop_front();
+        if self.ws.recent.len() == RECENT_DETOURS {
+            self.ws.recent.pop_front();
         }
-        self.recent.push_back((key, path.clone()));
+        self.ws.recent.push_back((key, path.clone()));
         path
     }
 
     fn find_detour(
-        &mut self,
+        &self,
         a: Point2<f64>,
         b: Point2<f64>,
         h: f64,
         band: usize,
         search: Search,
     ) -> Option<Path2> {
-        let (g, _) = band_graph(&mut self.graphs, &self.obstacles, self.bounds, band, h);
+        let (g, _) = self.shared.graph(band, h);
         if search == Search::Trees {
             // Online legs join an alert and a stop (the visit before or
             // after it, the depot); a leg between two stops is rare here.
@@ -696,25 +785,13 @@ impl GeometryCache {
                 None
             };
             if let Some((root, other, end)) = root {
-                let tree = self
-                    .trees
-                    .entry((band, pos_key(root), end))
-                    .or_insert_with(|| g.tree(root, end));
-                if let TreePath::Found(path) = g.path_via(tree, other) {
+                let (tree, _) = self.shared.tree(&g, band, root, end);
+                if let TreePath::Found(path) = g.path_via(&tree, other) {
                     return path;
                 }
             }
         }
         g.shortest_path(a, b)
-    }
-
-    /// Tallest obstacle top whose footprint the straight segment crosses.
-    fn tallest_on(&self, a: Point2<f64>, b: Point2<f64>) -> Option<f64> {
-        self.obstacles
-            .iter()
-            .filter(|o| segment_hits_rect(a, b, &o.rect, 0.0))
-            .map(|o| o.top)
-            .reduce(f64::max)
     }
 }
 
@@ -780,7 +857,7 @@ fn fastest_slots_bound(
     from: &Stop,
     to: &Stop,
     end: LegEnd,
-    geo: &mut GeometryCache,
+    geo: &mut GeometryCache<'_>,
     limit: u32,
 ) -> Option<u32> {
     let v = p.v_max();
@@ -788,7 +865,7 @@ fn fastest_slots_bound(
     if straight_m <= 1e-9 {
         let path = [from.pos, to.pos];
         let g = leg_geometry(from, to, &path, 0.0, to.h, end);
-        return leg::slots_at(p, &g, p.speeds[0], &mut geo.scratch);
+        return leg::slots_at(p, &g, p.speeds[0], &mut geo.ws.scratch);
     }
     // No candidate's path is shorter than the straight line (round-off
     // allowance: its length is summed in another order).
@@ -818,7 +895,7 @@ fn fastest_slots_bound(
             // A band's visibility graph costs milliseconds to build; a
             // screen that may not need it gives up instead (the bound is
             // only used to discard a UAV sooner).
-            if !geo.graphs.contains_key(&geo.band(h)) {
+            if !geo.has_graph(geo.band(h)) {
                 return None;
             }
             geo.detour(from.pos, to.pos, h, Search::Trees)
@@ -829,7 +906,7 @@ fn fastest_slots_bound(
             continue;
         };
         let g = leg_geometry(from, to, &path.points, path.length, h, end);
-        if let Some(k) = leg::slots_at(p, &g, v, &mut geo.scratch) {
+        if let Some(k) = leg::slots_at(p, &g, v, &mut geo.ws.scratch) {
             if k > limit {
                 return None;
             }
@@ -889,7 +966,7 @@ fn best_leg(
     from: &Stop,
     to: &Stop,
     end: LegEnd,
-    geo: &mut GeometryCache,
+    geo: &mut GeometryCache<'_>,
     search: Search,
 ) -> Option<Leg> {
     let straight_m = (to.pos - from.pos).norm();
@@ -916,7 +993,7 @@ fn best_leg(
     // plus its segments, so the profiles are the same bit for bit.
     let n = cands.len();
     let n_speeds = p.speeds.len();
-    let mut priced = std::mem::take(&mut geo.priced);
+    let mut priced = std::mem::take(&mut geo.ws.priced);
     priced.resize_with(n + 1, Priced::default);
     // The least `γ1·eco + γ2·energy` over the speed levels; the first level
     // of equal ones, as a `min_by` over the profiles would pick it.
@@ -985,7 +1062,7 @@ fn best_leg(
                 &straight,
                 straight_m,
                 cands[i],
-                &mut geo.scratch,
+                &mut geo.ws.scratch,
                 &mut priced[i],
             ) {
                 priced_at.push((j, i));
@@ -1015,7 +1092,7 @@ fn best_leg(
                 &path.points,
                 path.length,
                 h,
-                &mut geo.scratch,
+                &mut geo.ws.scratch,
                 &mut priced[n],
             ) {
                 Some(j) => (j, n),
@@ -1044,7 +1121,7 @@ fn best_leg(
             ));
         }
     }
-    geo.priced = priced;
+    geo.ws.priced = priced;
     best.map(|(_, l)| l)
 }
 
@@ -1061,7 +1138,7 @@ mod tests {
         from: &Stop,
         to: &Stop,
         end: LegEnd,
-        geo: &mut GeometryCache,
+        geo: &mut GeometryCache<'_>,
     ) -> Option<Leg> {
         let straight_m = (to.pos - from.pos).norm();
         if straight_m <= 1e-9 {
@@ -1242,7 +1319,7 @@ mod tests {
             let sc = presets::generate(preset, seed, None).expect("preset");
             let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
             let p = pb.params();
-            let mut geo = pb.geo.lock().expect("geometry");
+            let mut geo = pb.geo.cache();
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let mut ratios = Vec::new();
             for legs in random_adhoc_legs(&sc, &pb, &mut rng, 120) {
@@ -1264,7 +1341,7 @@ mod tests {
                             let Some(cost) = p
                                 .speeds
                                 .iter()
-                                .filter_map(|&v| leg::layout_cost(p, &g, v, &mut geo.scratch))
+                                .filter_map(|&v| leg::layout_cost(p, &g, v, &mut geo.ws.scratch))
                                 .map(|(_, e, eco)| p.gamma1 * eco + p.gamma2_per_j() * e)
                                 .min_by(f64::total_cmp)
                             else {
@@ -1348,6 +1425,73 @@ mod tests {
     /// Legs between random points and the stops, through the stops' trees,
     /// equal A*'s legs and those of `best_leg` before this change, field for
     /// field; many of them detour, so the trees are what is tested.
+    /// Two threads laying legs out at once, building the bands' graphs
+    /// and the stops' trees as they go (the adjuster's prefetch beside its
+    /// decisions), get the legs one thread gets alone, and the fastest
+    /// bounds too; each graph and tree is built once.
+    #[test]
+    fn adhoc_legs_from_two_threads_equal_one_thread() {
+        for (preset, seed) in [(Preset::S3, 5), (Preset::City, 6)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let alone = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let shared = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let asked: Vec<(Stop, Stop, LegEnd)> = random_adhoc_legs(&sc, &alone, &mut rng, 150)
+                .into_iter()
+                .flatten()
+                .collect();
+            type Answer = (Option<Leg>, Option<u32>);
+            let ask = |pb: &Problem, (from, to, end): &(Stop, Stop, LegEnd)| -> Answer {
+                (
+                    pb.adhoc_leg(from, to, *end),
+                    pb.adhoc_fastest_slots_bound(from, to, *end),
+                )
+            };
+            // The bound gives up where a band's graph is not built yet:
+            // build them all first on both, so the answers compare.
+            for pb in [&alone, &shared] {
+                for band in 0..=pb.geo.band(pb.params().h_max) {
+                    let h = if band == 0 {
+                        f64::NEG_INFINITY
+                    } else {
+                        pb.geo.tops[band - 1]
+                    };
+                    pb.geo.graph(band, h);
+                }
+            }
+            let want: Vec<Answer> = asked.iter().map(|q| ask(&alone, q)).collect();
+            // Both threads ask every leg, in opposite orders, so that they
+            // race for the same trees.
+            let (forward, backward) = std::thread::scope(|s| {
+                let f = s.spawn(|| asked.iter().map(|q| ask(&shared, q)).collect::<Vec<_>>());
+                let b = s.spawn(|| {
+                    let mut v: Vec<Answer> = asked.iter().rev().map(|q| ask(&shared, q)).collect();
+                    v.reverse();
+                    v
+                });
+                (f.join().expect("thread"), b.join().expect("thread"))
+            });
+            for (i, w) in want.iter().enumerate() {
+                for got in [&forward[i], &backward[i]] {
+                    assert!(same_leg(&w.0, &got.0), "{preset} leg {i}");
+                    assert_eq!(w.1, got.1, "{preset} bound {i}");
+                }
+            }
+            assert!(
+                want.iter().filter(|w| w.0.is_some()).count() > 200,
+                "{preset}"
+            );
+            assert_eq!(
+                alone.adhoc_geometry_built(),
+                shared.adhoc_geometry_built(),
+                "{preset}"
+            );
+            // Every caller gave its workspace back; two at most were made.
+            let spare = lock(&shared.geo.spare).len();
+            assert!((1..=3).contains(&spare), "{preset}: {spare} workspaces");
+        }
+    }
+
     #[test]
     fn adhoc_legs_through_trees_equal_a_star_legs() {
         for (preset, seed) in [(Preset::S1, 3), (Preset::S3, 1)] {
@@ -1366,7 +1510,7 @@ mod tests {
                         to.pos
                     );
                     let before = {
-                        let mut geo = pb.geo.lock().expect("geometry");
+                        let mut geo = pb.geo.cache();
                         best_leg_before(pb.params(), from, to, end, &mut geo)
                     };
                     assert!(
