@@ -9,6 +9,12 @@
 //! --rate` draws them (uniform over the map, SPEC §1 ranges) at slot 60,
 //! the alerts `fortune bench alerts` measures end to end.
 //!
+//! `module_c_backlog_s3`: 8 of those injected alerts waiting at once,
+//! decided one after the other (per batch), alone or with the backlog
+//! prefetch ([`Adjuster::prefetch`]) laying out the legs of the waiting
+//! ones on a second thread, as `fortune-adjust --realtime` does: what the
+//! prefetch gains when a second core is free.
+//!
 //! Run: `cargo bench -p fortune-benches --bench adjust`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
@@ -25,11 +31,14 @@ use std::hint::black_box;
 
 fn decision(c: &mut Criterion) {
     let sc = presets::generate(Preset::S3, 1, None).expect("preset");
-    let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
-    let off = fortune_plan::run(&pb, Method::Es2a, 1, &Stopping::default(), &mut |_| {});
+    // 'static: the prefetch runs on a pool thread, as in the service.
+    let pb: &'static Problem = Box::leak(Box::new(
+        Problem::new(&sc, sc.offline_tasks()).expect("problem"),
+    ));
+    let off = fortune_plan::run(pb, Method::Es2a, 1, &Stopping::default(), &mut |_| {});
     let mut adj = Adjuster::new(
-        &pb,
-        Route::from_decoded(&pb, &off.decoded),
+        pb,
+        Route::from_decoded(pb, &off.decoded),
         OnlineMethod::Greedy,
         AdjusterConfig::default(),
         1,
@@ -88,6 +97,43 @@ fn decision(c: &mut Criterion) {
                     (adj.clone(), list[i].clone())
                 },
                 |(adj, a)| black_box(adj.decide(a, a.start)),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("module_c_backlog_s3");
+    g.warm_up_time(std::time::Duration::from_secs(1));
+    g.measurement_time(std::time::Duration::from_secs(3));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("prefetch thread");
+    let batches: Vec<&[Alert]> = injected.chunks(8).collect();
+    for prefetch in [false, true] {
+        let mut i = 0;
+        let name = if prefetch {
+            "batch8_prefetch"
+        } else {
+            "batch8_alone"
+        };
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || {
+                    i = (i + 1) % batches.len();
+                    (adj.clone(), batches[i])
+                },
+                |(adj, batch)| {
+                    if prefetch {
+                        let job = adj.prefetch(batch, mid);
+                        pool.spawn(move || job.run(pb));
+                    }
+                    for a in batch.iter() {
+                        black_box(adj.decide(a, mid));
+                    }
+                    adj.end_prefetch()
+                },
                 BatchSize::SmallInput,
             )
         });

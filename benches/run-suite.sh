@@ -62,9 +62,14 @@ packages=(-p fortune-benches -p fortune-bench-ipc -p fortune -p fortune-services
 # `cargo bench` resolves features without the other packages and compiled
 # tract, iceoryx2 and the rest a second time (6 of the 20.6 min the first
 # clean-clone run took). Its JSON messages name the bench executables.
-echo "== build: cargo build --release --bins --benches ${packages[*]}" >&2
+# The two benches by name, not `--benches`: that also builds every
+# package's library and binaries as test harnesses (`bench = true` is
+# their default), 73 s of CPU the suite never runs (`cargo build
+# --timings`, 2026-12-22).
+benches=(--bench adjust --bench forecast)
+echo "== build: cargo build --release --bins ${benches[*]} ${packages[*]}" >&2
 t0=$(now)
-cargo build --release --bins --benches "${packages[@]}" --message-format=json-render-diagnostics >"$tmp/build.jsonl"
+cargo build --release --bins "${benches[@]}" "${packages[@]}" --message-format=json-render-diagnostics >"$tmp/build.jsonl"
 status=$?
 echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/build.time"
 if [ $status -ne 0 ]; then
@@ -111,7 +116,7 @@ if [ "${FORTUNE_SUITE_CRITERION:-1}" != 0 ]; then
     echo "== criterion: the adjust and forecast benches of fortune-benches" >&2
     t0=$(now)
     crit="$root/target/criterion"
-    rm -rf "$crit/module_c_decision_s3" "$crit/forecast_inference"
+    rm -rf "$crit/module_c_decision_s3" "$crit/module_c_backlog_s3" "$crit/forecast_inference"
     rc=0
     for name in adjust forecast; do
         exe=$(python3 -c '
@@ -173,7 +178,7 @@ timings["build"] = float(read("build.time") or "nan")
 def criterion(root):
     """Criterion's estimates per benchmark: {group/function: {median_ns, ...}}."""
     found = {}
-    for group in ["module_c_decision_s3", "forecast_inference"]:
+    for group in ["module_c_decision_s3", "module_c_backlog_s3", "forecast_inference"]:
         base = os.path.join(root, group)
         for dirpath, _, files in os.walk(base):
             if "estimates.json" in files and os.path.basename(dirpath) == "new":

@@ -58,6 +58,20 @@ def table(s):
         )
     else:
         row("one Module C decision, s3 (criterion)", "not measured", "≤ 200 µs")
+    inj = [crit.get("module_c_decision_s3/injected_%s" % k, {}).get("median_ns") for k in ["accepted", "rejected"]]
+    if None not in inj:
+        row(
+            "one Module C decision, s3, the injector's alerts, accepted / rejected (criterion median)",
+            "%s / %s" % (fmt_us(inj[0] / 1000), fmt_us(inj[1] / 1000)),
+            "≤ 200 µs — %s" % verdict(max(inj) / 1000 <= 200),
+        )
+    batch = [crit.get("module_c_backlog_s3/batch8_%s" % k, {}).get("median_ns") for k in ["alone", "prefetch"]]
+    if None not in batch:
+        row(
+            "8 of the injector's alerts waiting, s3, per decision: alone vs the backlog prefetch on a second thread (criterion median / 8)",
+            "%s vs %s" % (fmt_us(batch[0] / 8000), fmt_us(batch[1] / 8000)),
+            "—",
+        )
 
     for key, what in [("ipc_same_cpu", "one CPU (0,0)"), ("ipc_cross_cpu", "two CPUs (0,1)")]:
         part = s.get(key) or {}

@@ -22,6 +22,22 @@
 
 use std::time::{Duration, Instant};
 
+/// Let the calling thread run only on a CPU that has nothing else to run
+/// (Linux `SCHED_IDLE`): for speculative work beside a latency-bound loop
+/// (the adjuster's backlog prefetch), which must not take a CPU from the
+/// loop's peers on a 2-core machine.
+pub fn only_when_idle() -> std::io::Result<()> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: a system call on the calling thread (pid 0) with a valid
+    // parameter block that outlives it.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 /// An adaptive poll window, at most `budget` long. `budget` zero: never
 /// poll.
 #[derive(Clone, Debug)]
@@ -167,5 +183,19 @@ mod tests {
         s.idle(100 * US);
         assert!(!s.poll(|| false));
         assert_eq!((s.hits, s.misses), (0, 1));
+    }
+
+    #[test]
+    fn only_when_idle_sets_the_calling_thread_alone() {
+        let policy = || unsafe { libc::sched_getscheduler(0) };
+        let before = policy();
+        let inside = std::thread::spawn(move || {
+            super::only_when_idle().expect("SCHED_IDLE");
+            policy()
+        })
+        .join()
+        .expect("thread");
+        assert_eq!(inside, libc::SCHED_IDLE);
+        assert_eq!(policy(), before, "the caller's own policy is unchanged");
     }
 }

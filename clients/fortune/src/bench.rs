@@ -57,6 +57,10 @@ struct AlertsArgs {
     /// blocking, in a window that adapts to the gaps between alerts.
     #[arg(long, default_value_t = 500, value_name = "US")]
     spin_us: u64,
+    /// Run every rate also with the adjuster's backlog prefetch off
+    /// (`fortune up --no-prefetch`), next to the run with it on.
+    #[arg(long)]
+    compare_prefetch: bool,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Offline method of the plan the adjuster works on.
@@ -177,10 +181,17 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
         let horizon_s = (sc.params.slots - sc.params.t0) as f64 * sc.params.dt_s;
         let speedup = horizon_s / (a.duration_s + 10.0);
         for &rate in &a.rates {
-            for carrier in carriers {
-                rows.push(one_run(
-                    &me, &path, &sc, *preset, rate, speedup, &a, *carrier,
-                )?);
+            let prefetching: &[bool] = if a.compare_prefetch {
+                &[true, false]
+            } else {
+                &[true]
+            };
+            for &prefetch in prefetching {
+                for carrier in carriers {
+                    rows.push(one_run(
+                        &me, &path, &sc, *preset, rate, speedup, &a, *carrier, prefetch,
+                    )?);
+                }
             }
         }
     }
@@ -188,7 +199,12 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
     print_table(&rows);
     let target = rows
         .iter()
-        .find(|r| r.preset == "s3" && r.rate_per_s == 100.0 && r.carrier == Carrier::Local.name())
+        .find(|r| {
+            r.preset == "s3"
+                && r.rate_per_s == 100.0
+                && r.carrier == Carrier::Local.name()
+                && r.prefetch
+        })
         .map(|r| {
             let p99 = r.latency_us["all"]["p99"].as_f64().unwrap_or(f64::NAN);
             LatencyTarget {
@@ -245,14 +261,16 @@ fn one_run(
     speedup: f64,
     a: &AlertsArgs,
     carrier: Carrier,
+    prefetch: bool,
 ) -> Result<AlertsRun> {
     eprintln!(
-        "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s over {}, speed-up {speedup:.1} ({:.2} s per slot) ...",
+        "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s over {}, speed-up {speedup:.1} ({:.2} s per slot), backlog prefetch {} ...",
         preset.name(),
         sc.uavs.len(),
         a.duration_s,
         carrier.name(),
-        sc.params.dt_s / speedup
+        sc.params.dt_s / speedup,
+        if prefetch { "on" } else { "off" }
     );
     let mut up = Command::new(me);
     up.args(["up", "--scenario"])
@@ -262,6 +280,9 @@ fn one_run(
         .args(["--realtime", "--speedup", &speedup.to_string()])
         .args(["--spin-us", &a.spin_us.to_string(), "--json"])
         .stderr(Stdio::inherit());
+    if !prefetch {
+        up.arg("--no-prefetch");
+    }
     let inj: Value = match (carrier, &a.bridge) {
         (Carrier::Local, _) | (Carrier::Bridge, None) => {
             let out = up
@@ -342,6 +363,7 @@ fn one_run(
         speedup,
         spin_us: a.spin_us,
         carrier: carrier.name(),
+        prefetch,
         sent: inj["sent"].clone(),
         decided: inj["decided"].clone(),
         missing: inj["missing"].clone(),

@@ -1,5 +1,6 @@
 //! The online adjuster: keeps every UAV's route and inserts Type-III visits.
 
+use crate::prefetch::{Memo, Prefetch, PrefetchStats, UavAt};
 use fortune_model::alerts::check_alert;
 use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
 use fortune_model::{Alert, AlertId, Target, UavId, physics};
@@ -15,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// The online methods (SPEC §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -209,6 +211,8 @@ pub struct Adjuster<'a> {
     /// Test hook: check every discarded UAV exactly and count those the
     /// exact trial would have kept (must stay 0).
     audit: Option<PruneAudit>,
+    /// What the running batch's [`Prefetch`] found ([`Adjuster::prefetch`]).
+    memo: Option<Arc<Memo>>,
 }
 
 /// What the screen discarded, checked exactly ([`Adjuster::with_prune_audit`]).
@@ -265,6 +269,7 @@ impl<'a> Adjuster<'a> {
             a_star_legs: false,
             prune: true,
             audit: None,
+            memo: None,
         };
         a.refresh_supply();
         a
@@ -385,6 +390,9 @@ impl<'a> Adjuster<'a> {
     pub fn decide(&mut self, alert: &Alert, now: u32) -> DecisionRecord {
         if let Some(d) = self.decided.get(&alert.id) {
             return d.clone();
+        }
+        if let Some(m) = &self.memo {
+            m.begin(alert.id);
         }
         let decision = self.decide_inner(alert, now);
         if self.forget && !matches!(decision, Decision::Accepted { .. }) {
@@ -523,18 +531,8 @@ impl<'a> Adjuster<'a> {
         let apos = Point2::new(a.x, a.y);
         let mut pre: Vec<Pre> = Vec::new();
         for (m, r) in self.routes.iter().enumerate() {
-            let k = r.visits.iter().take_while(|v| v.depart < now).count();
-            let (prev, free) = if k == 0 {
-                if r.home.is_some_and(|(_, d)| d < now) && r.visits.is_empty() {
-                    continue;
-                }
-                (Place::Stop(pb.start_stop[m]), None)
-            } else {
-                let v = &r.visits[k - 1];
-                if k == r.visits.len() && r.home.is_some_and(|(_, d)| d < now) {
-                    continue; // on its way home or landed
-                }
-                (v.place, Some(v.last + 1))
+            let Some((k, prev, free)) = self.departure(m, now) else {
+                continue;
             };
             let from = self.view().stop(prev).pos;
             let dist = (apos - from).norm();
@@ -572,6 +570,64 @@ impl<'a> Adjuster<'a> {
             }),
         }
         pre
+    }
+
+    /// Where UAV `m` could leave for an alert at `now`: after its visit
+    /// `k − 1` (the index the alert would take in its route), from `prev`,
+    /// free from slot `free` (`None`: from the depot, any time); `None` if
+    /// it is on its way home or landed.
+    fn departure(&self, m: usize, now: u32) -> Option<(usize, Place, Option<u32>)> {
+        let r = &self.routes[m];
+        let k = r.visits.iter().take_while(|v| v.depart < now).count();
+        if k == 0 {
+            if r.home.is_some_and(|(_, d)| d < now) && r.visits.is_empty() {
+                return None;
+            }
+            return Some((0, Place::Stop(self.pb.start_stop[m]), None));
+        }
+        let v = &r.visits[k - 1];
+        if k == r.visits.len() && r.home.is_some_and(|(_, d)| d < now) {
+            return None; // on its way home or landed
+        }
+        Some((k, v.place, Some(v.last + 1)))
+    }
+
+    /// The legs and bounds the decisions of `alerts` at `now` (in the order
+    /// they will be decided) will most likely ask for, to compute on
+    /// another thread with [`Prefetch::run`] while this adjuster decides
+    /// them; until [`Adjuster::end_prefetch`] it looks into what the
+    /// prefetch found before computing a leg or a bound itself. The same
+    /// decisions either way: only values of pure functions are shared.
+    pub fn prefetch(&mut self, alerts: &[Alert], now: u32) -> Prefetch {
+        let pb = self.pb;
+        let p = pb.params();
+        let uavs = (0..self.routes.len())
+            .filter_map(|m| {
+                let (k, prev, free) = self.departure(m, now)?;
+                let view = self.view();
+                Some(UavAt {
+                    uav: m,
+                    rho: pb.scenario.uavs[m].rho,
+                    from: view.stop(prev),
+                    free,
+                    next: self.routes[m].visits.get(k).map(|v| view.stop(v.place)),
+                })
+            })
+            .collect();
+        // The screen looks at UAVs until `candidates` pass; about half of
+        // those it looks at are discarded before their legs are laid out.
+        let per_alert = 2 * self.config.candidates.max(1);
+        let (job, memo) = Prefetch::new(alerts, now, uavs, per_alert, p.v_max() * p.dt_s);
+        if let Some(old) = self.memo.replace(memo) {
+            old.finish();
+        }
+        job
+    }
+
+    /// Stop the batch's prefetch and stop looking into its memo; what it
+    /// did, if one was running.
+    pub fn end_prefetch(&mut self) -> Option<PrefetchStats> {
+        self.memo.take().map(|m| m.finish())
     }
 
     /// SubM C.1, exact part: legs to the alert and on to the next visit and
@@ -688,6 +744,8 @@ impl<'a> Adjuster<'a> {
         };
         let leg = if self.a_star_legs {
             self.pb.adhoc_leg_a_star(&fs, &ts, end)
+        } else if let Some(ahead) = self.memo.as_ref().and_then(|m| m.take_leg(&fs, &ts, end)) {
+            ahead
         } else {
             self.pb.adhoc_leg(&fs, &ts, end)
         };
@@ -921,7 +979,16 @@ impl<'a> Adjuster<'a> {
         {
             return within;
         }
-        let within = pb.adhoc_fastest_slots_within(&here, &next, LegEnd::Hover, limit);
+        // `adhoc_fastest_slots_within` is the full bound compared with the
+        // limit, found with less work.
+        let within = match self
+            .memo
+            .as_ref()
+            .and_then(|m| m.fastest(&here, &next, LegEnd::Hover))
+        {
+            Some(k) => k <= limit,
+            None => pb.adhoc_fastest_slots_within(&here, &next, LegEnd::Hover, limit),
+        };
         if self.fastest_bounds.insert(key, (limit, within)).is_none() {
             self.made.push(key);
         }

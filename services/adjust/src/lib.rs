@@ -11,9 +11,11 @@
 //! (`dist`, `reward`, `random`, `none`) share the same feasibility rules.
 
 mod adjuster;
+mod prefetch;
 
 pub use adjuster::{Adjuster, AdjusterConfig, OnlineMethod};
 pub use fortune_model::alerts::{
     AlertCheck, AlertLine, LineError, alerts_from_lines, check_alert, parse_alert_lines,
 };
 pub use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
+pub use prefetch::{Prefetch, PrefetchStats};

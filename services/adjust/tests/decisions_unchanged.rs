@@ -7,9 +7,11 @@
 //!
 //! Per preset (s1, s3, city), ES²A's plan, greedy and random online, the
 //! preset's alerts plus 60 drawn as the injector draws them: every decision
-//! record, and a digest of every UAV's flown segments.
+//! record, and a digest of every UAV's flown segments. The same with a
+//! prefetch ([`Adjuster::prefetch`]) laying out each boundary's legs
+//! first, and beside the decisions on another thread.
 
-use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod};
+use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod, PrefetchStats};
 use fortune_model::alerts::random_alert;
 use fortune_model::presets::{self, Preset};
 use fortune_model::{AlertId, UavId};
@@ -26,7 +28,17 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-fn record() -> Vec<String> {
+/// How the alerts of one boundary are decided.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Prefetching {
+    Off,
+    /// The batch's prefetch runs to its end, then the batch is decided.
+    First,
+    /// The prefetch runs on another thread while the batch is decided.
+    Beside,
+}
+
+fn record(prefetching: Prefetching, stats: &mut PrefetchStats) -> Vec<String> {
     let mut out = Vec::new();
     for preset in [Preset::S1, Preset::S3, Preset::City] {
         let sc = presets::generate(preset, 2, None).expect("preset");
@@ -43,12 +55,36 @@ fn record() -> Vec<String> {
                 alerts.push(random_alert(&mut rng, &sc, AlertId(500_000 + i), at));
             }
             alerts.sort_by_key(|a| (a.start, a.id.0));
-            for a in &alerts {
-                let d = adj.decide(a, a.start);
-                out.push(format!(
-                    "{preset} {method} {}",
-                    serde_json::to_string(&d).expect("json")
-                ));
+            for batch in alerts.chunk_by(|a, b| a.start == b.start) {
+                let now = batch[0].start;
+                let mut decide = |adj: &mut Adjuster| {
+                    for a in batch {
+                        let d = adj.decide(a, now);
+                        out.push(format!(
+                            "{preset} {method} {}",
+                            serde_json::to_string(&d).expect("json")
+                        ));
+                    }
+                };
+                match prefetching {
+                    Prefetching::Off => decide(&mut adj),
+                    Prefetching::First => {
+                        adj.prefetch(batch, now).run(&pb);
+                        decide(&mut adj);
+                    }
+                    Prefetching::Beside => {
+                        let job = adj.prefetch(batch, now);
+                        std::thread::scope(|s| {
+                            s.spawn(|| job.run(&pb));
+                            decide(&mut adj);
+                            // Ends the prefetch; the scope waits for it.
+                            *stats += adj.end_prefetch().expect("a prefetch ran");
+                        });
+                    }
+                }
+                if let Some(st) = adj.end_prefetch() {
+                    *stats += st;
+                }
             }
             for m in 0..pb.n_uav() {
                 let segs = serde_json::to_string(&adj.segments_of(UavId(m as u32))).expect("json");
@@ -62,18 +98,19 @@ fn record() -> Vec<String> {
     out
 }
 
-#[test]
-fn decisions_and_flown_routes_equal_the_reference() {
+fn reference() -> Vec<String> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/decisions.txt");
-    let got = record();
     if std::env::var_os("FORTUNE_BLESS_DECISIONS").is_some() {
+        let got = record(Prefetching::Off, &mut PrefetchStats::default());
         std::fs::write(&path, got.join("\n") + "\n").expect("write the reference");
-        return;
     }
     let want = std::fs::read_to_string(&path).expect("tests/data/decisions.txt");
-    let want: Vec<&str> = want.lines().collect();
+    want.lines().map(str::to_owned).collect()
+}
+
+fn assert_same(want: &[String], got: &[String]) {
     let differ: Vec<usize> = (0..got.len().max(want.len()))
-        .filter(|&i| want.get(i).copied() != got.get(i).map(String::as_str))
+        .filter(|&i| want.get(i) != got.get(i))
         .collect();
     assert!(
         differ.is_empty(),
@@ -85,4 +122,31 @@ fn decisions_and_flown_routes_equal_the_reference() {
         got.get(differ[0])
     );
     assert!(got.len() > 700, "{} lines", got.len());
+}
+
+#[test]
+fn decisions_and_flown_routes_equal_the_reference() {
+    let want = reference();
+    assert_same(
+        &want,
+        &record(Prefetching::Off, &mut PrefetchStats::default()),
+    );
+}
+
+/// Legs and bounds taken from a prefetch are the ones the adjuster would
+/// have computed: the same decisions and routes. Laid out first, the
+/// decisions take most of their legs from it (else the test would not
+/// test it).
+#[test]
+fn decisions_with_a_prefetch_equal_the_reference() {
+    let want = reference();
+    let mut first = PrefetchStats::default();
+    assert_same(&want, &record(Prefetching::First, &mut first));
+    assert!(
+        first.leg_hits > first.leg_misses && first.bound_hits > 0,
+        "{first:?}"
+    );
+    let mut beside = PrefetchStats::default();
+    assert_same(&want, &record(Prefetching::Beside, &mut beside));
+    eprintln!("prefetch laid out first: {first:?}\nbeside: {beside:?}");
 }

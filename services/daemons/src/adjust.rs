@@ -21,7 +21,7 @@ use crate::wire::{
     decision_to_msg, msg_to_alert, msgs_to_plan, msgs_to_windows, same_alert, segment_to_msg,
 };
 use anyhow::{Context, Result};
-use fortune_adjust::{AdjusterConfig, OnlineMethod};
+use fortune_adjust::{AdjusterConfig, OnlineMethod, PrefetchStats};
 use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_due};
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(Clone, Debug)]
@@ -48,6 +49,9 @@ pub struct AdjustConfig {
     pub spin: Duration,
     pub journal: Option<PathBuf>,
     pub adjuster: AdjusterConfig,
+    /// Real time: while a backlog of alerts is decided, lay out the legs
+    /// the waiting ones will ask for on another thread (same decisions).
+    pub prefetch: bool,
 }
 
 /// One journal line.
@@ -273,6 +277,8 @@ pub fn serve<S: Transport>(
         segments = revision.plan.uavs.iter().map(|u| u.segments.len()).sum::<usize>(),
         "plan adopted"
     );
+    // Shared with the prefetch, which runs on the rayon pool.
+    let pb = Arc::new(pb);
     let mut mission = Mission::with_decider(
         sc,
         &pb,
@@ -366,6 +372,12 @@ pub fn serve<S: Transport>(
         update_routes_out: &mut update_routes_out,
         journal: &mut journal,
         plan_revision,
+        prefetch: if cfg.realtime && cfg.prefetch {
+            Some((Arc::clone(&pb), prefetch_pool()?))
+        } else {
+            None
+        },
+        prefetched: PrefetchStats::default(),
     };
     let mut spin = fortune_interfaces::Spin::new(cfg.spin);
     let mut connected_at = Instant::now();
@@ -579,10 +591,38 @@ pub fn serve<S: Transport>(
             "latency-mode polls"
         );
     }
+    if ctx.prefetch.is_some() {
+        let p = ctx.prefetched;
+        tracing::info!(
+            laid_out = p.laid_out,
+            bounds = p.bounds_found,
+            leg_hits = p.leg_hits,
+            leg_misses = p.leg_misses,
+            bound_hits = p.bound_hits,
+            bound_misses = p.bound_misses,
+            "backlog prefetch"
+        );
+    }
     hb.set(state::STOPPING)?;
     fortune_wire::gate::log_summary();
     tracing::info!("stopped");
     Ok(())
+}
+
+/// One thread for the backlog prefetch, at idle priority: it computes
+/// ahead on a CPU nothing else wants, and gives way to the injector, the
+/// fleet and the decisions themselves on a 2-core ground station.
+fn prefetch_pool() -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "adjust-prefetch".into())
+        .start_handler(|_| {
+            if let Err(e) = fortune_interfaces::spin::only_when_idle() {
+                tracing::warn!("the prefetch thread keeps normal priority: {e}");
+            }
+        })
+        .build()
+        .context("starting the prefetch thread")
 }
 
 /// Where a decision's time went on the adjuster (the injector splits the
@@ -602,6 +642,9 @@ struct Ctx<'a, S: Transport> {
     update_routes_out: &'a mut fortune_interfaces::Out<S, [RouteStepMsg], UpdateHeader>,
     journal: &'a mut Journal,
     plan_revision: u64,
+    /// The problem and the thread a backlog is prefetched on.
+    prefetch: Option<(Arc<Problem>, rayon::ThreadPool)>,
+    prefetched: PrefetchStats,
 }
 
 impl<S: Transport> Ctx<'_, S> {
@@ -638,6 +681,15 @@ impl<S: Transport> Ctx<'_, S> {
         let mut order: Vec<fortune_model::Alert> = batch.values().map(msg_to_alert).collect();
         mission.decision_order(&mut order);
         advance_to(mission, now);
+        // A backlog: the decisions are sequential, the legs they need are
+        // not (the prefetch stops when the last is decided).
+        if let Some((pb, pool)) = &self.prefetch
+            && order.len() > 1
+            && let Some(job) = mission.prefetch(&order)
+        {
+            let pb = Arc::clone(pb);
+            pool.spawn(move || job.run(&pb));
+        }
         let mut n = (0, 0);
         for (k, a) in order.iter().enumerate() {
             if k > 0 && interrupt() {
@@ -672,6 +724,9 @@ impl<S: Transport> Ctx<'_, S> {
                 n.1 += 1;
             }
             self.publish(&d, &m.header, timing)?;
+        }
+        if let Some(st) = mission.end_prefetch() {
+            self.prefetched += st;
         }
         Ok(n)
     }

@@ -187,6 +187,11 @@ pub struct AdjustArgs {
     /// Decision journal (append-only JSONL) replayed on restart.
     #[arg(long, value_name = "FILE")]
     pub journal: Option<PathBuf>,
+    /// Real time: do not lay out, on another thread, the legs that alerts
+    /// waiting behind the one being decided will need (the decisions are
+    /// the same either way; this measures what the prefetch gains).
+    #[arg(long)]
+    pub no_prefetch: bool,
 }
 
 impl AdjustArgs {
@@ -198,7 +203,8 @@ impl AdjustArgs {
             .display("--seed", self.seed)
             .switch("--realtime", self.realtime)
             .display("--spin-us", self.spin_us)
-            .path("--journal", self.journal.as_ref());
+            .path("--journal", self.journal.as_ref())
+            .switch("--no-prefetch", self.no_prefetch);
         a.0
     }
 }
@@ -356,6 +362,7 @@ mod tests {
                 realtime: false,
                 spin_us: 0,
                 journal: None,
+                no_prefetch: false,
             },
             AdjustArgs {
                 common: common("up-7"),
@@ -364,6 +371,7 @@ mod tests {
                 realtime: true,
                 spin_us: 500,
                 journal: Some("/tmp/j.jsonl".into()),
+                no_prefetch: true,
             },
         ] {
             assert_eq!(parse::<AdjustArgs>(x.to_args()), x);

@@ -276,6 +276,21 @@ impl<'a> Mission<'a> {
         }
     }
 
+    /// The legs and bounds the decisions of `alerts` (in decision order) at
+    /// the current boundary will likely ask for, to compute on another
+    /// thread while they are decided ([`Adjuster::prefetch`]); `None` on an
+    /// executing instance.
+    pub fn prefetch(&mut self, alerts: &[Alert]) -> Option<fortune_adjust::Prefetch> {
+        let slot = self.slot();
+        let (_, adj) = self.decider.as_mut()?;
+        Some(adj.prefetch(alerts, slot))
+    }
+
+    /// End the running prefetch ([`Adjuster::end_prefetch`]).
+    pub fn end_prefetch(&mut self) -> Option<fortune_adjust::PrefetchStats> {
+        self.decider.as_mut()?.1.end_prefetch()
+    }
+
     /// Decide `alert` at the current boundary and apply the outcome.
     pub fn decide(&mut self, alert: &Alert) -> Result<Decided, MissionError> {
         let slot = self.slot();
