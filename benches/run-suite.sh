@@ -11,7 +11,7 @@
 #   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,0   (ipc_same_cpu)
 #   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,1   (ipc_cross_cpu)
 #   target/release/fortune bench alerts --json --presets s3 --rates 100,1000,5000 --duration-s 15
-#   the criterion benches adjust and forecast of fortune-benches      (criterion)
+#   the criterion benches adjust (module_c_decision) and forecast     (criterion)
 # and merges their JSON objects into ONE file with the keys "date",
 # "machine", "plan", "forecast", "ipc", "ipc_same_cpu", "ipc_cross_cpu",
 # "alerts", "criterion" (a part that failed is null, with the reason under
@@ -132,7 +132,11 @@ for line in open(sys.argv[1]):
             rc=1
             continue
         fi
-        CRITERION_HOME="$crit" "$exe" --bench --noplot >&2 || rc=$?
+        # The adjust bench's one-decision group only: its backlog group
+        # (the prefetch, off by default) cost 37 s of a 15.3-minute suite.
+        filter=()
+        [ "$name" = adjust ] && filter=(module_c_decision)
+        CRITERION_HOME="$crit" "$exe" --bench --noplot "${filter[@]}" >&2 || rc=$?
     done
     echo $rc >"$tmp/criterion.rc"
     echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/criterion.time"

@@ -104,8 +104,14 @@ def table(s):
 
     alerts = s.get("alerts") or {}
     goals = {100: 1000.0, 1000: 2000.0}
-    for r in alerts.get("alerts", []):
+    rows = alerts.get("alerts", [])
+    plain = {(r.get("preset"), r.get("rate_per_s")) for r in rows if not r.get("prefetch")}
+    for r in rows:
+        if r.get("prefetch") and (r.get("preset"), r.get("rate_per_s")) in plain:
+            continue  # a --compare-prefetch run's second row: the table shows the default
         rate = r.get("rate_per_s")
+        if r.get("prefetch"):
+            r = dict(r, preset="%s, backlog prefetch on" % r.get("preset"))
         lat = (r.get("latency_us") or {}).get("all") or {}
         p50, p99 = lat.get("p50"), lat.get("p99")
         parts = []
@@ -127,8 +133,16 @@ def table(s):
         if goal is not None and p99 is not None:
             target = "p99 ≤ %s, 0 lost — %s" % (fmt_us(goal), verdict(p99 <= goal and lost == 0))
         elif rate is not None and int(rate) >= 5000:
-            target = "≥ 5 000 alerts/s — %s" % verdict(
-                not r.get("saturated", True) and r.get("achieved_rate_per_s", 0) >= 0.98 * rate and lost == 0
+            # Sustained: sent at the rate, every alert decided, and a queue
+            # that stays short (at utilisation 0.8 a queue of independent
+            # arrivals waits well under a millisecond at p99; one that grew
+            # for seconds is a rate the adjuster does not keep up with).
+            queue_p99 = (r.get("queueing_us") or {}).get("p99", float("inf"))
+            target = "≥ 5 000 alerts/s, queueing p99 ≤ 10 ms — %s" % verdict(
+                not r.get("saturated", True)
+                and r.get("achieved_rate_per_s", 0) >= 0.98 * rate
+                and lost == 0
+                and queue_p99 <= 10_000
             )
         else:
             target = "0 lost — %s" % verdict(lost == 0)

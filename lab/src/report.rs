@@ -351,7 +351,7 @@ pub struct AlertsRun {
     /// "zenoh bridge" (`fortune bench alerts --bridge`).
     pub carrier: &'static str,
     /// The adjuster laid out the legs of alerts waiting behind the one it
-    /// decided on another thread (`fortune up --no-prefetch` turns it off).
+    /// decided on another thread (`fortune up --prefetch`).
     pub prefetch: bool,
     pub sent: serde_json::Value,
     pub decided: serde_json::Value,

@@ -57,8 +57,8 @@ struct AlertsArgs {
     /// blocking, in a window that adapts to the gaps between alerts.
     #[arg(long, default_value_t = 500, value_name = "US")]
     spin_us: u64,
-    /// Run every rate also with the adjuster's backlog prefetch off
-    /// (`fortune up --no-prefetch`), next to the run with it on.
+    /// Run every rate also with the adjuster's backlog prefetch on
+    /// (`fortune up --prefetch`), after the run with it off.
     #[arg(long)]
     compare_prefetch: bool,
     #[arg(long, default_value_t = 1)]
@@ -182,9 +182,9 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
         let speedup = horizon_s / (a.duration_s + 10.0);
         for &rate in &a.rates {
             let prefetching: &[bool] = if a.compare_prefetch {
-                &[true, false]
+                &[false, true]
             } else {
-                &[true]
+                &[false]
             };
             for &prefetch in prefetching {
                 for carrier in carriers {
@@ -203,7 +203,7 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
             r.preset == "s3"
                 && r.rate_per_s == 100.0
                 && r.carrier == Carrier::Local.name()
-                && r.prefetch
+                && !r.prefetch
         })
         .map(|r| {
             let p99 = r.latency_us["all"]["p99"].as_f64().unwrap_or(f64::NAN);
@@ -280,8 +280,8 @@ fn one_run(
         .args(["--realtime", "--speedup", &speedup.to_string()])
         .args(["--spin-us", &a.spin_us.to_string(), "--json"])
         .stderr(Stdio::inherit());
-    if !prefetch {
-        up.arg("--no-prefetch");
+    if prefetch {
+        up.arg("--prefetch");
     }
     let inj: Value = match (carrier, &a.bridge) {
         (Carrier::Local, _) | (Carrier::Bridge, None) => {

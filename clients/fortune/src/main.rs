@@ -694,7 +694,7 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         rate_count: None,
         pace_ms: 0,
         spin_us: None,
-        no_prefetch: false,
+        prefetch: false,
         out: Some(out.join("record.json")),
         latencies: None,
         alert_log: None,

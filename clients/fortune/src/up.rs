@@ -104,11 +104,11 @@ pub struct UpArgs {
     /// lock-step, 500 in real time).
     #[arg(long, value_name = "US")]
     pub spin_us: Option<u64>,
-    /// Real time: the adjuster does not lay out, on another thread, the
+    /// Real time: the adjuster lays out, on a thread at idle priority, the
     /// legs of the alerts waiting behind the one it decides (same
-    /// decisions; for measuring what that gains).
+    /// decisions; off by default, see `fortune-adjust --help`).
     #[arg(long)]
-    pub no_prefetch: bool,
+    pub prefetch: bool,
     /// Write the mission record here.
     #[arg(short, long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -358,7 +358,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         realtime: a.realtime,
         spin_us: a.spin_us.unwrap_or(if a.realtime { 500 } else { 0 }),
         journal: Some(journal),
-        no_prefetch: a.no_prefetch,
+        prefetch: a.prefetch,
     };
     let fleet_args = FleetArgs {
         common,

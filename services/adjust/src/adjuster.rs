@@ -614,9 +614,10 @@ impl<'a> Adjuster<'a> {
                 })
             })
             .collect();
-        // The screen looks at UAVs until `candidates` pass; about half of
-        // those it looks at are discarded before their legs are laid out.
-        let per_alert = 2 * self.config.candidates.max(1);
+        // As many UAVs as the screen keeps: with twice as many the prefetch
+        // fell further behind the decisions (criterion
+        // `module_c_backlog_s3`, 2026-12-22).
+        let per_alert = self.config.candidates.max(1);
         let (job, memo) = Prefetch::new(alerts, now, uavs, per_alert, p.v_max() * p.dt_s);
         if let Some(old) = self.memo.replace(memo) {
             old.finish();

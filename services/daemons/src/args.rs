@@ -187,11 +187,13 @@ pub struct AdjustArgs {
     /// Decision journal (append-only JSONL) replayed on restart.
     #[arg(long, value_name = "FILE")]
     pub journal: Option<PathBuf>,
-    /// Real time: do not lay out, on another thread, the legs that alerts
-    /// waiting behind the one being decided will need (the decisions are
-    /// the same either way; this measures what the prefetch gains).
+    /// Real time: lay out, on a thread at idle priority, the legs that
+    /// alerts waiting behind the one being decided will need (the same
+    /// decisions either way). Off by default: on 2 cores it gained nothing
+    /// measurable (benches/README.md, "A backlog's legs on a second
+    /// thread").
     #[arg(long)]
-    pub no_prefetch: bool,
+    pub prefetch: bool,
 }
 
 impl AdjustArgs {
@@ -204,7 +206,7 @@ impl AdjustArgs {
             .switch("--realtime", self.realtime)
             .display("--spin-us", self.spin_us)
             .path("--journal", self.journal.as_ref())
-            .switch("--no-prefetch", self.no_prefetch);
+            .switch("--prefetch", self.prefetch);
         a.0
     }
 }
@@ -362,7 +364,7 @@ mod tests {
                 realtime: false,
                 spin_us: 0,
                 journal: None,
-                no_prefetch: false,
+                prefetch: false,
             },
             AdjustArgs {
                 common: common("up-7"),
@@ -371,7 +373,7 @@ mod tests {
                 realtime: true,
                 spin_us: 500,
                 journal: Some("/tmp/j.jsonl".into()),
-                no_prefetch: true,
+                prefetch: true,
             },
         ] {
             assert_eq!(parse::<AdjustArgs>(x.to_args()), x);
