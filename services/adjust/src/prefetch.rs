@@ -36,6 +36,13 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// `got`, counted as a hit or a miss.
+fn counted<T>(got: Option<T>, hits: &AtomicUsize, misses: &AtomicUsize) -> Option<T> {
+    let counter = if got.is_some() { hits } else { misses };
+    counter.fetch_add(1, Ordering::Relaxed);
+    got
+}
+
 /// The memo one batch's prefetch fills and its decisions read.
 #[derive(Default)]
 pub(crate) struct Memo {
@@ -70,13 +77,7 @@ impl Memo {
     /// the adjuster keeps it from then on).
     pub(crate) fn take_leg(&self, from: &Stop, to: &Stop, end: LegEnd) -> Option<Option<Leg>> {
         let got = lock(&self.legs).remove(&(place_key(from), place_key(to), end));
-        let counter = if got.is_some() {
-            &self.leg_hits
-        } else {
-            &self.leg_misses
-        };
-        counter.fetch_add(1, Ordering::Relaxed);
-        got
+        counted(got, &self.leg_hits, &self.leg_misses)
     }
 
     /// [`Problem::adhoc_fastest_slots_bound`] from `from` to `to`, if the
@@ -85,13 +86,7 @@ impl Memo {
         let got = lock(&self.fastest)
             .get(&(place_key(from), place_key(to), end))
             .copied();
-        let counter = if got.is_some() {
-            &self.bound_hits
-        } else {
-            &self.bound_misses
-        };
-        counter.fetch_add(1, Ordering::Relaxed);
-        got
+        counted(got, &self.bound_hits, &self.bound_misses)
     }
 
     pub(crate) fn finish(&self) -> PrefetchStats {

@@ -632,6 +632,26 @@ type DetourKey = (usize, (u64, u64), (u64, u64), Search);
 /// How many detours [`GeometryCache`] remembers.
 const RECENT_DETOURS: usize = 8;
 
+/// The value of `key` in a cache of pure functions, built by `build` if it
+/// is not there yet (`true`), under the write lock: two callers never build
+/// one value twice (a band's graph takes milliseconds).
+fn built_once<K: std::hash::Hash + Eq, V>(
+    cache: &RwLock<FxHashMap<K, Arc<V>>>,
+    key: K,
+    build: impl FnOnce() -> V,
+) -> (Arc<V>, bool) {
+    if let Some(v) = read(cache).get(&key) {
+        return (Arc::clone(v), false);
+    }
+    let mut map = write(cache);
+    let mut built = false;
+    let v = map.entry(key).or_insert_with(|| {
+        built = true;
+        Arc::new(build())
+    });
+    (Arc::clone(v), built)
+}
+
 fn pos_key(p: Point2<f64>) -> (u64, u64) {
     (p.x.to_bits(), p.y.to_bits())
 }
@@ -675,24 +695,15 @@ impl Geometry {
     /// The visibility graph of `band` (the obstacles taller than `h`, an
     /// altitude of that band), built if it is not yet; `true` if built now.
     fn graph(&self, band: usize, h: f64) -> (Arc<VisibilityGraph>, bool) {
-        if let Some(g) = read(&self.graphs).get(&band) {
-            return (Arc::clone(g), false);
-        }
-        // Built under the write lock: two callers never build one band
-        // twice (milliseconds each).
-        let mut graphs = write(&self.graphs);
-        let mut built = false;
-        let g = graphs.entry(band).or_insert_with(|| {
-            built = true;
+        built_once(&self.graphs, band, || {
             let rects = self
                 .obstacles
                 .iter()
                 .filter(|o| o.top > h)
                 .map(|o| o.rect)
                 .collect();
-            Arc::new(VisibilityGraph::new(rects, self.bounds, CORNER_MARGIN))
-        });
-        (Arc::clone(g), built)
+            VisibilityGraph::new(rects, self.bounds, CORNER_MARGIN)
+        })
     }
 
     /// The shortest-path tree of `root` in `band`'s graph `g`, built if it
@@ -704,17 +715,9 @@ impl Geometry {
         root: Point2<f64>,
         end: TreeEnd,
     ) -> (Arc<PathTree>, bool) {
-        let key = (band, pos_key(root), end);
-        if let Some(t) = read(&self.trees).get(&key) {
-            return (Arc::clone(t), false);
-        }
-        let mut trees = write(&self.trees);
-        let mut built = false;
-        let t = trees.entry(key).or_insert_with(|| {
-            built = true;
-            Arc::new(g.tree(root, end))
-        });
-        (Arc::clone(t), built)
+        built_once(&self.trees, (band, pos_key(root), end), || {
+            g.tree(root, end)
+        })
     }
 
     /// Band index of altitude `h`: obstacles with `top > h` block.
