@@ -50,7 +50,8 @@ pub struct AdjustConfig {
     pub journal: Option<PathBuf>,
     pub adjuster: AdjusterConfig,
     /// Real time: while a backlog of alerts is decided, lay out the legs
-    /// the waiting ones will ask for on another thread (same decisions).
+    /// the waiting ones will ask for on another thread (same decisions;
+    /// `fortune-adjust --prefetch`, off by default).
     pub prefetch: bool,
 }
 
@@ -277,7 +278,7 @@ pub fn serve<S: Transport>(
         segments = revision.plan.uavs.iter().map(|u| u.segments.len()).sum::<usize>(),
         "plan adopted"
     );
-    // Shared with the prefetch, which runs on the rayon pool.
+    // Shared with the backlog prefetch's thread (`prefetch_pool`).
     let pb = Arc::new(pb);
     let mut mission = Mission::with_decider(
         sc,
