@@ -1,6 +1,6 @@
 //! The online adjuster: keeps every UAV's route and inserts Type-III visits.
 
-use crate::prefetch::{Memo, Prefetch, PrefetchStats, UavAt};
+use crate::prefetch::{Memo, Prefetch, PrefetchStats, UavAt, arrival_estimate};
 use fortune_model::alerts::check_alert;
 use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
 use fortune_model::{Alert, AlertId, Target, UavId, physics};
@@ -536,8 +536,7 @@ impl<'a> Adjuster<'a> {
             };
             let from = self.view().stop(prev).pos;
             let dist = (apos - from).norm();
-            let start = free.unwrap_or(now).max(now);
-            let est = start + (dist / (p.v_max() * dt)).ceil() as u32 + 1;
+            let est = arrival_estimate(free.unwrap_or(now).max(now), dist, p.v_max() * dt);
             if est > a.end {
                 continue;
             }
@@ -609,7 +608,8 @@ impl<'a> Adjuster<'a> {
                     uav: m,
                     rho: pb.scenario.uavs[m].rho,
                     from: view.stop(prev),
-                    free,
+                    // As the screen counts it: from the depot, now.
+                    leave: free.unwrap_or(now).max(now),
                     next: self.routes[m].visits.get(k).map(|v| view.stop(v.place)),
                 })
             })
@@ -618,7 +618,7 @@ impl<'a> Adjuster<'a> {
         // fell further behind the decisions (criterion
         // `module_c_backlog_s3`, 2026-12-22).
         let per_alert = self.config.candidates.max(1);
-        let (job, memo) = Prefetch::new(alerts, now, uavs, per_alert, p.v_max() * p.dt_s);
+        let (job, memo) = Prefetch::new(alerts, uavs, per_alert, p.v_max() * p.dt_s);
         if let Some(old) = self.memo.replace(memo) {
             old.finish();
         }

@@ -36,6 +36,13 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// The screen's arrival estimate at a place `dist` metres away for a UAV
+/// that can leave in slot `leave`: the straight line at the fastest level,
+/// plus a slot (the prefetch orders UAVs by it as the screen does).
+pub(crate) fn arrival_estimate(leave: u32, dist: f64, v_max_m_per_slot: f64) -> u32 {
+    leave + (dist / v_max_m_per_slot).ceil() as u32 + 1
+}
+
 /// `got`, counted as a hit or a miss.
 fn counted<T>(got: Option<T>, hits: &AtomicUsize, misses: &AtomicUsize) -> Option<T> {
     let counter = if got.is_some() { hits } else { misses };
@@ -134,10 +141,9 @@ impl std::ops::AddAssign for PrefetchStats {
 pub(crate) struct UavAt {
     pub uav: usize,
     pub rho: f64,
-    /// The stop it leaves from, and from which slot on (`None`: from the
-    /// depot, at the batch's boundary; [`Prefetch::new`] fills that in).
+    /// The stop it leaves from, and the first slot it can leave in.
     pub from: Stop,
-    pub free: Option<u32>,
+    pub leave: u32,
     /// Its next visit's stop, if any.
     pub next: Option<Stop>,
 }
@@ -157,7 +163,6 @@ pub struct Prefetch {
 impl Prefetch {
     pub(crate) fn new(
         alerts: &[Alert],
-        now: u32,
         uavs: Vec<UavAt>,
         per_alert: usize,
         v_max_m_per_slot: f64,
@@ -166,14 +171,6 @@ impl Prefetch {
             ids: alerts.iter().map(|a| a.id).collect(),
             ..Memo::default()
         });
-        // As the screen counts it: a UAV at the depot can leave now.
-        let uavs = uavs
-            .into_iter()
-            .map(|u| UavAt {
-                free: Some(u.free.unwrap_or(now).max(now)),
-                ..u
-            })
-            .collect();
         let p = Self {
             alerts: alerts.to_vec(),
             uavs,
@@ -208,8 +205,7 @@ impl Prefetch {
             near.clear();
             for (j, u) in self.uavs.iter().enumerate() {
                 let dist = (apos - u.from.pos).norm();
-                let start = u.free.unwrap_or(0);
-                let est = start + (dist / self.v_max_m_per_slot).ceil() as u32 + 1;
+                let est = arrival_estimate(u.leave, dist, self.v_max_m_per_slot);
                 if est <= a.end {
                     near.push((est, dist, j));
                 }
