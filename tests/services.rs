@@ -64,6 +64,11 @@ const LOOP_ARGS: [&str; 14] = [
 
 /// The city scenario (seed 2) and the in-process closed-loop record on it.
 fn city_closed_loop(tmp: &Tmp) -> (PathBuf, Value) {
+    city_closed_loop_with(tmp, &[])
+}
+
+/// [`city_closed_loop`] with `extra` arguments to `fortune mission`.
+fn city_closed_loop_with(tmp: &Tmp, extra: &[&str]) -> (PathBuf, Value) {
     let sc = tmp.path("city.json");
     let sc_s = sc.to_str().unwrap();
     run_ok(
@@ -74,6 +79,7 @@ fn city_closed_loop(tmp: &Tmp) -> (PathBuf, Value) {
     let rec = tmp.path("inproc.json");
     let mut args = vec!["mission", "--scenario", sc_s];
     args.extend(LOOP_ARGS);
+    args.extend(extra);
     args.extend(["-o", rec.to_str().unwrap(), "--json"]);
     run_ok(fortune(&args), Duration::from_secs(300), "fortune mission");
     (sc, record_without_timings(&rec))
@@ -270,6 +276,151 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
     }
     assert!(uncertain > 0, "P(active) is 0 or 1 everywhere");
     drop(monitor);
+}
+
+/// The rule a real-time closed loop follows, replayed in lock-step: a
+/// re-plan made on the counts seen at boundary b takes effect at b + 1,
+/// made from the fleet as it is there, and the alerts of b + 1 are decided
+/// on it (`--replan-lag 1`). The services give the in-process record.
+#[test]
+fn a_closed_loop_with_a_one_slot_lag_in_lockstep_writes_the_same_record_as_in_process() {
+    require_bins();
+    let tmp = Tmp::new("closed-lag");
+    let (sc, inproc) = city_closed_loop_with(&tmp, &["--replan-lag", "1"]);
+    let (_, lag0) = city_closed_loop(&tmp);
+    let slots: Vec<u64> = inproc["replans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["slot"].as_u64().unwrap())
+        .collect();
+    assert!(slots.len() >= 20, "{slots:?}");
+    // Each lands one slot after the boundary it was due at.
+    assert!(slots.iter().all(|b| b % 5 == 1), "{slots:?}");
+    assert_ne!(inproc["replans"], lag0["replans"]);
+
+    let rec = tmp.path("up.json");
+    let dep = deployment("closed-lag");
+    let mut args = loop_up_args(&sc, &dep, &rec);
+    args.extend(["--replan-lag", "1"]);
+    let (code, _, err) = wait_with_watchdog(
+        {
+            let mut c = fortune(&args);
+            c.stdout(Stdio::piped()).stderr(Stdio::piped());
+            c.spawn().unwrap()
+        },
+        Duration::from_secs(600),
+        "fortune up",
+    );
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    assert!(!err.contains("the replica"), "the replica diverged:\n{err}");
+    let up = record_without_timings(&rec);
+    assert_eq!(up["replans"], inproc["replans"]);
+    assert_eq!(up, inproc, "lag 1: the processes and in process differ");
+}
+
+/// The closed loop in real time: the fleet flies on while the forecaster
+/// and the planner work, each re-plan (capped in wall-clock) lands one slot
+/// after it is due, and the adjuster and the fleet adopt every one of them
+/// at that boundary: as many as in process, and no alert is lost.
+#[test]
+fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
+    require_bins();
+    let tmp = Tmp::new("closed-rt");
+    let (sc, inproc) = city_closed_loop_with(&tmp, &["--replan-lag", "1"]);
+    let want = inproc["replans"].as_array().unwrap().len();
+    dense_alerts(&sc, &tmp.path("dense.jsonl"), 3);
+    let rec = tmp.path("up.json");
+    let dep = deployment("closed-rt");
+    let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
+    args.extend(LOOP_ARGS);
+    // 250 ms slots: a re-plan gets 83 ms of wall-clock. Alerts due at
+    // every boundary (the scenario's, three a slot) go out as it opens,
+    // before its re-plan is there if it is a landing one: they must wait
+    // for it.
+    args.extend(["--realtime", "--speedup", "240"]);
+    let alerts = tmp.path("dense.jsonl");
+    args.extend(["--alerts", alerts.to_str().unwrap()]);
+    args.extend(["--deployment", &dep, "-o", rec.to_str().unwrap(), "--json"]);
+    let (code, out, err) = wait_with_watchdog(
+        {
+            let mut c = fortune(&args);
+            c.stdout(Stdio::piped()).stderr(Stdio::piped());
+            c.spawn().unwrap()
+        },
+        Duration::from_secs(600),
+        "fortune up --realtime",
+    );
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["inject"]["missing"], 0, "{v}");
+    assert_eq!(v["inject"]["duplicates"], 0, "{v}");
+    assert!(
+        v["inject"]["observations_sent"].as_u64().unwrap() > 0,
+        "{v}"
+    );
+    for bad in [
+        "the replica",
+        "re-plan not adopted",
+        "flying on without it",
+        "did not confirm",
+    ] {
+        assert!(!err.contains(bad), "'{bad}' in the log:\n{err}");
+    }
+    let up = record_without_timings(&rec);
+    let got: Vec<u64> = up["replans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["slot"].as_u64().unwrap())
+        .collect();
+    let slots: Vec<u64> = inproc["replans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["slot"].as_u64().unwrap())
+        .collect();
+    assert_eq!(got.len(), want, "re-plans adopted by the fleet: {got:?}");
+    assert_eq!(got, slots);
+    assert_eq!(
+        up["metrics"]["violations"], 0,
+        "the realised trajectories break a constraint: {}",
+        up["metrics"]
+    );
+    // No re-plan dropped an accepted alert: each one was flown.
+    assert!(up["metrics"]["accepted"].as_u64().unwrap() > 0);
+    assert_eq!(
+        up["metrics"]["accepted"], up["metrics"]["completed_type_iii"],
+        "{}",
+        up["metrics"]
+    );
+}
+
+/// An alert file with `per_slot` alerts due at every boundary after
+/// take-off: the scenario's alerts, cycled, each moved to its slot with its
+/// window length.
+fn dense_alerts(sc: &Path, out: &Path, per_slot: usize) {
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(sc).unwrap()).unwrap();
+    let p = &v["params"];
+    let (t0, slots) = (p["t0"].as_u64().unwrap(), p["slots"].as_u64().unwrap());
+    let base = v["alerts"].as_array().unwrap();
+    assert!(!base.is_empty());
+    let mut lines = String::new();
+    let mut k = 0;
+    for s in t0 + 1..slots - 2 {
+        for _ in 0..per_slot {
+            let a = &base[k % base.len()];
+            let len = a["end"].as_u64().unwrap() - a["start"].as_u64().unwrap();
+            let line = serde_json::json!({
+                "id": 1000 + k, "x": a["x"], "y": a["y"], "h": a["h"],
+                "start": s, "end": (s + len).min(slots - 1),
+                "data": a["data_mbit"], "reward": a["reward"],
+            });
+            lines.push_str(&format!("{line}\n"));
+            k += 1;
+        }
+    }
+    std::fs::write(out, lines).unwrap();
 }
 
 /// The `prc_nr` of a view event, wherever the event nests it.

@@ -9,7 +9,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// Bumped whenever the meaning of a field changes. iceoryx2 already refuses
 /// to connect ports whose types differ in name, size or alignment; this
 /// catches the same layout with different semantics.
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 /// Largest cooperative group a decision or path update can name. Scenarios
 /// with `max_collectors` above it are refused by the services at start.
@@ -416,6 +416,11 @@ pub struct PlanHeader {
     /// publishes each re-plan on `fortune/plan/replans`, which the adjuster
     /// and the fleet wait for there (0: no re-plans).
     pub replan_every: u32,
+    /// Closed loop: a re-plan due at boundary `b` takes effect at
+    /// `b + replan_lag` (`fortune_fleet::mission::replan_lands`): 0 in
+    /// lock-step, 1 in real time.
+    pub replan_lag: u32,
+    pub reserved: u32,
     pub runtime_ns: u64,
     pub scenario_hash: u64,
 }

@@ -20,7 +20,7 @@ use fortune_fleet::machine::Mission;
 use fortune_fleet::mission::{
     MissionConfig, MissionError, MissionRecord, Replanner, run_closed_loop, run_mission_from,
 };
-use fortune_fleet::mission::{replan_due, replan_seed};
+use fortune_fleet::mission::{replan_lands, replan_seed};
 pub use fortune_forecast::live::{ModuleA, likely_windows, visible};
 use fortune_forecast::live::{
     ModuleAError, replan_draw, replay_counts, samples_rng, slots_per_step,
@@ -63,6 +63,12 @@ pub struct Uncertainty {
     pub replan_every: Option<u32>,
     /// Decoder-call budget of each re-plan.
     pub replan_stop: Stopping,
+    /// Slots between a re-plan's due boundary and the one it takes effect
+    /// at ([`replan_lands`]): 0 in lock-step (the default), 1 as a
+    /// real-time mission flies (`fortune up --realtime`), so that
+    /// `fortune mission --replan-lag 1` gives the record a lock-step run of
+    /// the services with that lag must reproduce.
+    pub replan_lag: u32,
     /// A diagnostic, never the product: the closed loop also sees the
     /// true counts of this many steps after the boundary (look-ahead), to
     /// measure what earlier information would be worth. 0 everywhere but
@@ -110,6 +116,7 @@ impl Uncertainty {
             samples,
             replan_every: replan_every.filter(|_| sees),
             replan_stop,
+            replan_lag: 0,
             peek_steps: 0,
             note,
         })
@@ -224,6 +231,7 @@ struct Loop<'a> {
     module_a: &'a ModuleA,
     truth: Vec<(PoiId, Vec<f64>)>,
     every: u32,
+    lag: u32,
     /// [`Uncertainty::peek_steps`].
     peek: u32,
     samples: usize,
@@ -234,10 +242,13 @@ struct Loop<'a> {
 
 impl Replanner for Loop<'_> {
     fn replan(&mut self, m: &Mission<'_>) -> Result<Option<Replanned>, MissionError> {
-        let b = m.slot();
-        if !replan_due(self.sc, self.every, b) {
+        let now = m.slot();
+        if !replan_lands(self.sc, self.every, self.lag, now) {
             return Ok(None);
         }
+        // What was known at the due boundary: its counts, its draws, its
+        // seed; made from the fleet as it is now.
+        let b = now - self.lag;
         let sps = slots_per_step(self.sc);
         let obs = visible(
             &self.truth,
@@ -248,7 +259,7 @@ impl Replanner for Loop<'_> {
         let input =
             plan_input(self.sc, self.module_a, &obs, self.samples, &mut rng).map_err(|e| {
                 MissionError::ReplanInput {
-                    slot: b,
+                    slot: now,
                     msg: e.to_string(),
                 }
             })?;
@@ -337,6 +348,7 @@ pub fn run_mission(
                 module_a,
                 truth,
                 every,
+                lag: u.replan_lag,
                 peek: u.peek_steps,
                 samples: u.samples,
                 method: cfg.offline,

@@ -229,6 +229,7 @@ pub fn run_uncertainty(
                     replan_every: matches!(arm, Arm::ClosedPoint | Arm::ClosedDist)
                         .then_some(a.replan_every),
                     replan_stop: a.replan_stop.clone(),
+                    replan_lag: 0,
                     peek_steps: a.peek_steps,
                     note: None,
                 };

@@ -28,6 +28,7 @@ fn closed(forecast: ForecasterKind, samples: usize) -> Uncertainty {
         samples,
         replan_every: Some(5),
         replan_stop: Stopping::with_limits(Some(150), None).unwrap(),
+        replan_lag: 0,
         peek_steps: 0,
         note: None,
     }

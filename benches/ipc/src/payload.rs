@@ -199,6 +199,8 @@ pub fn plan_header(seq: u64, n_uavs: usize, n_segments: usize) -> PlanHeader {
         decoder_calls: 1,
         generations: 0,
         replan_every: 0,
+        replan_lag: 0,
+        reserved: 0,
         runtime_ns: 1_000_000,
         scenario_hash: 0x0123_4567_89ab_cdef,
     }
@@ -265,6 +267,8 @@ struct PlanHeaderDef {
     decoder_calls: u64,
     generations: u32,
     replan_every: u32,
+    replan_lag: u32,
+    reserved: u32,
     runtime_ns: u64,
     scenario_hash: u64,
 }

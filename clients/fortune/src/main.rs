@@ -167,6 +167,11 @@ struct MissionArgs {
     /// Decoder-call budget of each re-plan.
     #[arg(long, value_name = "CALLS", default_value_t = fortune_lab::closed_loop::DEFAULT_REPLAN_BUDGET)]
     replan_budget: u64,
+    /// Closed loop: a re-plan due at boundary b (made on the counts seen by b) takes effect at
+    /// b + LAG, made from the fleet as it is there. 0: the mission waits for it (lock-step);
+    /// 1: as `fortune up --realtime` flies, where UAVs fly on while the planner works.
+    #[arg(long, value_name = "LAG", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1))]
+    replan_lag: u32,
     /// Write the mission record (JSON) here.
     #[arg(short, long)]
     out: Option<PathBuf>,
@@ -681,6 +686,8 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         samples: fortune_lab::closed_loop::DEFAULT_SAMPLES,
         replan_every: None,
         replan_budget: fortune_lab::closed_loop::DEFAULT_REPLAN_BUDGET,
+        replan_wall_ms: None,
+        replan_lag: None,
         probe_bad_observations: false,
         seed: a.seed,
         budget: None,
@@ -757,6 +764,10 @@ fn cmd_mission(a: MissionArgs) -> Result<ExitCode> {
         stopping(Some(a.replan_budget), None)?,
     )
     .map_err(lab_err)?;
+    let u = fortune_lab::closed_loop::Uncertainty {
+        replan_lag: a.replan_lag,
+        ..u
+    };
     if let Some(note) = &u.note {
         eprintln!("note: {note}");
     }

@@ -49,16 +49,30 @@ pub struct UpArgs {
     /// the calibrated forecast (0: on the point forecast's windows).
     #[arg(long, value_name = "K", default_value_t = fortune_forecast::live::DEFAULT_SAMPLES)]
     pub samples: usize,
-    /// Closed loop (lock-step): re-plan what is not yet flown every SLOTS
-    /// slots (5 = at each new count) from the counts the injector replays
-    /// (the scenario's observations.horizon_counts, a step seen at its end);
-    /// 0: plan once. Default: 5 in lock-step where the scenario has those
-    /// counts (as `fortune mission`), else plan once.
+    /// Closed loop: re-plan what is not yet flown every SLOTS slots (5 = at
+    /// each new count) from the counts the injector replays (the scenario's
+    /// observations.horizon_counts, a step seen at its end); 0: plan once.
+    /// Default: 5 where the scenario has those counts (as `fortune
+    /// mission`), else plan once. Lock-step waits for each re-plan; in real
+    /// time the fleet flies on and a re-plan made on the counts seen at
+    /// boundary b takes effect at b + 1 (`fortune mission --replan-lag 1`).
     #[arg(long, value_name = "SLOTS")]
     pub replan_every: Option<u32>,
     /// Decoder-call budget of each re-plan.
     #[arg(long, value_name = "CALLS", default_value_t = PlanArgs::REPLAN_BUDGET)]
     pub replan_budget: u64,
+    /// Real time, closed loop: stop each re-plan after this many ms, so that
+    /// it lands before its boundary (default: a third of a slot's
+    /// wall-clock, which also leaves room for the forecast).
+    #[arg(long, value_name = "MS", requires = "realtime")]
+    pub replan_wall_ms: Option<u64>,
+    /// Closed loop: a re-plan due at boundary b takes effect at b + LAG
+    /// (default: 0 in lock-step, 1 in real time, which needs 1: the count
+    /// of the step ending at b is only sent once the fleet has passed b).
+    /// `--lockstep --replan-lag 1` replays a real-time loop's rule
+    /// deterministically (= `fortune mission --replan-lag 1`).
+    #[arg(long, value_name = "LAG", value_parser = clap::value_parser!(u32).range(0..=1))]
+    pub replan_lag: Option<u32>,
     /// Closed loop: the injector first sends one malformed count of each
     /// kind, which the forecaster must refuse and log (a check of the
     /// deployment's input checks).
@@ -284,16 +298,8 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     // sees a forecast re-plans, and only from counts to replay.
     let sees = a.offline.sees_forecast() && forecast != ForecasterKind::Oracle;
     let replan_every = match a.replan_every {
-        // Real time plans once: its closed loop is not built yet.
-        None if a.realtime => 0,
         None => fortune_lab::closed_loop::default_replan_every(&sc, sees).unwrap_or(0),
         Some(0) => 0,
-        Some(_) if a.realtime => {
-            return Err(bad(
-                "--replan-every runs in lock-step only (a real-time re-plan would have to \
-                 land on a boundary still ahead); drop --realtime or --replan-every",
-            ));
-        }
         Some(_) if sees && fortune_forecast::live::replay_counts(&sc).is_none() => {
             return Err(bad(format!(
                 "--replan-every needs the mission day's counts for replay \
@@ -310,6 +316,27 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     if a.replan_budget == 0 {
         return Err(bad("--replan-budget must be at least 1 decoder call"));
     }
+    if a.replan_wall_ms == Some(0) {
+        return Err(bad("--replan-wall-ms must be at least 1"));
+    }
+    // Real time: a re-plan lands one slot after it is due, within a third
+    // of that slot (the forecast and the hops take the rest).
+    let (replan_lag, replan_wall_ms) = if a.realtime {
+        if a.replan_lag == Some(0) {
+            return Err(bad(
+                "--replan-lag 0 cannot run in real time: the fleet would wait at each re-plan \
+                 boundary for counts that are sent once it has passed it; use 1 (the default)",
+            ));
+        }
+        let slot = fortune_services::common::realtime_slot("--speedup", sc.params.dt_s, a.speedup)
+            .map_err(|e| bad(e.to_string()))?;
+        let wall = a
+            .replan_wall_ms
+            .unwrap_or_else(|| (slot.as_millis() as u64 / 3).max(1));
+        (1, Some(wall))
+    } else {
+        (a.replan_lag.unwrap_or(0), None)
+    };
     if let Some(path) = &a.alerts {
         // Read it here too: a bad file is the user's error, before anything starts.
         crate::read_text(path, "alert file")?;
@@ -349,6 +376,8 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         threads: a.threads,
         closed: LoopArgs { replan_every },
         replan_budget: a.replan_budget,
+        replan_lag,
+        replan_wall_ms,
         online: a.online,
     };
     let adjust_args = AdjustArgs {

@@ -686,16 +686,31 @@ fn scheduled(
 ) -> Result<bool> {
     let mut next_slot = t0;
     let retry = Duration::from_millis(a.retry_ms);
+    // Real time: alerts due at b go out while b is still open (during slot
+    // b − 1), but the count of a step ending at b is news only once the
+    // fleet has passed b (no look-ahead): counts wait here until then.
+    let mut counts: BTreeMap<u32, Vec<ObservationMsg>> = BTreeMap::new();
+    if !a.lockstep {
+        for (&b, batch) in &mut by_slot {
+            counts.insert(b, std::mem::take(&mut batch.observations));
+        }
+    }
     loop {
         inj.poll()?;
         let Some(f) = inj.fleet else { continue };
         if f.phase == phase::DONE {
+            while let Some(e) = counts.first_entry().filter(|e| *e.key() <= f.slot) {
+                inj.send_observations(&e.remove())?;
+            }
             finish(inj, &mut by_slot, f.slot)?;
             return Ok(false);
         }
         // Lock-step: the fleet waits at boundary f.slot. Real time: the
         // first boundary still open is f.open.
         let target = if a.lockstep { f.slot } else { f.open };
+        while let Some(e) = counts.first_entry().filter(|e| *e.key() < target) {
+            inj.send_observations(&e.remove())?;
+        }
         while next_slot <= target {
             let b = next_slot;
             let batch = by_slot.remove(&b).unwrap_or_default();
@@ -736,7 +751,7 @@ fn scheduled(
             }
             next_slot += 1;
         }
-        if by_slot.is_empty() && !a.lockstep {
+        if by_slot.is_empty() && counts.is_empty() && !a.lockstep {
             return Ok(false);
         }
         // Block only when the state seen so far leaves nothing to send (a

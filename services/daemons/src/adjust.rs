@@ -22,7 +22,7 @@ use crate::wire::{
 };
 use anyhow::{Context, Result};
 use fortune_adjust::{AdjusterConfig, OnlineMethod, PrefetchStats};
-use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_due};
+use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_lands};
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, Header, MAX_GROUP, PlanHeader, Ports, RouteStepMsg, SegmentMsg,
@@ -169,6 +169,24 @@ fn adopt(
 }
 
 /// Move the replica to boundary `b` (boundaries only move forward).
+/// Adopt a re-plan at the mission's boundary; one the mission refuses is
+/// logged and the current plan flown on.
+fn adopt_replan<S: Transport>(
+    m: &mut Mission<'_>,
+    r: &Replanned,
+    ctx: &mut Ctx<'_, S>,
+    hb: &mut Heartbeat<S>,
+) {
+    match m.adopt(r) {
+        Ok(()) => {
+            ctx.plan_revision = r.revision;
+            hb.plan_revision = r.revision;
+            tracing::info!(slot = r.slot, revision = r.revision, "re-plan adopted");
+        }
+        Err(e) => tracing::error!(slot = r.slot, "re-plan not adopted: {e}"),
+    }
+}
+
 fn advance_to(m: &mut Mission<'_>, b: u32) {
     while m.slot() < b && !m.is_over() {
         m.advance();
@@ -267,6 +285,7 @@ pub fn serve<S: Transport>(
     };
     let plan_revision = revision.revision;
     let replan_every = inp.plan.as_ref().map_or(0, |(h, _)| h.replan_every);
+    let replan_lag = inp.plan.as_ref().map_or(0, |(h, _)| h.replan_lag);
     let labels = RecordLabels {
         offline: revision.summary.method.clone(),
         online: cfg.online.to_string(),
@@ -289,13 +308,6 @@ pub fn serve<S: Transport>(
         cfg.adjuster.clone(),
         cfg.seed,
     );
-
-    if replan_every > 0 && cfg.realtime {
-        return Err(bad(
-            "the plan is re-planned in closed loop, which runs in lock-step only; \
-             restart the mission without --realtime or without --replan-every",
-        ));
-    }
 
     // Phase 2: replay the journal of a predecessor.
     let mut open = sc.params.t0;
@@ -391,7 +403,10 @@ pub fn serve<S: Transport>(
     }
     let mut closes: Vec<fortune_interfaces::ClockMsg> = Vec::new();
     let mut replans: BTreeMap<u32, Replanned> = BTreeMap::new();
-    let due = |b: u32| replan_due(sc, replan_every, b);
+    let due = |b: u32| replan_lands(sc, replan_every, replan_lag, b);
+    // The boundary whose re-plan was adopted last (real time adopts it
+    // before the boundary closes).
+    let mut adopted: Option<u32> = None;
     // The boundary the fleet last said it is at: a restarted fleet resumes
     // at a boundary this adjuster may have closed already.
     let mut fleet_open = open;
@@ -418,6 +433,17 @@ pub fn serve<S: Transport>(
             if let Some(r) = replan {
                 replans.insert(r.slot, r);
             }
+        }
+        // Real time: a re-plan for the open boundary is adopted as soon as
+        // it is here (the mission is at that boundary already, and the
+        // fleet adopts it there before it applies the boundary's paths), so
+        // the alerts held for it wait for the planner, not for the close.
+        if cfg.realtime
+            && let Some(r) = replans.remove(&open)
+        {
+            advance_to(&mut mission, open);
+            adopt_replan(&mut mission, &r, &mut ctx, &mut hb);
+            adopted = Some(open);
         }
         fleet_in.clear_events();
         while let Some(s) = fleet_in.receive()? {
@@ -483,7 +509,9 @@ pub fn serve<S: Transport>(
                 }
             }
         }
-        if cfg.realtime && !pending.is_empty() {
+        // Alerts for a boundary that adopts a re-plan are decided on it,
+        // once it is adopted at that boundary's close.
+        if cfg.realtime && !pending.is_empty() && (!due(open) || adopted == Some(open)) {
             // A boundary close that arrives meanwhile is answered first: the
             // fleet waits for it, the queued alerts can wait for the next
             // boundary.
@@ -505,7 +533,8 @@ pub fn serve<S: Transport>(
             closes.retain(|c| {
                 let have = received.get(&c.slot).map_or(0, |s| s.len()) as u32;
                 // A boundary that re-plans is decided on the re-plan.
-                let planned = !due(c.slot) || replans.contains_key(&c.slot);
+                let planned =
+                    !due(c.slot) || replans.contains_key(&c.slot) || adopted == Some(c.slot);
                 if c.slot < open || (have >= c.alerts && planned) {
                     r.push(*c);
                     false
@@ -521,20 +550,15 @@ pub fn serve<S: Transport>(
                 && let Some(r) = replans.remove(&b)
             {
                 advance_to(&mut mission, b);
-                match mission.adopt(&r) {
-                    Ok(()) => {
-                        ctx.plan_revision = r.revision;
-                        hb.plan_revision = r.revision;
-                        tracing::info!(slot = b, revision = r.revision, "re-plan adopted");
-                    }
-                    Err(e) => tracing::error!(slot = b, "re-plan not adopted: {e}"),
-                }
+                adopt_replan(&mut mission, &r, &mut ctx, &mut hb);
             }
             if b >= open {
                 // Lock-step: the close ends this boundary's batch. Real time:
                 // alerts still queued missed boundary b and are decided at
-                // the next one, after the fleet has its answer.
-                if !cfg.realtime && !pending.is_empty() {
+                // the next one, after the fleet has its answer — but at a
+                // boundary that adopted a re-plan they were held for it and
+                // are decided now.
+                if (!cfg.realtime || due(b)) && !pending.is_empty() {
                     let n = ctx.decide_all(&mut mission, &mut pending, b, &|| false)?;
                     let e = per_slot.entry(b).or_default();
                     e.0 += n.0;

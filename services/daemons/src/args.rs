@@ -59,7 +59,7 @@ impl Argv {
 pub struct LoopArgs {
     /// Closed loop: re-plan what is not yet flown every SLOTS slots (5 = at
     /// each new count) from the live counts on fortune/observations (0: plan
-    /// once at take-off). Lock-step only.
+    /// once at take-off).
     #[arg(long, default_value_t = 0, value_name = "SLOTS")]
     pub replan_every: u32,
 }
@@ -133,6 +133,16 @@ pub struct PlanArgs {
     /// Closed loop: decoder-call budget of each re-plan.
     #[arg(long, value_name = "CALLS", default_value_t = PlanArgs::REPLAN_BUDGET)]
     pub replan_budget: u64,
+    /// Closed loop: a re-plan due at boundary b (on the counts seen by b)
+    /// takes effect at b + LAG, made from the fleet as it will be there.
+    /// 0: the mission waits for it (lock-step); 1: real time, where the
+    /// fleet flies slot b on the current plan while the planner works.
+    #[arg(long, value_name = "LAG", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1))]
+    pub replan_lag: u32,
+    /// Closed loop: also stop each re-plan after this many milliseconds
+    /// (real time: a re-plan must land before its boundary).
+    #[arg(long, value_name = "MS")]
+    pub replan_wall_ms: Option<u64>,
     /// Closed loop: the adjuster's online method (the planner keeps a
     /// replica of the mission, which re-decides the adjuster's decisions).
     #[arg(long, default_value = "greedy")]
@@ -154,6 +164,8 @@ impl PlanArgs {
             .opt("--threads", self.threads)
             .closed(&self.closed)
             .display("--replan-budget", self.replan_budget)
+            .display("--replan-lag", self.replan_lag)
+            .opt("--replan-wall-ms", self.replan_wall_ms)
             .display("--online", self.online);
         a.0
     }
@@ -337,6 +349,8 @@ mod tests {
                 threads: None,
                 closed: LoopArgs::default(),
                 replan_budget: PlanArgs::REPLAN_BUDGET,
+                replan_lag: 0,
+                replan_wall_ms: None,
                 online: OnlineMethod::Greedy,
             },
             PlanArgs {
@@ -347,6 +361,8 @@ mod tests {
                 threads: Some(2),
                 closed: LoopArgs { replan_every: 10 },
                 replan_budget: 7,
+                replan_lag: 1,
+                replan_wall_ms: Some(40),
                 online: OnlineMethod::Dist,
             },
         ] {

@@ -317,6 +317,7 @@ pub fn serve<S: Transport>(
                     seed: revision.plan.seed.unwrap_or_default(),
                 },
                 replan_every: header.replan_every,
+                replan_lag: header.replan_lag,
                 offline_plan_s: header.runtime_ns as f64 / 1e9,
             };
             JournaledMission::start(sc, revision, take_off, writer).map_err(journal_error)?
@@ -326,13 +327,8 @@ pub fn serve<S: Transport>(
     // A resumed closed-loop fleet gets the re-plans it had not heard from
     // the re-plans topic's history (a fleet at boundary b holds the
     // planner back at the next due boundary, so the history reaches).
-    if replan_every > 0 && matches!(cfg.clock, Clock::Realtime { .. }) {
-        return Err(crate::common::bad(
-            "the plan is re-planned in closed loop, which runs in lock-step only; \
-             restart the mission without --realtime or without --replan-every",
-        ));
-    }
-    let due = |b: u32| fortune_fleet::mission::replan_due(sc, replan_every, b);
+    let replan_lag = mission.take_off().replan_lag;
+    let due = |b: u32| fortune_fleet::mission::replan_lands(sc, replan_every, replan_lag, b);
     let offline_plan_s = mission.take_off().offline_plan_s;
     let mut plan_revision = mission.mission().revision();
     let mut heard = Heard::default();
@@ -569,9 +565,16 @@ pub fn serve<S: Transport>(
                     drain(&mut heard)?;
                     if heard.done.contains_key(&b) {
                         // The adjuster sends a boundary's decisions and
-                        // paths before its done, but this pass read their
+                        // paths before its done (and adopts a re-plan
+                        // before it decides), but this pass read their
                         // topics before the done's: read them once more.
                         drain(&mut heard)?;
+                        if due(b) && !heard.replans.contains_key(&b) {
+                            tracing::error!(
+                                slot = b,
+                                "the adjuster closed a re-plan boundary whose re-plan this fleet has not heard; flying on without it"
+                            );
+                        }
                         break;
                     }
                     let now = Instant::now();

@@ -65,6 +65,7 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
                 threads: Some(1),
                 replan_every: 0,
                 replan_stop: Default::default(),
+                replan_lag: 0,
                 online,
                 adjuster: Default::default(),
             };

@@ -5,7 +5,7 @@
 //! segments of revision 1 (history 1, for late joiners). Open loop it plans
 //! again (revision + 1) on new windows or a `REPLAN` request.
 //!
-//! Closed loop (`--replan-every`, lock-step) the planner keeps a replica of
+//! Closed loop (`--replan-every`) the planner keeps a replica of
 //! the mission — the same state machine as every driver, with the online
 //! method as its decider — and advances it with the adjuster's decisions
 //! (it re-decides each one; the mission is deterministic, and a decision
@@ -15,14 +15,17 @@
 //! re-plans from the replica, exactly as `fortune mission --replan-every`
 //! does in process, adopts the result and publishes it on
 //! `fortune/plan/replans`. The adjuster and the fleet wait for it before
-//! they decide and fly boundary `b`.
+//! they decide and fly boundary `b`. With `--replan-lag 1` (real time) the
+//! re-plan due at `d` is made once the adjuster has answered `d`, from the
+//! replica at `d + 1`, and lands there ([`replan_lands`]): the fleet flies
+//! slot `d` meanwhile, and `--replan-wall-ms` caps the re-plan.
 
 use crate::common::{Heartbeat, Loaded, bad};
 use crate::routes::{method_code, routes_to_msgs};
 use crate::wire::{msg_to_alert, msgs_to_sets, plan_to_msgs};
 use anyhow::{Context as _, Result};
 use fortune_adjust::{AdjusterConfig, OnlineMethod};
-use fortune_fleet::mission::{RecordLabels, replan_due, replan_seed};
+use fortune_fleet::mission::{RecordLabels, replan_lands, replan_seed};
 use fortune_fleet::{Mission, PlanRevision};
 use fortune_forecast::live::{slots_per_step, steps_seen};
 use fortune_interfaces::{
@@ -45,8 +48,11 @@ pub struct PlanConfig {
     pub threads: Option<usize>,
     /// Closed loop: re-plan period in slots (0: open loop).
     pub replan_every: u32,
-    /// Budget of each re-plan.
+    /// Budget of each re-plan (in real time with a wall-clock cap too).
     pub replan_stop: Stopping,
+    /// Slots from a re-plan's due boundary to the one it lands at
+    /// ([`replan_lands`]): 0 lock-step, 1 real time.
+    pub replan_lag: u32,
     /// The adjuster's online method and configuration, for the replica.
     pub online: OnlineMethod,
     pub adjuster: AdjusterConfig,
@@ -253,6 +259,7 @@ fn publish_plan<S: Transport>(
             decoder_calls: out.decoder_calls,
             generations: out.generations,
             replan_every: if closed { cfg.replan_every } else { 0 },
+            replan_lag: if closed { cfg.replan_lag } else { 0 },
             runtime_ns: out.runtime.as_nanos() as u64,
             scenario_hash: loaded.hash,
             ..Default::default()
@@ -348,8 +355,12 @@ fn closed_loop<S: Transport>(
         cfg.seed,
     );
     let sps = slots_per_step(sc);
-    let next_due =
-        |after: u32| (after + 1..sc.params.slots).find(|&b| replan_due(sc, cfg.replan_every, b));
+    let lag = cfg.replan_lag;
+    // The boundaries a re-plan lands at; each is made on what was known at
+    // `b − lag`.
+    let next_due = |after: u32| {
+        (after + 1..sc.params.slots).find(|&b| replan_lands(sc, cfg.replan_every, lag, b))
+    };
     let mut due = next_due(sc.params.t0);
     let mut alerts: BTreeMap<u32, AlertMsg> = BTreeMap::new();
     let mut decisions: VecDeque<DecisionMsg> = VecDeque::new();
@@ -431,7 +442,7 @@ fn closed_loop<S: Transport>(
             }
         }
         if let Some(b) = due {
-            let steps = steps_seen(sps, b) as u32;
+            let steps = steps_seen(sps, b - lag) as u32;
             if done.contains(&(b - 1)) && newest.header.steps == steps {
                 // The adjuster sends a boundary's decisions before its done;
                 // this pass may have read the decisions first.
@@ -451,7 +462,7 @@ fn closed_loop<S: Transport>(
                             tasks,
                             real.as_ref(),
                             cfg.method,
-                            replan_seed(cfg.seed, b),
+                            replan_seed(cfg.seed, b - lag),
                             &cfg.replan_stop,
                         )
                     })

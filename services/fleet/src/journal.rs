@@ -105,6 +105,9 @@ pub enum Entry {
         labels: RecordLabels,
         /// Closed-loop re-plan period of the plan (0: none).
         replan_every: u32,
+        /// Slots from a re-plan's due boundary to the one it lands at.
+        #[serde(default)]
+        replan_lag: u32,
         offline_plan_s: f64,
     },
     /// A re-plan adopted at its boundary.
@@ -357,6 +360,7 @@ pub enum StepError {
 pub struct TakeOff {
     pub labels: RecordLabels,
     pub replan_every: u32,
+    pub replan_lag: u32,
     pub offline_plan_s: f64,
 }
 
@@ -387,6 +391,7 @@ impl<'a> JournaledMission<'a> {
                 revision: revision.clone(),
                 labels: take_off.labels.clone(),
                 replan_every: take_off.replan_every,
+                replan_lag: take_off.replan_lag,
                 offline_plan_s: take_off.offline_plan_s,
             })?;
             w.sync()?;
@@ -461,6 +466,7 @@ impl<'a> JournaledMission<'a> {
                     revision,
                     labels,
                     replan_every,
+                    replan_lag,
                     offline_plan_s,
                 },
             )) => Self::start(
@@ -469,6 +475,7 @@ impl<'a> JournaledMission<'a> {
                 TakeOff {
                     labels: labels.clone(),
                     replan_every: *replan_every,
+                    replan_lag: *replan_lag,
                     offline_plan_s: *offline_plan_s,
                 },
                 None,
@@ -741,6 +748,7 @@ mod tests {
         let take_off = TakeOff {
             labels: f.labels.clone(),
             replan_every: 0,
+            replan_lag: 0,
             offline_plan_s: 0.25,
         };
         JournaledMission::start(&f.sc, f.revision.clone(), take_off, Some(w)).unwrap()
@@ -785,6 +793,7 @@ mod tests {
             &TakeOff {
                 labels: f.labels.clone(),
                 replan_every: 0,
+                replan_lag: 0,
                 offline_plan_s: 0.25,
             }
         );

@@ -205,6 +205,17 @@ pub fn replan_due(sc: &Scenario, every: u32, b: u32) -> bool {
     every > 0 && b > p.t0 && b.is_multiple_of(every) && b + 1 < p.slots
 }
 
+/// Whether a closed-loop mission whose re-plans land `lag` slots after
+/// they are due ([`replan_due`]) adopts one at boundary `b`: the re-plan
+/// made on what was known at `b − lag`. Lock-step missions wait for their
+/// re-plan (lag 0). In real time the counts of the step ending at `d` are
+/// known only at `d` and UAVs cannot hover while the planner works, so the
+/// fleet flies slot `d` on the current plan and the re-plan, made from the
+/// fleet as it will be at `d + 1`, takes effect there (lag 1).
+pub fn replan_lands(sc: &Scenario, every: u32, lag: u32, b: u32) -> bool {
+    b >= lag && replan_due(sc, every, b - lag) && b + 1 < sc.params.slots
+}
+
 /// The optimizer seed of the re-plan at boundary `b` of a mission seeded
 /// `seed` (its own stream, independent of the take-off optimizer's).
 pub fn replan_seed(seed: u64, b: u32) -> u64 {
@@ -360,5 +371,35 @@ pub fn finish_record(
         realised,
         replans: Vec::new(),
         timings,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fortune_model::presets::{Preset, generate};
+
+    /// A re-plan lands `lag` slots after each due boundary and never at or
+    /// past the last boundary that can still be flown.
+    #[test]
+    fn replans_land_lag_slots_after_they_are_due() {
+        let sc = generate(Preset::S1, 1, None).unwrap();
+        let (t0, slots) = (sc.params.t0, sc.params.slots);
+        let due: Vec<u32> = (0..slots).filter(|&b| replan_due(&sc, 5, b)).collect();
+        assert!(due.len() > 3 && due.iter().all(|&b| b > t0 && b % 5 == 0));
+        let at = |lag| -> Vec<u32> {
+            (0..slots)
+                .filter(|&b| replan_lands(&sc, 5, lag, b))
+                .collect()
+        };
+        assert_eq!(at(0), due);
+        let lag1 = at(1);
+        let want: Vec<u32> = due
+            .iter()
+            .map(|b| b + 1)
+            .filter(|b| b + 1 < slots)
+            .collect();
+        assert_eq!(lag1, want);
+        assert!((0..slots).all(|b| !replan_lands(&sc, 0, 1, b)));
     }
 }

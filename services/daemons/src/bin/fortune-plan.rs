@@ -15,6 +15,9 @@ fn main() -> ExitCode {
         if a.threads == Some(0) {
             return Err(common::bad("--threads must be at least 1"));
         }
+        if a.replan_wall_ms == Some(0) {
+            return Err(common::bad("--replan-wall-ms must be at least 1"));
+        }
         if a.replan_budget == 0 {
             return Err(common::bad(
                 "--replan-budget must be at least 1 decoder call",
@@ -26,7 +29,11 @@ fn main() -> ExitCode {
             stop: stopping(a.budget)?,
             threads: a.threads,
             replan_every: a.closed.replan_every,
-            replan_stop: stopping(Some(a.replan_budget))?,
+            replan_stop: fortune_plan::opt::Stopping {
+                max_wall: a.replan_wall_ms.map(std::time::Duration::from_millis),
+                ..stopping(Some(a.replan_budget))?
+            },
+            replan_lag: a.replan_lag,
             online: a.online,
             adjuster: Default::default(),
         };
