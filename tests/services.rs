@@ -179,10 +179,7 @@ fn a_closed_loop_in_lockstep_writes_the_same_record_as_the_in_process_mission() 
     let monitor = KillOnDrop(monitor);
     let mut args = loop_up_args(&sc, &dep, &rec);
     args.push("--probe-bad-observations");
-    let mut c = fortune(&args);
-    c.stdout(Stdio::piped()).stderr(Stdio::piped());
-    let (code, out, err) =
-        wait_with_watchdog(c.spawn().unwrap(), Duration::from_secs(600), "fortune up");
+    let (code, out, err) = up_watched(&args, "fortune up");
     assert_eq!(code, 0, "fortune up failed:\n{err}");
     let v: Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["inject"]["missing"], 0);
@@ -288,12 +285,7 @@ fn a_closed_loop_with_a_one_slot_lag_in_lockstep_writes_the_same_record_as_in_pr
     let tmp = Tmp::new("closed-lag");
     let (sc, inproc) = city_closed_loop_with(&tmp, &["--replan-lag", "1"]);
     let (_, lag0) = city_closed_loop(&tmp);
-    let slots: Vec<u64> = inproc["replans"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["slot"].as_u64().unwrap())
-        .collect();
+    let slots = replan_slots(&inproc);
     assert!(slots.len() >= 20, "{slots:?}");
     // Each lands one slot after the boundary it was due at.
     assert!(slots.iter().all(|b| b % 5 == 1), "{slots:?}");
@@ -303,15 +295,7 @@ fn a_closed_loop_with_a_one_slot_lag_in_lockstep_writes_the_same_record_as_in_pr
     let dep = deployment("closed-lag");
     let mut args = loop_up_args(&sc, &dep, &rec);
     args.extend(["--replan-lag", "1"]);
-    let (code, _, err) = wait_with_watchdog(
-        {
-            let mut c = fortune(&args);
-            c.stdout(Stdio::piped()).stderr(Stdio::piped());
-            c.spawn().unwrap()
-        },
-        Duration::from_secs(600),
-        "fortune up",
-    );
+    let (code, _, err) = up_watched(&args, "fortune up");
     assert_eq!(code, 0, "fortune up failed:\n{err}");
     assert!(!err.contains("the replica"), "the replica diverged:\n{err}");
     let up = record_without_timings(&rec);
@@ -329,7 +313,8 @@ fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
     let tmp = Tmp::new("closed-rt");
     let (sc, inproc) = city_closed_loop_with(&tmp, &["--replan-lag", "1"]);
     let want = inproc["replans"].as_array().unwrap().len();
-    dense_alerts(&sc, &tmp.path("dense.jsonl"), 3);
+    let alerts = tmp.path("dense.jsonl");
+    dense_alerts(&sc, &alerts, 3);
     let rec = tmp.path("up.json");
     let dep = deployment("closed-rt");
     let mut args = vec!["up", "--scenario", sc.to_str().unwrap()];
@@ -339,18 +324,9 @@ fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
     // before its re-plan is there if it is a landing one: they must wait
     // for it.
     args.extend(["--realtime", "--speedup", "240"]);
-    let alerts = tmp.path("dense.jsonl");
     args.extend(["--alerts", alerts.to_str().unwrap()]);
     args.extend(["--deployment", &dep, "-o", rec.to_str().unwrap(), "--json"]);
-    let (code, out, err) = wait_with_watchdog(
-        {
-            let mut c = fortune(&args);
-            c.stdout(Stdio::piped()).stderr(Stdio::piped());
-            c.spawn().unwrap()
-        },
-        Duration::from_secs(600),
-        "fortune up --realtime",
-    );
+    let (code, out, err) = up_watched(&args, "fortune up --realtime");
     assert_eq!(code, 0, "fortune up failed:\n{err}");
     let v: Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["inject"]["missing"], 0, "{v}");
@@ -368,20 +344,9 @@ fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
         assert!(!err.contains(bad), "'{bad}' in the log:\n{err}");
     }
     let up = record_without_timings(&rec);
-    let got: Vec<u64> = up["replans"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["slot"].as_u64().unwrap())
-        .collect();
-    let slots: Vec<u64> = inproc["replans"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["slot"].as_u64().unwrap())
-        .collect();
+    let got = replan_slots(&up);
     assert_eq!(got.len(), want, "re-plans adopted by the fleet: {got:?}");
-    assert_eq!(got, slots);
+    assert_eq!(got, replan_slots(&inproc));
     assert_eq!(
         up["metrics"]["violations"], 0,
         "the realised trajectories break a constraint: {}",
@@ -394,6 +359,24 @@ fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
         "{}",
         up["metrics"]
     );
+}
+
+/// Run `fortune` with `args` under a 10-minute watchdog: exit code,
+/// stdout, stderr.
+fn up_watched(args: &[&str], what: &str) -> (i32, String, String) {
+    let mut c = fortune(args);
+    c.stdout(Stdio::piped()).stderr(Stdio::piped());
+    wait_with_watchdog(c.spawn().unwrap(), Duration::from_secs(600), what)
+}
+
+/// The boundaries a mission record's re-plans were adopted at.
+fn replan_slots(rec: &Value) -> Vec<u64> {
+    rec["replans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["slot"].as_u64().unwrap())
+        .collect()
 }
 
 /// An alert file with `per_slot` alerts due at every boundary after
@@ -900,6 +883,32 @@ fn up_refuses_bad_input_with_exit_code_2() {
                 &dep,
             ],
             "--rate must be 0 (as fast as possible) or between one alert a day",
+        ),
+        (
+            vec![
+                "up",
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--realtime",
+                "--replan-lag",
+                "0",
+                "--deployment",
+                &dep,
+            ],
+            "--replan-lag 0 cannot run in real time",
+        ),
+        (
+            vec![
+                "up",
+                "--scenario",
+                sc.to_str().unwrap(),
+                "--realtime",
+                "--replan-wall-ms",
+                "0",
+                "--deployment",
+                &dep,
+            ],
+            "--replan-wall-ms must be at least 1",
         ),
     ] {
         let t = Instant::now();

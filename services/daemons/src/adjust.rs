@@ -168,7 +168,6 @@ fn adopt(
     Ok((pb, revision))
 }
 
-/// Move the replica to boundary `b` (boundaries only move forward).
 /// Adopt a re-plan at the mission's boundary; one the mission refuses is
 /// logged and the current plan flown on.
 fn adopt_replan<S: Transport>(
@@ -187,6 +186,7 @@ fn adopt_replan<S: Transport>(
     }
 }
 
+/// Move the replica to boundary `b` (boundaries only move forward).
 fn advance_to(m: &mut Mission<'_>, b: u32) {
     while m.slot() < b && !m.is_over() {
         m.advance();
@@ -509,8 +509,8 @@ pub fn serve<S: Transport>(
                 }
             }
         }
-        // Alerts for a boundary that adopts a re-plan are decided on it,
-        // once it is adopted at that boundary's close.
+        // Alerts for a boundary where a re-plan lands wait for it and are
+        // decided on it (without the re-plan's arrival, at the close).
         if cfg.realtime && !pending.is_empty() && (!due(open) || adopted == Some(open)) {
             // A boundary close that arrives meanwhile is answered first: the
             // fleet waits for it, the queued alerts can wait for the next
