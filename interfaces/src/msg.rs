@@ -623,7 +623,7 @@ mod tests {
         assert_eq!(size_of::<DecisionMsg>(), 32 + 16 + 4 * MAX_GROUP + 48 + 8);
         assert_eq!(size_of::<UavStateMsg>(), 16 + 24 + 24);
         assert_eq!(size_of::<SegmentMsg>(), 16 + 16 + 48 + 8);
-        assert_eq!(size_of::<PlanHeader>(), 32 + 24 + 16 + 8 + 8 + 8 + 16);
+        assert_eq!(size_of::<PlanHeader>(), 32 + 24 + 16 + 8 + 8 + 8 + 8 + 16);
         assert_eq!(size_of::<UpdateHeader>(), 32 + 16 + 4 * MAX_GROUP + 8);
         assert_eq!(size_of::<RouteStepMsg>(), 16 * 4);
         assert_eq!(size_of::<RoutesHeader>(), 32 + 8 + 8 + 8);
