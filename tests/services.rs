@@ -361,6 +361,71 @@ fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
     );
 }
 
+/// Real time: take-off is closed like a lock-step boundary, so the alerts
+/// due at take-off are decided at t0: the fleet's clock waited for the
+/// adjuster to have the plan and those alerts (it used to start on its
+/// own, and a dozen of them were decided 1–3 slots late).
+#[test]
+fn in_real_time_the_take_off_alerts_are_decided_at_take_off() {
+    require_bins();
+    let tmp = Tmp::new("takeoff-rt");
+    let sc = tmp.path("city.json");
+    let sc_s = sc.to_str().unwrap();
+    run_ok(
+        fortune(&["scenario", "--preset", "city", "--seed", "2", "-o", sc_s]),
+        Duration::from_secs(60),
+        "fortune scenario",
+    );
+    let rec = tmp.path("up.json");
+    let dep = deployment("takeoff-rt");
+    let mut args = up_args(sc_s, &dep, rec.to_str().unwrap());
+    args.extend(["--realtime", "--speedup", "240"]);
+    let (code, out, err) = up_watched(&args, "fortune up --realtime");
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    assert!(!err.contains("no injector closed take-off"), "{err}");
+    let v: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["inject"]["missing"], 0, "{v}");
+    let scenario: Value = serde_json::from_str(&std::fs::read_to_string(&sc).unwrap()).unwrap();
+    let t0 = scenario["params"]["t0"].as_u64().unwrap();
+    let record: Value = serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    let take_off: Vec<(u64, u64)> = record["alerts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["start"].as_u64().unwrap() <= t0)
+        .map(|a| (a["alert"].as_u64().unwrap(), a["slot"].as_u64().unwrap()))
+        .collect();
+    assert!(take_off.len() >= 5, "{take_off:?}");
+    let late: Vec<_> = take_off.iter().filter(|(_, s)| *s != t0).collect();
+    assert!(
+        late.is_empty(),
+        "decided after take-off t0 = {t0}: {late:?}"
+    );
+}
+
+/// Real time with no injector: take-off waits `--take-off-wait-ms` for a
+/// close that never comes, then the clock starts anyway, says so, and the
+/// mission is flown.
+#[test]
+fn in_real_time_without_an_injector_the_clock_starts_after_the_take_off_wait() {
+    require_bins();
+    let tmp = Tmp::new("takeoff-none");
+    let sc = s1(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("takeoff-none");
+    let mut args = up_args(sc.to_str().unwrap(), &dep, rec.to_str().unwrap());
+    args.extend(["--realtime", "--speedup", "2000", "--no-inject"]);
+    args.extend(["--linger-s", "0.2"]);
+    let t = Instant::now();
+    let (code, _, err) = up_watched(&args, "fortune up --realtime --no-inject");
+    assert_eq!(code, 0, "fortune up failed:\n{err}");
+    assert!(err.contains("no injector closed take-off"), "{err}");
+    assert!(t.elapsed() >= Duration::from_secs(5), "{:?}", t.elapsed());
+    let record: Value = serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    assert_eq!(record["alerts"].as_array().unwrap().len(), 0);
+    assert_eq!(record["metrics"]["violations"], 0);
+}
+
 /// Run `fortune` with `args` under a 10-minute watchdog: exit code,
 /// stdout, stderr.
 fn up_watched(args: &[&str], what: &str) -> (i32, String, String) {
@@ -576,6 +641,72 @@ fn a_killed_fleet_resumes_a_closed_loop_mission() {
         Some(Duration::from_millis(400)),
     );
     assert_eq!(v["restarts"]["fortune-fleet"], 1);
+    let up = record_without_timings(&rec);
+    assert_eq!(up["replans"], inproc["replans"]);
+    assert_eq!(up["metrics"], inproc["metrics"]);
+    assert!(up == inproc, "the resumed closed loop's record differs");
+}
+
+/// A killed adjuster resumes a closed-loop mission: its journal holds the
+/// re-plans it adopted (the decisions after them were made on their
+/// routes), and the re-plan of the next boundary, published while it was
+/// down, comes from the topic's history.
+#[test]
+fn a_killed_adjuster_resumes_a_closed_loop_mission() {
+    require_bins();
+    let tmp = Tmp::new("killadjloop");
+    let (sc, inproc) = city_closed_loop(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("killadjloop");
+    let mut args = loop_up_args(&sc, &dep, &rec);
+    args.extend(["--pace-ms", "60"]);
+    // Killed as it closes the boundary before a due one: by then it has
+    // adopted at least two re-plans, and the planner publishes the next
+    // as soon as that close is out.
+    let before_due = |b: u32| b % 5 == 4;
+    let v = kill_once(
+        &args,
+        &dep,
+        "fortune-adjust",
+        CLOSED,
+        &before_due,
+        Duration::ZERO,
+        None,
+    );
+    assert_eq!(v["restarts"]["fortune-adjust"], 1);
+    let up = record_without_timings(&rec);
+    assert_eq!(up["replans"], inproc["replans"]);
+    assert_eq!(up["metrics"], inproc["metrics"]);
+    assert!(up == inproc, "the resumed closed loop's record differs");
+}
+
+/// A killed planner resumes a closed-loop mission: it re-makes the take-off
+/// plan from the windows in its journal, replays the decisions and
+/// re-plans journalled there into a new replica, and hears what it missed
+/// from the topics' history, so its next re-plan is the in-process one.
+#[test]
+fn a_killed_planner_resumes_a_closed_loop_mission() {
+    require_bins();
+    let tmp = Tmp::new("killplanloop");
+    let (sc, inproc) = city_closed_loop(&tmp);
+    let rec = tmp.path("up.json");
+    let dep = deployment("killplanloop");
+    let mut args = loop_up_args(&sc, &dep, &rec);
+    args.extend(["--pace-ms", "60"]);
+    // Killed as the adjuster closes the boundary before a due one: the
+    // done it then sends, which the re-plan waits for, goes out while the
+    // planner is down.
+    let before_due = |b: u32| b % 5 == 4;
+    let v = kill_once(
+        &args,
+        &dep,
+        "fortune-plan",
+        CLOSED,
+        &before_due,
+        Duration::ZERO,
+        None,
+    );
+    assert_eq!(v["restarts"]["fortune-plan"], 1);
     let up = record_without_timings(&rec);
     assert_eq!(up["replans"], inproc["replans"]);
     assert_eq!(up["metrics"], inproc["metrics"]);

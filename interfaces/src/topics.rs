@@ -188,10 +188,13 @@ pub const CLOCK: Topic = Topic {
     },
 };
 
-/// The adjuster's "boundary decided" (adjuster → fleet, injector).
+/// The adjuster's "boundary decided" (adjuster → fleet, injector,
+/// planner). The history lets a restarted planner know the boundaries
+/// finished while it was down: its next re-plan waits for the one before.
 pub const SLOT_DONE: Topic = Topic {
     name: "fortune/adjust/slot-done",
     qos: Qos {
+        history: 64,
         buffer: 1_024,
         ..LOSSLESS
     },

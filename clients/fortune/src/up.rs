@@ -165,9 +165,10 @@ pub struct UpArgs {
     /// The station's private key (PEM).
     #[arg(long, value_name = "FILE", requires = "bridge_listen")]
     pub bridge_key: Option<PathBuf>,
-    /// Start no injector: the alerts (and in lock-step the boundary
-    /// closes) come from a client of yours, e.g. fortune-inject on a field
-    /// host through the bridge. The mission waits for it.
+    /// Start no injector: the alerts and the boundary closes (in real
+    /// time take-off's only) come from a client of yours, e.g.
+    /// fortune-inject on a field host through the bridge. The mission waits
+    /// for it (in real time 5 s at most, then the clock starts anyway).
     #[arg(long, conflicts_with_all = ["alerts", "rate", "latencies", "alert_log", "probe_bad_observations"])]
     pub no_inject: bool,
     /// With --no-inject: seconds the services stay up after the mission
@@ -353,6 +354,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
     let record_path = state_dir.join("record.json");
     let journal = state_dir.join("adjust.journal");
     let fleet_journal = state_dir.join("fleet.journal");
+    let plan_journal = state_dir.join("plan.journal");
     let dir = fortune_wire::service::bin_dir();
 
     // The services' command lines, from the structs they parse them into.
@@ -379,6 +381,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         replan_lag,
         replan_wall_ms,
         online: a.online,
+        journal: Some(plan_journal),
     };
     let adjust_args = AdjustArgs {
         common: common.clone(),
@@ -395,6 +398,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         realtime: a.realtime.then_some(a.speedup),
         record: Some(record_path.clone()),
         boundary_timeout_ms: FleetArgs::BOUNDARY_TIMEOUT_MS,
+        take_off_wait_ms: FleetArgs::TAKE_OFF_WAIT_MS,
         min_slot_ms: if a.realtime { 0 } else { a.pace_ms },
         // The supervisor stops it once the injector is done.
         linger_s: 600.0,

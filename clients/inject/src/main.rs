@@ -43,7 +43,8 @@ struct Args {
     alerts: Option<PathBuf>,
     /// Lock-step: send the alerts of boundary b when the fleet reaches b,
     /// then close b (SPEC §5). Without it alerts are sent as the open
-    /// boundary reaches their first slot.
+    /// boundary reaches their first slot, and only take-off is closed (the
+    /// fleet's clock starts on the adjuster's answer).
     #[arg(long)]
     lockstep: bool,
     /// Also replay the scenario's mission-day counts (`horizon_counts`) on
@@ -491,6 +492,14 @@ fn run(a: &Args) -> Result<()> {
         }
         inj.poll()?;
     }
+    // The streams that do not follow the boundaries close take-off first
+    // (a mission that ends meanwhile ends them at once).
+    if (a.probe_bad || a.rate.is_some())
+        && let Answer::Terminated =
+            close_take_off(&mut inj, t0, Duration::from_millis(a.retry_ms), &ws)?
+    {
+        return Ok(());
+    }
     let started = Instant::now();
     let mut terminated = false;
     if a.probe_bad {
@@ -718,34 +727,15 @@ fn scheduled(
             for m in &batch.alerts {
                 inj.send(m, b)?;
             }
-            if a.lockstep && b == f.slot {
-                close(inj, b, batch.alerts.len() as u32)?;
-                let mut last = Instant::now();
-                // Wait for the adjuster's answer; re-send on silence.
-                while !inj.done_slots.contains(&b) {
-                    if fortune_interfaces::wait(ws, Duration::from_millis(50))? == Wake::Terminate {
-                        return Ok(true);
-                    }
-                    inj.poll()?;
-                    if let Some(f) = inj.fleet.filter(|f| f.phase == phase::DONE) {
-                        finish(inj, &mut by_slot, f.slot)?;
+            // Lock-step closes every boundary; real time only take-off,
+            // which the fleet holds (phase BOUNDARY) until it is answered.
+            if (a.lockstep || f.phase == phase::BOUNDARY) && b == f.slot {
+                match close_and_wait(inj, b, &batch.alerts, retry, ws)? {
+                    Answer::Decided => {}
+                    Answer::Terminated => return Ok(true),
+                    Answer::Over(last) => {
+                        finish(inj, &mut by_slot, last)?;
                         return Ok(false);
-                    }
-                    if last.elapsed() >= retry {
-                        // Counts are not re-sent: the topic is lossless,
-                        // and a receiver refuses a repeated step.
-                        let undecided: Vec<AlertMsg> = batch
-                            .alerts
-                            .iter()
-                            .filter(|m| inj.sent.get(&m.id).is_some_and(|e| e.decision.is_none()))
-                            .copied()
-                            .collect();
-                        tracing::warn!(slot = b, resend = undecided.len(), "no answer; re-sending");
-                        for m in &undecided {
-                            inj.send(m, b)?;
-                        }
-                        close(inj, b, batch.alerts.len() as u32)?;
-                        last = Instant::now();
                     }
                 }
             }
@@ -762,6 +752,72 @@ fn scheduled(
         {
             return Ok(true);
         }
+    }
+}
+
+/// How a boundary the injector closed ended.
+enum Answer {
+    /// The adjuster answered it.
+    Decided,
+    Terminated,
+    /// The mission ended (the fleet's last boundary) before an answer.
+    Over(u32),
+}
+
+/// Close boundary `b`, for which `alerts` were sent, and wait for the
+/// adjuster's answer; on silence re-send the undecided ones and the close
+/// (the adjuster may have restarted, or subscribed after the first send).
+fn close_and_wait(
+    inj: &mut Injector<'_>,
+    b: u32,
+    alerts: &[AlertMsg],
+    retry: Duration,
+    ws: &fortune_interfaces::Waiter<fortune_interfaces::Ipc>,
+) -> Result<Answer> {
+    close(inj, b, alerts.len() as u32)?;
+    let mut last = Instant::now();
+    while !inj.done_slots.contains(&b) {
+        if fortune_interfaces::wait(ws, Duration::from_millis(50))? == Wake::Terminate {
+            return Ok(Answer::Terminated);
+        }
+        inj.poll()?;
+        if let Some(f) = inj.fleet.filter(|f| f.phase == phase::DONE) {
+            return Ok(Answer::Over(f.slot));
+        }
+        if last.elapsed() >= retry {
+            // Counts are not re-sent: the topic is lossless, and a
+            // receiver refuses a repeated step.
+            let undecided: Vec<AlertMsg> = alerts
+                .iter()
+                .filter(|m| inj.sent.get(&m.id).is_some_and(|e| e.decision.is_none()))
+                .copied()
+                .collect();
+            tracing::warn!(slot = b, resend = undecided.len(), "no answer; re-sending");
+            for m in &undecided {
+                inj.send(m, b)?;
+            }
+            close(inj, b, alerts.len() as u32)?;
+            last = Instant::now();
+        }
+    }
+    Ok(Answer::Decided)
+}
+
+/// Real time, a stream that does not follow the boundaries (Poisson,
+/// probes): close take-off if the fleet holds it, so that its clock starts.
+fn close_take_off(
+    inj: &mut Injector<'_>,
+    t0: u32,
+    retry: Duration,
+    ws: &fortune_interfaces::Waiter<fortune_interfaces::Ipc>,
+) -> Result<Answer> {
+    if inj
+        .fleet
+        .is_some_and(|f| f.phase == phase::BOUNDARY && f.slot == t0)
+    {
+        close_and_wait(inj, t0, &[], retry, ws)
+    } else {
+        Ok(Answer::Decided)
     }
 }
 

@@ -15,7 +15,8 @@
 //! and answers re-sent alerts with their earlier decision: decisions are
 //! idempotent by alert id.
 
-use crate::common::{Heartbeat, Loaded, bad};
+use crate::common::{Heartbeat, Loaded};
+use crate::journal::{Journal, read};
 use crate::routes::{code_method, msgs_to_routes, routes_to_msgs};
 use crate::wire::{
     decision_to_msg, msg_to_alert, msgs_to_plan, msgs_to_windows, same_alert, segment_to_msg,
@@ -33,7 +34,6 @@ use fortune_plan::Problem;
 use fortune_wire::gate::{Gate, Refusal, check};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
-use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -73,49 +73,27 @@ enum Entry {
     Close {
         slot: u32,
     },
-}
-
-struct Journal {
-    file: Option<std::fs::File>,
-}
-
-impl Journal {
-    fn append(&mut self, e: &Entry) -> Result<()> {
-        if let Some(f) = &mut self.file {
-            let mut line = serde_json::to_string(e).expect("journal entries serialize");
-            line.push('\n');
-            // One write per entry: a killed process loses at most the entry
-            // being written, and a torn last line is skipped on replay.
-            f.write_all(line.as_bytes())
-                .context("writing the journal")?;
-        }
-        Ok(())
-    }
-}
-
-fn read_journal(path: &PathBuf) -> Result<Vec<Entry>> {
-    let f = match std::fs::File::open(path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(bad(format!("{}: cannot read journal: {e}", path.display()))),
-    };
-    let mut out = Vec::new();
-    for line in std::io::BufReader::new(f).lines() {
-        let line = line.context("reading the journal")?;
-        match serde_json::from_str(&line) {
-            Ok(e) => out.push(e),
-            Err(_) => tracing::warn!("torn journal line skipped"),
-        }
-    }
-    Ok(out)
+    /// A re-plan adopted at its boundary, before anything was decided
+    /// there: a replay needs the routes the later decisions were made on
+    /// (the re-plans topic's history holds only the last few).
+    Adopt {
+        replan: Box<Replanned>,
+    },
+    /// The windows the first plan revision was made on. In closed loop the
+    /// windows topic moves on while the plan topic keeps that revision, so
+    /// a restart finds them only here.
+    Windows {
+        revision: u64,
+        payload: Vec<fortune_interfaces::PoiWindowMsg>,
+    },
 }
 
 /// What the adjuster needs before it can serve: windows, and a plan revision
 /// with its routes.
 #[derive(Default)]
 struct Inputs {
-    /// Windows by revision: a plan names the one it was planned on.
-    windows: HashMap<u64, crate::wire::Windows>,
+    /// Windows by revision, as sent: a plan names the one it was planned on.
+    windows: HashMap<u64, Vec<fortune_interfaces::PoiWindowMsg>>,
     routes: HashMap<u64, Vec<RouteStepMsg>>,
     plan: Option<(PlanHeader, Vec<SegmentMsg>)>,
 }
@@ -168,22 +146,26 @@ fn adopt(
     Ok((pb, revision))
 }
 
-/// Adopt a re-plan at the mission's boundary; one the mission refuses is
-/// logged and the current plan flown on.
+/// Adopt a re-plan at the mission's boundary and journal it; one the
+/// mission refuses is logged and the current plan flown on.
 fn adopt_replan<S: Transport>(
     m: &mut Mission<'_>,
-    r: &Replanned,
+    r: Replanned,
     ctx: &mut Ctx<'_, S>,
     hb: &mut Heartbeat<S>,
-) {
-    match m.adopt(r) {
+) -> Result<()> {
+    match m.adopt(&r) {
         Ok(()) => {
             ctx.plan_revision = r.revision;
             hb.plan_revision = r.revision;
             tracing::info!(slot = r.slot, revision = r.revision, "re-plan adopted");
+            ctx.journal.append(&Entry::Adopt {
+                replan: Box::new(r),
+            })?;
         }
         Err(e) => tracing::error!(slot = r.slot, "re-plan not adopted: {e}"),
     }
+    Ok(())
 }
 
 /// Move the replica to boundary `b` (boundaries only move forward).
@@ -238,6 +220,15 @@ pub fn serve<S: Transport>(
     // Phase 1: wait for a plan revision that fits. Alerts wait in their
     // (lossless) queue.
     let mut inp = Inputs::default();
+    let entries: Vec<Entry> = match &cfg.journal {
+        Some(path) => read(path)?,
+        None => Vec::new(),
+    };
+    for e in &entries {
+        if let Entry::Windows { revision, payload } = e {
+            inp.windows.insert(*revision, payload.clone());
+        }
+    }
     let mut refused: Option<u64> = None;
     let (pb, revision) = loop {
         windows_in.clear_events();
@@ -246,8 +237,7 @@ pub fn serve<S: Transport>(
             if g_windows.admit(&h.header, || {
                 check::windows(sc, loaded.hash, h, s.payload())
             }) {
-                inp.windows
-                    .insert(h.revision, msgs_to_windows(sc, s.payload()));
+                inp.windows.insert(h.revision, s.payload().to_vec());
             }
         }
         routes_in.clear_events();
@@ -269,7 +259,7 @@ pub fn serve<S: Transport>(
             && refused != Some(h.revision)
             && let Some(steps) = inp.routes.get(&h.revision)
         {
-            match adopt(sc, w, h, segs, steps) {
+            match adopt(sc, &msgs_to_windows(sc, w), h, segs, steps) {
                 Ok(r) => break r,
                 Err(e) => {
                     tracing::error!(revision = h.revision, "plan revision refused: {e}");
@@ -283,7 +273,7 @@ pub fn serve<S: Transport>(
         }
         hb.tick()?;
     };
-    let plan_revision = revision.revision;
+    let mut plan_revision = revision.revision;
     let replan_every = inp.plan.as_ref().map_or(0, |(h, _)| h.replan_every);
     let replan_lag = inp.plan.as_ref().map_or(0, |(h, _)| h.replan_lag);
     let labels = RecordLabels {
@@ -312,66 +302,66 @@ pub fn serve<S: Transport>(
     // Phase 2: replay the journal of a predecessor.
     let mut open = sc.params.t0;
     let mut seen: HashMap<u32, AlertMsg> = HashMap::new();
-    if let Some(path) = &cfg.journal {
-        let entries = read_journal(path)?;
-        let n = entries.len();
-        if n > 0 && replan_every > 0 {
-            // The journal does not hold the re-plans a replay would need.
-            return Err(anyhow::anyhow!(
-                "{}: a restarted adjuster cannot resume a closed-loop mission yet \
-                 (its journal has {n} entries)",
-                path.display()
-            ));
-        }
-        for e in entries {
-            match e {
-                Entry::Decide {
+    // The boundary whose re-plan was adopted last (real time adopts it
+    // before the boundary closes).
+    let mut adopted: Option<u32> = None;
+    let n = entries.len();
+    for e in entries {
+        match e {
+            Entry::Decide {
+                id,
+                x,
+                y,
+                h,
+                start,
+                end,
+                data,
+                reward,
+                now,
+            } => {
+                let m = AlertMsg {
                     id,
                     x,
                     y,
                     h,
                     start,
                     end,
-                    data,
+                    data_mbit: data,
                     reward,
-                    now,
-                } => {
-                    let m = AlertMsg {
-                        id,
-                        x,
-                        y,
-                        h,
-                        start,
-                        end,
-                        data_mbit: data,
-                        reward,
-                        ..Default::default()
-                    };
-                    advance_to(&mut mission, now);
-                    mission
-                        .decide(&msg_to_alert(&m))
-                        .map_err(|e| anyhow::anyhow!("replaying the journal: {e}"))?;
-                    seen.insert(id, m);
-                }
-                Entry::Close { slot } => open = open.max(slot + 1),
+                    ..Default::default()
+                };
+                advance_to(&mut mission, now);
+                mission
+                    .decide(&msg_to_alert(&m))
+                    .map_err(|e| anyhow::anyhow!("replaying the journal: {e}"))?;
+                seen.insert(id, m);
             }
-        }
-        if n > 0 {
-            tracing::info!(entries = n, open, "journal replayed");
+            Entry::Close { slot } => open = open.max(slot + 1),
+            Entry::Adopt { replan } => {
+                advance_to(&mut mission, replan.slot);
+                mission
+                    .adopt(&replan)
+                    .map_err(|e| anyhow::anyhow!("replaying the journal: {e}"))?;
+                plan_revision = replan.revision;
+                adopted = Some(replan.slot);
+            }
+            // Read before phase 1.
+            Entry::Windows { .. } => {}
         }
     }
-    let mut journal = Journal {
-        file: match &cfg.journal {
-            Some(p) => Some(
-                std::fs::OpenOptions::new()
-                    .create(true)
-                    .append(true)
-                    .open(p)
-                    .map_err(|e| bad(format!("{}: cannot open journal: {e}", p.display())))?,
-            ),
-            None => None,
-        },
-    };
+    if n > 0 {
+        tracing::info!(entries = n, open, "journal replayed");
+    }
+    let mut journal = Journal::open(cfg.journal.as_deref())?;
+    if n == 0
+        && let Some((h, _)) = &inp.plan
+        && let Some(w) = inp.windows.remove(&h.windows_revision)
+    {
+        journal.append(&Entry::Windows {
+            revision: h.windows_revision,
+            payload: w,
+        })?;
+    }
 
     hb.plan_revision = plan_revision;
     hb.slot = open;
@@ -404,9 +394,6 @@ pub fn serve<S: Transport>(
     let mut closes: Vec<fortune_interfaces::ClockMsg> = Vec::new();
     let mut replans: BTreeMap<u32, Replanned> = BTreeMap::new();
     let due = |b: u32| replan_lands(sc, replan_every, replan_lag, b);
-    // The boundary whose re-plan was adopted last (real time adopts it
-    // before the boundary closes).
-    let mut adopted: Option<u32> = None;
     // The boundary the fleet last said it is at: a restarted fleet resumes
     // at a boundary this adjuster may have closed already.
     let mut fleet_open = open;
@@ -430,7 +417,8 @@ pub fn serve<S: Transport>(
                     Err(e) => Err(Refusal::invalid(format!("re-plan: {e}"))),
                 },
             );
-            if let Some(r) = replan {
+            // One adopted before a restart comes again from the history.
+            if let Some(r) = replan.filter(|r| r.revision > ctx.plan_revision) {
                 replans.insert(r.slot, r);
             }
         }
@@ -442,7 +430,7 @@ pub fn serve<S: Transport>(
             && let Some(r) = replans.remove(&open)
         {
             advance_to(&mut mission, open);
-            adopt_replan(&mut mission, &r, &mut ctx, &mut hb);
+            adopt_replan(&mut mission, r, &mut ctx, &mut hb)?;
             adopted = Some(open);
         }
         fleet_in.clear_events();
@@ -550,15 +538,17 @@ pub fn serve<S: Transport>(
                 && let Some(r) = replans.remove(&b)
             {
                 advance_to(&mut mission, b);
-                adopt_replan(&mut mission, &r, &mut ctx, &mut hb);
+                adopt_replan(&mut mission, r, &mut ctx, &mut hb)?;
             }
             if b >= open {
-                // Lock-step: the close ends this boundary's batch. Real time:
-                // alerts still queued missed boundary b and are decided at
-                // the next one, after the fleet has its answer — but at a
-                // boundary that adopted a re-plan they were held for it and
-                // are decided now.
-                if (!cfg.realtime || due(b)) && !pending.is_empty() {
+                // Lock-step: the close ends this boundary's batch, and so
+                // does one that names its alerts in real time (the
+                // injector's of take-off: the queue holds just those).
+                // Otherwise, in real time, alerts still queued missed
+                // boundary b and are decided at the next one, after the
+                // fleet has its answer — but at a boundary that adopted a
+                // re-plan they were held for it and are decided now.
+                if (!cfg.realtime || due(b) || c.alerts > 0) && !pending.is_empty() {
                     let n = ctx.decide_all(&mut mission, &mut pending, b, &|| false)?;
                     let e = per_slot.entry(b).or_default();
                     e.0 += n.0;
@@ -593,6 +583,7 @@ pub fn serve<S: Transport>(
             ctx.decisions_out.update_connections();
             ctx.updates_out.update_connections();
             ctx.update_routes_out.update_connections();
+            done_out.update_connections();
         }
         hb.tick()?;
         // Latency mode: poll for the adaptive window, then block.

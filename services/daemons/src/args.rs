@@ -147,6 +147,11 @@ pub struct PlanArgs {
     /// replica of the mission, which re-decides the adjuster's decisions).
     #[arg(long, default_value = "greedy")]
     pub online: OnlineMethod,
+    /// Closed loop: journal (append-only JSONL) of the take-off windows
+    /// and of the decisions followed and re-plans made; a restarted planner
+    /// replays it and resumes the loop.
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
 }
 
 impl PlanArgs {
@@ -166,7 +171,8 @@ impl PlanArgs {
             .display("--replan-budget", self.replan_budget)
             .display("--replan-lag", self.replan_lag)
             .opt("--replan-wall-ms", self.replan_wall_ms)
-            .display("--online", self.online);
+            .display("--online", self.online)
+            .path("--journal", self.journal.as_ref());
         a.0
     }
 }
@@ -245,6 +251,11 @@ pub struct FleetArgs {
     /// Real time: how long a boundary waits for the adjuster, ms.
     #[arg(long, default_value_t = FleetArgs::BOUNDARY_TIMEOUT_MS, value_name = "MS")]
     pub boundary_timeout_ms: u64,
+    /// Real time: take-off (boundary t0) waits this long for an injector to
+    /// close it, i.e. for the take-off alerts to be in and the adjuster to
+    /// have answered, before the clock starts without it, ms.
+    #[arg(long, default_value_t = FleetArgs::TAKE_OFF_WAIT_MS, value_name = "MS")]
+    pub take_off_wait_ms: u64,
     /// Lock-step pacing: each boundary lasts at least this many ms.
     #[arg(long, default_value_t = 0, value_name = "MS")]
     pub min_slot_ms: u64,
@@ -265,6 +276,9 @@ pub struct FleetArgs {
 impl FleetArgs {
     /// Default of `--boundary-timeout-ms`.
     pub const BOUNDARY_TIMEOUT_MS: u64 = 2000;
+    /// Default of `--take-off-wait-ms`: an injector re-sends its close
+    /// after a second of silence, so this allows for a few re-sends.
+    pub const TAKE_OFF_WAIT_MS: u64 = 5000;
 
     /// The argv (without the program name) that parses back into `self`.
     /// Floats are rendered by `Display`, which round-trips exactly.
@@ -275,6 +289,7 @@ impl FleetArgs {
             .opt("--realtime", self.realtime)
             .path("--record", self.record.as_ref())
             .display("--boundary-timeout-ms", self.boundary_timeout_ms)
+            .display("--take-off-wait-ms", self.take_off_wait_ms)
             .display("--min-slot-ms", self.min_slot_ms)
             .display("--linger-s", self.linger_s)
             .path("--journal", self.journal.as_ref())
@@ -352,6 +367,7 @@ mod tests {
                 replan_lag: 0,
                 replan_wall_ms: None,
                 online: OnlineMethod::Greedy,
+                journal: None,
             },
             PlanArgs {
                 common: common("up-7"),
@@ -364,6 +380,7 @@ mod tests {
                 replan_lag: 1,
                 replan_wall_ms: Some(40),
                 online: OnlineMethod::Dist,
+                journal: Some("/tmp/plan journal".into()),
             },
         ] {
             assert_eq!(parse::<PlanArgs>(x.to_args()), x);
@@ -405,6 +422,7 @@ mod tests {
                 realtime: None,
                 record: None,
                 boundary_timeout_ms: 2000,
+                take_off_wait_ms: 5000,
                 min_slot_ms: 0,
                 linger_s: 2.0,
                 journal: None,
@@ -416,6 +434,7 @@ mod tests {
                 realtime: Some(61.234_567_890_123),
                 record: Some("/tmp/rec.json".into()),
                 boundary_timeout_ms: 17,
+                take_off_wait_ms: 0,
                 min_slot_ms: 5,
                 linger_s: 0.1,
                 journal: Some("/tmp/fleet journal".into()),

@@ -4,9 +4,11 @@
 //!
 //! Lock-step (SPEC §5): at each boundary `b` it publishes the state, waits
 //! until the adjuster has decided boundary `b`, applies that boundary's path
-//! updates and flies slot `b`. Real time: boundary `b` comes at
-//! `(b − t0)·dt / speedup` of wall-clock; the fleet closes it, waits briefly
-//! for the adjuster, applies the updates and flies on.
+//! updates and flies slot `b`. Real time: take-off is closed by the
+//! injector as in lock-step, and the clock starts on the adjuster's answer;
+//! boundary `b` comes `(b − t0)·dt / speedup` of wall-clock later; the
+//! fleet closes it, waits briefly for the adjuster, applies the updates and
+//! flies on.
 //!
 //! With `--journal` every state change of the mission is journalled
 //! ([`fortune_fleet::journal`]) and synced before the boundary it leads to
@@ -61,6 +63,9 @@ pub struct FleetConfig {
     pub record: Option<PathBuf>,
     /// How long a boundary waits for the adjuster in real time.
     pub boundary_timeout: Duration,
+    /// Real time: how long take-off waits for an injector's close of t0
+    /// before the clock starts anyway.
+    pub take_off_wait: Duration,
     /// Lock-step pacing: each boundary lasts at least this long (0: as fast
     /// as the services answer), so operators and tests can watch a mission.
     pub min_slot: Duration,
@@ -437,14 +442,16 @@ pub fn serve<S: Transport>(
             Ok(())
         };
 
-    let t_mission = Instant::now();
+    let mut t_mission = Instant::now();
     let mut terminated = false;
     let slot_len = match cfg.clock {
         Clock::Lockstep => Duration::ZERO,
         Clock::Realtime { speedup } => Duration::try_from_secs_f64(p.dt_s / speedup)
             .ok()
             .filter(|d| {
+                // The clock starts after take-off, up to its wait later.
                 d.checked_mul(p.slots)
+                    .and_then(|m| m.checked_add(cfg.take_off_wait))
                     .and_then(|m| Instant::now().checked_add(m))
                     .is_some()
             })
@@ -540,54 +547,123 @@ pub fn serve<S: Transport>(
                 }
             }
             Clock::Realtime { .. } => {
-                let at = t_mission + slot_len * (b - first); // checked above
-                loop {
-                    drain(&mut heard)?;
-                    let now = Instant::now();
-                    if now >= at {
-                        break;
-                    }
-                    if fortune_interfaces::wait(&ws, (at - now).min(Duration::from_millis(200)))?
-                        == Wake::Terminate
-                    {
-                        terminated = true;
-                        break 'slots;
-                    }
-                    hb.tick()?;
-                }
-                clock_out.send(ClockMsg {
-                    kind: clock::CLOSE,
-                    slot: b,
-                    ..Default::default()
-                })?;
-                let deadline = Instant::now() + cfg.boundary_timeout;
-                loop {
-                    drain(&mut heard)?;
-                    if heard.done.contains_key(&b) {
-                        // The adjuster sends a boundary's decisions and
-                        // paths before its done (and adopts a re-plan
-                        // before it decides), but this pass read their
-                        // topics before the done's: read them once more.
+                // Take-off is a lock-step boundary: the clock starts once
+                // the injector has closed t0 and the adjuster answered it,
+                // i.e. the adjuster has the plan and the take-off alerts
+                // are decided. Started on its own, the clock ran while the
+                // adjuster was still loading and those alerts were decided
+                // slots late.
+                let mut taken_off = false;
+                if b == first && !resumed {
+                    publish(
+                        &mut state_out,
+                        mission.mission().state(),
+                        b,
+                        phase::BOUNDARY,
+                        mission.updates(),
+                        plan_revision,
+                    )?;
+                    let until = Instant::now() + cfg.take_off_wait;
+                    let mut since = Instant::now();
+                    loop {
                         drain(&mut heard)?;
-                        if due(b) && !heard.replans.contains_key(&b) {
-                            tracing::error!(
-                                slot = b,
-                                "the adjuster closed a re-plan boundary whose re-plan this fleet has not heard; flying on without it"
-                            );
+                        if heard.done.contains_key(&b) {
+                            // Its decisions came before the done.
+                            drain(&mut heard)?;
+                            taken_off = true;
+                            break;
                         }
-                        break;
+                        let now = Instant::now();
+                        if now >= until {
+                            tracing::warn!(
+                                slot = b,
+                                waited_ms = cfg.take_off_wait.as_millis() as u64,
+                                "no injector closed take-off; the clock starts without it"
+                            );
+                            break;
+                        }
+                        if fortune_interfaces::wait(
+                            &ws,
+                            (until - now).min(Duration::from_millis(200)),
+                        )? == Wake::Terminate
+                        {
+                            terminated = true;
+                            break 'slots;
+                        }
+                        // Peers that started late need the boundary again.
+                        if since.elapsed() > Duration::from_secs(1) {
+                            publish(
+                                &mut state_out,
+                                mission.mission().state(),
+                                b,
+                                phase::BOUNDARY,
+                                mission.updates(),
+                                plan_revision,
+                            )?;
+                            since = Instant::now();
+                        }
+                        state_out.update_connections();
+                        hb.tick()?;
                     }
-                    let now = Instant::now();
-                    if now >= deadline {
-                        tracing::warn!(
-                            slot = b,
-                            "adjuster did not confirm the boundary in time; flying on"
-                        );
-                        break;
+                    t_mission = Instant::now();
+                }
+                if taken_off {
+                    tracing::info!(
+                        slot = b,
+                        "take-off closed by the injector; the clock starts"
+                    );
+                } else {
+                    let at = t_mission + slot_len * (b - first); // checked above
+                    loop {
+                        drain(&mut heard)?;
+                        let now = Instant::now();
+                        if now >= at {
+                            break;
+                        }
+                        if fortune_interfaces::wait(
+                            &ws,
+                            (at - now).min(Duration::from_millis(200)),
+                        )? == Wake::Terminate
+                        {
+                            terminated = true;
+                            break 'slots;
+                        }
+                        hb.tick()?;
                     }
-                    if fortune_interfaces::wait(&ws, deadline - now)? == Wake::Terminate {
-                        terminated = true;
-                        break 'slots;
+                    clock_out.send(ClockMsg {
+                        kind: clock::CLOSE,
+                        slot: b,
+                        ..Default::default()
+                    })?;
+                    let deadline = Instant::now() + cfg.boundary_timeout;
+                    loop {
+                        drain(&mut heard)?;
+                        if heard.done.contains_key(&b) {
+                            // The adjuster sends a boundary's decisions and
+                            // paths before its done (and adopts a re-plan
+                            // before it decides), but this pass read their
+                            // topics before the done's: read them once more.
+                            drain(&mut heard)?;
+                            if due(b) && !heard.replans.contains_key(&b) {
+                                tracing::error!(
+                                    slot = b,
+                                    "the adjuster closed a re-plan boundary whose re-plan this fleet has not heard; flying on without it"
+                                );
+                            }
+                            break;
+                        }
+                        let now = Instant::now();
+                        if now >= deadline {
+                            tracing::warn!(
+                                slot = b,
+                                "adjuster did not confirm the boundary in time; flying on"
+                            );
+                            break;
+                        }
+                        if fortune_interfaces::wait(&ws, deadline - now)? == Wake::Terminate {
+                            terminated = true;
+                            break 'slots;
+                        }
                     }
                 }
             }

@@ -68,6 +68,7 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
                 replan_lag: 0,
                 online,
                 adjuster: Default::default(),
+                journal: None,
             };
             crate::plan::serve(&node, &loaded(), &cfg)
         }),
@@ -96,6 +97,7 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
             online,
             record: None,
             boundary_timeout: Duration::from_secs(2),
+            take_off_wait: Duration::from_secs(5),
             linger: Duration::ZERO,
             min_slot: Duration::ZERO,
             journal: None,

@@ -15,6 +15,7 @@ pub mod adjust;
 pub mod args;
 pub mod fleet;
 pub mod forecast;
+pub mod journal;
 pub mod plan;
 pub mod routes;
 

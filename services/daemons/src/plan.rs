@@ -19,14 +19,24 @@
 //! re-plan due at `d` is made once the adjuster has answered `d`, from the
 //! replica at `d + 1`, and lands there ([`replan_lands`]): the fleet flies
 //! slot `d` meanwhile, and `--replan-wall-ms` caps the re-plan.
+//!
+//! With `--journal` the closed loop journals the take-off windows, each
+//! decision before the replica follows it and each re-plan before it is
+//! published. A restarted planner makes the take-off plan again from the
+//! journalled windows (same seed and budget ⇒ same plan), replays the
+//! journal into a new replica (re-plans are adopted as journalled, not
+//! re-made: a wall-clock cap makes them irreproducible), publishes the
+//! last re-plan again in case it died before sending it, and hears what
+//! it missed from the topics' history.
 
 use crate::common::{Heartbeat, Loaded, bad};
+use crate::journal::{Journal, read};
 use crate::routes::{method_code, routes_to_msgs};
 use crate::wire::{msg_to_alert, msgs_to_sets, plan_to_msgs};
 use anyhow::{Context as _, Result};
 use fortune_adjust::{AdjusterConfig, OnlineMethod};
 use fortune_fleet::mission::{RecordLabels, replan_lands, replan_seed};
-use fortune_fleet::{Mission, PlanRevision};
+use fortune_fleet::{Mission, PlanRevision, Replanned};
 use fortune_forecast::live::{slots_per_step, steps_seen};
 use fortune_interfaces::{
     AlertMsg, DecisionMsg, PlanHeader, Ports, ReplanHeader, RoutesHeader, Transport, Wake,
@@ -37,7 +47,9 @@ use fortune_plan::opt::Stopping;
 use fortune_plan::route::Route;
 use fortune_plan::{Context, Method, PlanOutcome, Problem, Realisations};
 use fortune_wire::gate::{Gate, check};
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet, VecDeque};
+use std::path::PathBuf;
 use std::time::Duration;
 
 #[derive(Clone, Debug)]
@@ -56,6 +68,8 @@ pub struct PlanConfig {
     /// The adjuster's online method and configuration, for the replica.
     pub online: OnlineMethod,
     pub adjuster: AdjusterConfig,
+    /// Closed loop: the journal a restart resumes from.
+    pub journal: Option<PathBuf>,
 }
 
 /// The stopping rule of `fortune plan` / `fortune mission` for a budget.
@@ -64,9 +78,31 @@ pub fn stopping(budget: Option<u64>) -> Result<Stopping> {
 }
 
 /// One windows revision as heard.
+#[derive(Clone)]
 struct Heard {
     header: WindowsHeader,
     payload: Vec<fortune_interfaces::PoiWindowMsg>,
+}
+
+/// One line of the closed loop's journal.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum Entry {
+    /// The windows the take-off plan was made on (always the first line).
+    TakeOff {
+        header: WindowsHeader,
+        payload: Vec<fortune_interfaces::PoiWindowMsg>,
+    },
+    /// A decision of the adjuster's, followed in the replica.
+    Follow {
+        alert: AlertMsg,
+        decision: DecisionMsg,
+    },
+    /// A re-plan made and adopted in the replica, then published.
+    Replan {
+        replan: Box<Replanned>,
+        windows_revision: u64,
+    },
 }
 
 /// The tasks and realisations `method` plans on from a windows revision
@@ -122,10 +158,40 @@ pub fn serve<S: Transport>(
     let mut windows_revision = 0;
     let mut revision = 0u64;
     let mut replan = false;
+    // Only the closed loop has a state worth journalling: open loop, a
+    // restart plans on the newest windows again.
+    let journal_path = cfg.journal.as_deref().filter(|_| closed);
+    let mut replay = match journal_path {
+        Some(p) => read::<Entry>(p)?,
+        None => Vec::new(),
+    }
+    .into_iter();
+    let resumed = match replay.next() {
+        None => false,
+        Some(Entry::TakeOff { header, payload }) => {
+            tracing::info!(
+                windows_revision = header.revision,
+                "resuming the closed loop from the journal"
+            );
+            windows_revision = header.revision;
+            windows = Some(Heard { header, payload });
+            replan = true;
+            true
+        }
+        Some(_) => {
+            return Err(bad(format!(
+                "{}: not a planner journal (its first line is not the take-off windows)",
+                journal_path.expect("read from it").display()
+            )));
+        }
+    };
+    let mut journal = Journal::open(journal_path)?;
     let receive_windows = receive_windows_fn(&windows_in, loaded);
     let mut g_control = Gate::new(control.topic);
     loop {
-        if let Some(w) = receive_windows()?
+        // Resumed, the take-off plan is made again on the journalled windows.
+        if !resumed
+            && let Some(w) = receive_windows()?
             && w.header.revision != windows_revision
         {
             windows_revision = w.header.revision;
@@ -166,6 +232,12 @@ pub fn serve<S: Transport>(
                 fortune_plan::run_in(&pb, cfg.method, cfg.seed, &cfg.stop, ctx, &mut |_| {})
             });
             revision += 1;
+            if closed && !resumed {
+                journal.append(&Entry::TakeOff {
+                    header: w.header,
+                    payload: w.payload.clone(),
+                })?;
+            }
             publish_plan(
                 loaded,
                 cfg,
@@ -204,6 +276,7 @@ pub fn serve<S: Transport>(
                     (&control, &mut g_control),
                     &mut hb,
                     (&routes_out, &plan_out),
+                    (replay.collect(), journal),
                 );
             }
         }
@@ -338,6 +411,7 @@ fn closed_loop<S: Transport>(
     ),
     hb: &mut Heartbeat<S>,
     (routes_out, plan_out): (&RoutesOut<S>, &PlanOut<S>),
+    (replay, mut journal): (Vec<Entry>, Journal),
 ) -> Result<()> {
     let sc = &loaded.scenario;
     let labels = RecordLabels {
@@ -368,6 +442,47 @@ fn closed_loop<S: Transport>(
     let mut done: HashSet<u32> = HashSet::new();
     let mut newest = take_off;
     let mut diverged = 0u64;
+    // Replay a predecessor's journal: the replica follows what it followed
+    // and adopts what it re-planned.
+    let n = replay.len();
+    let mut last: Option<(Replanned, u64)> = None;
+    for e in replay {
+        match e {
+            Entry::TakeOff { .. } => {
+                return Err(anyhow::anyhow!(
+                    "replaying the journal: a second take-off line"
+                ));
+            }
+            Entry::Follow { alert, decision } => {
+                alerts.insert(alert.id, alert);
+                seen.insert(decision.alert);
+                follow(&mut replica, &alert, &decision, &mut diverged);
+            }
+            Entry::Replan {
+                replan,
+                windows_revision,
+            } => {
+                let b = replan.slot;
+                while replica.slot() < b && !replica.is_over() {
+                    replica.advance();
+                }
+                replica
+                    .adopt(&replan)
+                    .map_err(|e| anyhow::anyhow!("replaying the journal at boundary {b}: {e}"))?;
+                due = next_due(b);
+                last = Some((*replan, windows_revision));
+            }
+        }
+    }
+    if n > 0 {
+        tracing::info!(entries = n, diverged, "journal replayed");
+    }
+    // It may have died between journalling its last re-plan and sending it.
+    if let Some((r, windows_revision)) = &last {
+        publish_replan(loaded, &mut lp, r, *windows_revision)?;
+        hb.plan_revision = r.revision;
+        hb.set(state::READY)?;
+    }
     let drain = |alerts: &mut BTreeMap<u32, AlertMsg>,
                  decisions: &mut VecDeque<DecisionMsg>,
                  seen: &mut HashSet<u32>,
@@ -410,7 +525,7 @@ fn closed_loop<S: Transport>(
         let limit = due.unwrap_or(u32::MAX);
         while decisions.front().is_some_and(|d| d.slot < limit) {
             let d = decisions.pop_front().expect("checked");
-            let Some(a) = alerts.get(&d.alert).map(msg_to_alert) else {
+            let Some(a) = alerts.get(&d.alert).copied() else {
                 tracing::error!(
                     alert = d.alert,
                     "decision for an alert never heard; the replica skips it"
@@ -418,28 +533,11 @@ fn closed_loop<S: Transport>(
                 diverged += 1;
                 continue;
             };
-            while replica.slot() < d.slot && !replica.is_over() {
-                replica.advance();
-            }
-            match replica.decide(&a) {
-                Ok(mine) if mine.record.accepted() == d.accepted() => {}
-                Ok(_) => {
-                    diverged += 1;
-                    tracing::error!(
-                        alert = d.alert,
-                        diverged,
-                        "the replica decided this alert otherwise than the adjuster"
-                    );
-                }
-                Err(e) => {
-                    diverged += 1;
-                    tracing::error!(
-                        alert = d.alert,
-                        diverged,
-                        "the replica cannot decide it: {e}"
-                    );
-                }
-            }
+            journal.append(&Entry::Follow {
+                alert: a,
+                decision: d,
+            })?;
+            follow(&mut replica, &a, &d, &mut diverged);
         }
         if let Some(b) = due {
             let steps = steps_seen(sps, b - lag) as u32;
@@ -470,26 +568,19 @@ fn closed_loop<S: Transport>(
                 replica
                     .adopt(&r)
                     .map_err(|e| anyhow::anyhow!("adopting the re-plan at boundary {b}: {e}"))?;
-                let bytes = serde_json::to_vec(&r).expect("a re-plan serializes");
-                lp.replans_out.send_slice(
-                    ReplanHeader {
-                        slot: b,
-                        revision: r.revision,
-                        windows_revision: newest.header.revision,
-                        len: bytes.len() as u64,
-                        scenario_hash: loaded.hash,
-                        ..Default::default()
-                    },
-                    &bytes,
-                )?;
                 tracing::info!(
                     slot = b,
                     revision = r.revision,
                     decoder_calls = out.decoder_calls,
                     runtime_s = out.runtime.as_secs_f64(),
                     changed = r.summary.changed.len(),
-                    "re-plan published"
+                    "re-planned"
                 );
+                journal.append(&Entry::Replan {
+                    replan: Box::new(r.clone()),
+                    windows_revision: newest.header.revision,
+                })?;
+                publish_replan(loaded, &mut lp, &r, newest.header.revision)?;
                 hb.plan_revision = r.revision;
                 hb.set(state::READY)?;
                 due = next_due(b);
@@ -512,5 +603,55 @@ fn closed_loop<S: Transport>(
     hb.set(state::STOPPING)?;
     fortune_wire::gate::log_summary();
     tracing::info!(diverged, "stopped");
+    Ok(())
+}
+
+/// The replica re-decides the adjuster's decision `d` of `alert` at its
+/// slot; a different outcome is counted and logged.
+fn follow(replica: &mut Mission<'_>, alert: &AlertMsg, d: &DecisionMsg, diverged: &mut u64) {
+    while replica.slot() < d.slot && !replica.is_over() {
+        replica.advance();
+    }
+    match replica.decide(&msg_to_alert(alert)) {
+        Ok(mine) if mine.record.accepted() == d.accepted() => {}
+        Ok(_) => {
+            *diverged += 1;
+            tracing::error!(
+                alert = d.alert,
+                diverged = *diverged,
+                "the replica decided this alert otherwise than the adjuster"
+            );
+        }
+        Err(e) => {
+            *diverged += 1;
+            tracing::error!(
+                alert = d.alert,
+                diverged = *diverged,
+                "the replica cannot decide it: {e}"
+            );
+        }
+    }
+}
+
+/// Send a re-plan on `fortune/plan/replans`.
+fn publish_replan<S: Transport>(
+    loaded: &Loaded,
+    lp: &mut LoopPorts<S>,
+    r: &Replanned,
+    windows_revision: u64,
+) -> Result<()> {
+    let bytes = serde_json::to_vec(r).expect("a re-plan serializes");
+    lp.replans_out.send_slice(
+        ReplanHeader {
+            slot: r.slot,
+            revision: r.revision,
+            windows_revision,
+            len: bytes.len() as u64,
+            scenario_hash: loaded.hash,
+            ..Default::default()
+        },
+        &bytes,
+    )?;
+    tracing::info!(slot = r.slot, revision = r.revision, "re-plan published");
     Ok(())
 }

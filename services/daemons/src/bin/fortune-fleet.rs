@@ -25,6 +25,7 @@ fn main() -> ExitCode {
         let linger = common::seconds("--linger-s", a.linger_s, 86_400.0)?;
         for (flag, ms) in [
             ("--boundary-timeout-ms", a.boundary_timeout_ms),
+            ("--take-off-wait-ms", a.take_off_wait_ms),
             ("--min-slot-ms", a.min_slot_ms),
         ] {
             if ms > 86_400_000 {
@@ -38,6 +39,7 @@ fn main() -> ExitCode {
             online: a.online,
             record: a.record.clone(),
             boundary_timeout: Duration::from_millis(a.boundary_timeout_ms),
+            take_off_wait: Duration::from_millis(a.take_off_wait_ms),
             linger,
             min_slot: Duration::from_millis(a.min_slot_ms),
             journal: a.journal.clone(),

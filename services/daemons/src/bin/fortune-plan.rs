@@ -36,6 +36,7 @@ fn main() -> ExitCode {
             replan_lag: a.replan_lag,
             online: a.online,
             adjuster: Default::default(),
+            journal: a.journal.clone(),
         };
         let node = dep.node::<fortune_interfaces::Ipc>("plan")?;
         fortune_services::plan::serve(&node, &loaded, &cfg)
