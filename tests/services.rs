@@ -62,6 +62,25 @@ const LOOP_ARGS: [&str; 14] = [
     "150",
 ];
 
+/// The city scenario of seed 2, written into `tmp`.
+fn city(tmp: &Tmp) -> PathBuf {
+    let sc = tmp.path("city.json");
+    run_ok(
+        fortune(&[
+            "scenario",
+            "--preset",
+            "city",
+            "--seed",
+            "2",
+            "-o",
+            sc.to_str().unwrap(),
+        ]),
+        Duration::from_secs(60),
+        "fortune scenario",
+    );
+    sc
+}
+
 /// The city scenario (seed 2) and the in-process closed-loop record on it.
 fn city_closed_loop(tmp: &Tmp) -> (PathBuf, Value) {
     city_closed_loop_with(tmp, &[])
@@ -69,13 +88,8 @@ fn city_closed_loop(tmp: &Tmp) -> (PathBuf, Value) {
 
 /// [`city_closed_loop`] with `extra` arguments to `fortune mission`.
 fn city_closed_loop_with(tmp: &Tmp, extra: &[&str]) -> (PathBuf, Value) {
-    let sc = tmp.path("city.json");
+    let sc = city(tmp);
     let sc_s = sc.to_str().unwrap();
-    run_ok(
-        fortune(&["scenario", "--preset", "city", "--seed", "2", "-o", sc_s]),
-        Duration::from_secs(60),
-        "fortune scenario",
-    );
     let rec = tmp.path("inproc.json");
     let mut args = vec!["mission", "--scenario", sc_s];
     args.extend(LOOP_ARGS);
@@ -369,13 +383,8 @@ fn a_closed_loop_in_real_time_adopts_every_replan_one_slot_after_it_is_due() {
 fn in_real_time_the_take_off_alerts_are_decided_at_take_off() {
     require_bins();
     let tmp = Tmp::new("takeoff-rt");
-    let sc = tmp.path("city.json");
+    let sc = city(&tmp);
     let sc_s = sc.to_str().unwrap();
-    run_ok(
-        fortune(&["scenario", "--preset", "city", "--seed", "2", "-o", sc_s]),
-        Duration::from_secs(60),
-        "fortune scenario",
-    );
     let rec = tmp.path("up.json");
     let dep = deployment("takeoff-rt");
     let mut args = up_args(sc_s, &dep, rec.to_str().unwrap());
@@ -614,70 +623,62 @@ fn kill_once(
     v
 }
 
-/// The default mission re-plans in closed loop: a killed fleet resumes it
-/// from its journal, hears the re-plans it missed from the topic's
-/// history, and the record is the in-process one.
-#[test]
-fn a_killed_fleet_resumes_a_closed_loop_mission() {
+/// Kill `victim` once in the default closed-loop mission (paced) when its
+/// `trigger` journal line names a boundary `at` accepts (frozen first for
+/// `frozen`); its successor resumes and the record is the in-process one.
+fn resume_closed_loop(
+    victim: &str,
+    name: &str,
+    trigger: (&str, &str),
+    at: &dyn Fn(u32) -> bool,
+    frozen: Option<Duration>,
+) {
     require_bins();
-    let tmp = Tmp::new("killfleetloop");
+    let tmp = Tmp::new(name);
     let (sc, inproc) = city_closed_loop(&tmp);
     let rec = tmp.path("up.json");
-    let dep = deployment("killfleetloop");
+    let dep = deployment(name);
     let mut args = loop_up_args(&sc, &dep, &rec);
     args.extend(["--pace-ms", "60"]);
-    // The fleet reaches re-plan boundary b and waits there. Frozen then,
-    // it misses the re-plan of b (made from the counts sent at b) and the
-    // adjuster's answer; killed 400 ms later, its successor must hear the
-    // re-plan from the topic's history or wait for it forever.
-    let due = |b: u32| b.is_multiple_of(5);
-    let v = kill_once(
-        &args,
-        &dep,
-        "fortune-fleet",
-        REACHED,
-        &due,
-        Duration::ZERO,
-        Some(Duration::from_millis(400)),
-    );
-    assert_eq!(v["restarts"]["fortune-fleet"], 1);
+    let v = kill_once(&args, &dep, victim, trigger, at, Duration::ZERO, frozen);
+    assert_eq!(v["restarts"][victim], 1);
     let up = record_without_timings(&rec);
     assert_eq!(up["replans"], inproc["replans"]);
     assert_eq!(up["metrics"], inproc["metrics"]);
     assert!(up == inproc, "the resumed closed loop's record differs");
 }
 
+/// The default mission re-plans in closed loop: a killed fleet resumes it
+/// from its journal, hears the re-plans it missed from the topic's
+/// history, and the record is the in-process one.
+#[test]
+fn a_killed_fleet_resumes_a_closed_loop_mission() {
+    // The fleet reaches re-plan boundary b and waits there. Frozen then,
+    // it misses the re-plan of b (made from the counts sent at b) and the
+    // adjuster's answer; killed 400 ms later, its successor must hear the
+    // re-plan from the topic's history or wait for it forever.
+    let due = |b: u32| b.is_multiple_of(5);
+    resume_closed_loop(
+        "fortune-fleet",
+        "killfleetloop",
+        REACHED,
+        &due,
+        Some(Duration::from_millis(400)),
+    );
+}
+
 /// A killed adjuster resumes a closed-loop mission: its journal holds the
-/// re-plans it adopted (the decisions after them were made on their
-/// routes), and the re-plan of the next boundary, published while it was
-/// down, comes from the topic's history.
+/// windows of its first plan revision and the re-plans it adopted (the
+/// decisions after them were made on their routes), and the re-plan of the
+/// next boundary, published while it was down, comes from the topic's
+/// history.
 #[test]
 fn a_killed_adjuster_resumes_a_closed_loop_mission() {
-    require_bins();
-    let tmp = Tmp::new("killadjloop");
-    let (sc, inproc) = city_closed_loop(&tmp);
-    let rec = tmp.path("up.json");
-    let dep = deployment("killadjloop");
-    let mut args = loop_up_args(&sc, &dep, &rec);
-    args.extend(["--pace-ms", "60"]);
     // Killed as it closes the boundary before a due one: by then it has
     // adopted at least two re-plans, and the planner publishes the next
     // as soon as that close is out.
     let before_due = |b: u32| b % 5 == 4;
-    let v = kill_once(
-        &args,
-        &dep,
-        "fortune-adjust",
-        CLOSED,
-        &before_due,
-        Duration::ZERO,
-        None,
-    );
-    assert_eq!(v["restarts"]["fortune-adjust"], 1);
-    let up = record_without_timings(&rec);
-    assert_eq!(up["replans"], inproc["replans"]);
-    assert_eq!(up["metrics"], inproc["metrics"]);
-    assert!(up == inproc, "the resumed closed loop's record differs");
+    resume_closed_loop("fortune-adjust", "killadjloop", CLOSED, &before_due, None);
 }
 
 /// A killed planner resumes a closed-loop mission: it re-makes the take-off
@@ -686,31 +687,11 @@ fn a_killed_adjuster_resumes_a_closed_loop_mission() {
 /// from the topics' history, so its next re-plan is the in-process one.
 #[test]
 fn a_killed_planner_resumes_a_closed_loop_mission() {
-    require_bins();
-    let tmp = Tmp::new("killplanloop");
-    let (sc, inproc) = city_closed_loop(&tmp);
-    let rec = tmp.path("up.json");
-    let dep = deployment("killplanloop");
-    let mut args = loop_up_args(&sc, &dep, &rec);
-    args.extend(["--pace-ms", "60"]);
     // Killed as the adjuster closes the boundary before a due one: the
     // done it then sends, which the re-plan waits for, goes out while the
     // planner is down.
     let before_due = |b: u32| b % 5 == 4;
-    let v = kill_once(
-        &args,
-        &dep,
-        "fortune-plan",
-        CLOSED,
-        &before_due,
-        Duration::ZERO,
-        None,
-    );
-    assert_eq!(v["restarts"]["fortune-plan"], 1);
-    let up = record_without_timings(&rec);
-    assert_eq!(up["replans"], inproc["replans"]);
-    assert_eq!(up["metrics"], inproc["metrics"]);
-    assert!(up == inproc, "the resumed closed loop's record differs");
+    resume_closed_loop("fortune-plan", "killplanloop", CLOSED, &before_due, None);
 }
 
 #[test]

@@ -441,6 +441,23 @@ pub fn serve<S: Transport>(
             )?;
             Ok(())
         };
+    // The fleet waiting at boundary `b` (sent again for peers that start or
+    // restart late).
+    let at_boundary =
+        |out: &mut fortune_interfaces::Out<S, [fortune_interfaces::UavStateMsg], FleetHeader>,
+         m: &JournaledMission<'_>,
+         b: u32,
+         plan_revision: u64|
+         -> Result<()> {
+            publish(
+                out,
+                m.mission().state(),
+                b,
+                phase::BOUNDARY,
+                m.updates(),
+                plan_revision,
+            )
+        };
 
     let mut t_mission = Instant::now();
     let mut terminated = false;
@@ -469,14 +486,7 @@ pub fn serve<S: Transport>(
         match cfg.clock {
             Clock::Lockstep => {
                 let paced = Instant::now() + cfg.min_slot;
-                publish(
-                    &mut state_out,
-                    mission.mission().state(),
-                    b,
-                    phase::BOUNDARY,
-                    mission.updates(),
-                    plan_revision,
-                )?;
+                at_boundary(&mut state_out, &mission, b, plan_revision)?;
                 let mut since = Instant::now();
                 let mut done_at: Option<Instant> = None;
                 let mut waited = 0u32;
@@ -511,14 +521,7 @@ pub fn serve<S: Transport>(
                         _ => {
                             // Peers that restarted need the boundary again.
                             if since.elapsed() > Duration::from_secs(1) {
-                                publish(
-                                    &mut state_out,
-                                    mission.mission().state(),
-                                    b,
-                                    phase::BOUNDARY,
-                                    mission.updates(),
-                                    plan_revision,
-                                )?;
+                                at_boundary(&mut state_out, &mission, b, plan_revision)?;
                                 since = Instant::now();
                                 waited += 1;
                                 if b == first && resumed && waited.is_multiple_of(10) {
@@ -555,14 +558,7 @@ pub fn serve<S: Transport>(
                 // slots late.
                 let mut taken_off = false;
                 if b == first && !resumed {
-                    publish(
-                        &mut state_out,
-                        mission.mission().state(),
-                        b,
-                        phase::BOUNDARY,
-                        mission.updates(),
-                        plan_revision,
-                    )?;
+                    at_boundary(&mut state_out, &mission, b, plan_revision)?;
                     let until = Instant::now() + cfg.take_off_wait;
                     let mut since = Instant::now();
                     loop {
@@ -592,14 +588,7 @@ pub fn serve<S: Transport>(
                         }
                         // Peers that started late need the boundary again.
                         if since.elapsed() > Duration::from_secs(1) {
-                            publish(
-                                &mut state_out,
-                                mission.mission().state(),
-                                b,
-                                phase::BOUNDARY,
-                                mission.updates(),
-                                plan_revision,
-                            )?;
+                            at_boundary(&mut state_out, &mission, b, plan_revision)?;
                             since = Instant::now();
                         }
                         state_out.update_connections();
