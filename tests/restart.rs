@@ -6,8 +6,8 @@
 //! inputs, every alert has exactly one decision, and nothing is left in
 //! /dev/shm.
 //!
-//! Open loop (`--replan-every 0`): a restarted adjuster refuses to resume
-//! a closed-loop mission (its journal does not hold the re-plans).
+//! Open loop (`--replan-every 0`); the restarts of a closed-loop mission
+//! are tests/services.rs's `*_resumes_a_closed_loop_mission`.
 
 mod common;
 

@@ -78,7 +78,6 @@ pub fn stopping(budget: Option<u64>) -> Result<Stopping> {
 }
 
 /// One windows revision as heard.
-#[derive(Clone)]
 struct Heard {
     header: WindowsHeader,
     payload: Vec<fortune_interfaces::PoiWindowMsg>,
@@ -103,6 +102,23 @@ enum Entry {
         replan: Box<Replanned>,
         windows_revision: u64,
     },
+}
+
+/// A journal's take-off windows, checked like windows off the wire: a
+/// journal kept from another scenario is the user's mistake.
+fn journalled_take_off(
+    loaded: &Loaded,
+    path: &std::path::Path,
+    header: WindowsHeader,
+    payload: Vec<fortune_interfaces::PoiWindowMsg>,
+) -> Result<Heard> {
+    check::windows(&loaded.scenario, loaded.hash, &header, &payload).map_err(|r| {
+        bad(format!(
+            "{}: its take-off windows are refused: {r}",
+            path.display()
+        ))
+    })?;
+    Ok(Heard { header, payload })
 }
 
 /// The tasks and realisations `method` plans on from a windows revision
@@ -169,12 +185,14 @@ pub fn serve<S: Transport>(
     let resumed = match replay.next() {
         None => false,
         Some(Entry::TakeOff { header, payload }) => {
+            let path = journal_path.expect("read from it");
+            let w = journalled_take_off(loaded, path, header, payload)?;
             tracing::info!(
-                windows_revision = header.revision,
+                windows_revision = w.header.revision,
                 "resuming the closed loop from the journal"
             );
-            windows_revision = header.revision;
-            windows = Some(Heard { header, payload });
+            windows_revision = w.header.revision;
+            windows = Some(w);
             replan = true;
             true
         }
@@ -654,4 +672,33 @@ fn publish_replan<S: Transport>(
     )?;
     tracing::info!(slot = r.slot, revision = r.revision, "re-plan published");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fortune_model::presets::{Preset, generate};
+
+    #[test]
+    fn a_journal_from_another_scenario_is_refused_with_its_path() {
+        let sc = generate(Preset::S1, 4, None).unwrap();
+        let loaded = Loaded {
+            hash: crate::wire::fnv1a(sc.to_json().as_bytes()),
+            scenario: sc,
+        };
+        let path = std::path::Path::new("/tmp/plan.journal");
+        let header = WindowsHeader {
+            scenario_hash: loaded.hash ^ 1,
+            ..Default::default()
+        };
+        let e = journalled_take_off(&loaded, path, header, Vec::new())
+            .err()
+            .expect("refused");
+        assert!(e.to_string().contains("/tmp/plan.journal"), "{e}");
+        let header = WindowsHeader {
+            scenario_hash: loaded.hash,
+            ..header
+        };
+        assert!(journalled_take_off(&loaded, path, header, Vec::new()).is_ok());
+    }
 }
