@@ -332,6 +332,27 @@ pub struct Checkpoints {
 }
 
 impl Checkpoints {
+    /// The same snapshots, assignment and totals, to the bit: what
+    /// [`Decoder::refresh`] must leave (tests compare it with a fresh
+    /// [`Decoder::checkpoint`]).
+    pub fn agrees_with(&self, o: &Self) -> bool {
+        self.every == o.every
+            && self.snaps.len() == o.snaps.len()
+            && self.snaps.iter().zip(&o.snaps).all(|(a, b)| {
+                a.reward.to_bits() == b.reward.to_bits()
+                    && a.reward_not_ii.to_bits() == b.reward_not_ii.to_bits()
+                    && a.n_collections == b.n_collections
+                    && a.st.len() == b.st.len()
+                    && a.st.iter().zip(&b.st).all(|(x, y)| x.same(y))
+            })
+            && self.collections == o.collections
+            && self.assigned == o.assigned
+            && self.open == o.open
+            && self.fitness.to_bits() == o.fitness.to_bits()
+            && self.reward_not_ii.to_bits() == o.reward_not_ii.to_bits()
+            && self.eco.to_bits() == o.eco.to_bits()
+    }
+
     /// The first position a decode resumed from these snapshots starts at,
     /// for an order unchanged before `changed`.
     pub fn resume_at(&self, changed: usize) -> usize {
@@ -373,6 +394,18 @@ pub struct Resume<'a> {
     pub base: &'a Checkpoints,
     pub first: usize,
     pub last: usize,
+}
+
+/// Where a decode starts, and whose decode it may rejoin.
+#[derive(Clone, Copy)]
+enum Begin<'a> {
+    /// At the first task.
+    First,
+    /// From another order's snapshots ([`Decoder::fitness_from`]).
+    Resume(Resume<'a>),
+    /// From the snapshots it re-takes ([`Decoder::refresh`]): a base
+    /// order's, which agrees with this one outside `first..=last`.
+    Refresh { first: usize, last: usize },
 }
 
 #[derive(Clone, Copy)]
@@ -491,7 +524,7 @@ impl<'a> Decoder<'a> {
         self.order_into(priority, &mut order);
         let mut hints = std::mem::take(&mut scratch.hints);
         self.hints_into(priority, &mut hints);
-        let f = self.run_order(&order, &hints, None, scratch, rec, None);
+        let f = self.run_order(&order, &hints, Begin::First, scratch, rec, None);
         scratch.order = order;
         scratch.hints = hints;
         f
@@ -532,7 +565,7 @@ impl<'a> Decoder<'a> {
     /// `hints`: per task, as [`Decoder::hints_into`] gives them (read only
     /// under [`Choice::Hinted`]; empty: all 0).
     pub fn fitness_of_order(&self, order: &[usize], hints: &[u8], scratch: &mut Scratch) -> f64 {
-        self.run_order(order, hints, None, scratch, None, None)
+        self.run_order(order, hints, Begin::First, scratch, None, None)
     }
 
     /// Decode `order` and keep snapshots every `every` positions in `out`.
@@ -545,7 +578,39 @@ impl<'a> Decoder<'a> {
         out: &mut Checkpoints,
     ) -> f64 {
         out.every = every.max(1);
-        self.run_order(order, hints, None, scratch, None, Some(out))
+        self.run_order(order, hints, Begin::First, scratch, None, Some(out))
+    }
+
+    /// Re-take `ckpt`, the snapshots of a base order that agrees with
+    /// `order` and `hints` before position `first` and after `last`, for
+    /// `order`: the same snapshots, assignment and fitness as
+    /// [`Decoder::checkpoint`] takes (to the bit), at the cost of a move's
+    /// evaluation. The decode starts at the snapshot before `first` (the
+    /// earlier ones stay) and stops where it rejoins the base's after
+    /// `last` (the later ones stay too: the fleet state there is the same
+    /// and so is the order after it). The search takes a move and then
+    /// needs the new order's snapshots; a full decode for them cost as
+    /// much as a dozen moves on `stress`, and most moves taken are equal
+    /// moves that change a few positions of the plan or none.
+    pub fn refresh(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        first: usize,
+        last: usize,
+        scratch: &mut Scratch,
+        ckpt: &mut Checkpoints,
+    ) -> f64 {
+        // Snapshots never taken: a full decode with one every position.
+        ckpt.every = ckpt.every.max(1);
+        self.run_order(
+            order,
+            hints,
+            Begin::Refresh { first, last },
+            scratch,
+            None,
+            Some(ckpt),
+        )
     }
 
     /// Fitness of `order` with `hints`, which agree with the ones
@@ -563,7 +628,7 @@ impl<'a> Decoder<'a> {
         resume: Resume,
         scratch: &mut Scratch,
     ) -> f64 {
-        self.run_order(order, hints, Some(resume), scratch, None, None)
+        self.run_order(order, hints, Begin::Resume(resume), scratch, None, None)
     }
 
     /// UAV `m` in state `us` as a candidate for a task at `at`, or `None`
@@ -685,7 +750,7 @@ impl<'a> Decoder<'a> {
         &self,
         order: &[usize],
         hints: &[u8],
-        resume: Option<Resume>,
+        begin: Begin,
         scratch: &mut Scratch,
         mut rec: Option<&mut Decoded>,
         mut ckpt: Option<&mut Checkpoints>,
@@ -736,8 +801,19 @@ impl<'a> Decoder<'a> {
         scratch.collections.clear();
         let mut from = 0;
         scratch.rejoined = false;
-        let resume = resume.filter(|r| !r.base.snaps.is_empty());
-        if let Some(Resume { base, first, .. }) = resume {
+        // Without snapshots to start from, from the first task.
+        let begin = match (begin, ckpt.as_deref()) {
+            (Begin::Resume(r), _) if r.base.snaps.is_empty() => Begin::First,
+            (Begin::Refresh { .. }, c) if c.is_none_or(|c| c.snaps.is_empty()) => Begin::First,
+            (b, _) => b,
+        };
+        let refresh = matches!(begin, Begin::Refresh { .. });
+        let restore_from = match (begin, ckpt.as_deref()) {
+            (Begin::Resume(r), _) => Some((r.base, r.first)),
+            (Begin::Refresh { first, .. }, Some(c)) => Some((c, first)),
+            _ => None,
+        };
+        if let Some((base, first)) = restore_from {
             from = base.resume_at(first);
             let snap = &base.snaps[from / base.every];
             st.clear();
@@ -753,7 +829,9 @@ impl<'a> Decoder<'a> {
         scratch
             .air
             .extend((0..n_uav).filter(|&m| st[m].airborne && st[m].usable));
-        if let Some(c) = ckpt.as_deref_mut() {
+        if let Some(c) = ckpt.as_deref_mut()
+            && !refresh
+        {
             c.snaps.clear();
             c.assigned.clear();
             c.assigned.resize(pb.tasks.len(), false);
@@ -765,11 +843,19 @@ impl<'a> Decoder<'a> {
         // arrays indexed by the same UAV (and task) number.
         #[allow(clippy::needless_range_loop)]
         for oi in from..order.len() {
-            if let Some(Resume { base, last, .. }) = resume
+            let rejoin_base = match (begin, ckpt.as_deref()) {
+                (Begin::Resume(r), _) => Some((r.base, r.last)),
+                (Begin::Refresh { last, .. }, Some(c)) => Some((c, last)),
+                _ => None,
+            };
+            if let Some((base, last)) = rejoin_base
                 && oi > last
                 && oi % base.every == 0
                 && base.rejoined(oi, st, reward, reward_not_ii, &scratch.collections)
             {
+                // A refresh keeps the base's snapshots from here on, its
+                // collections (their prefix is the same to the bit) and
+                // its totals.
                 scratch.collections.clone_from(&base.collections);
                 scratch.reward_not_ii = base.reward_not_ii;
                 scratch.eco = base.eco;
@@ -780,14 +866,30 @@ impl<'a> Decoder<'a> {
             if let Some(c) = ckpt.as_deref_mut()
                 && oi % c.every == 0
             {
-                c.snaps.push(Snap {
-                    st: st.clone(),
-                    reward,
-                    reward_not_ii,
-                    n_collections: scratch.collections.len(),
-                });
+                let n_collections = scratch.collections.len();
+                match c.snaps.get_mut(oi / c.every) {
+                    // A refresh overwrites the base's snapshot (read above
+                    // for the last time).
+                    Some(snap) => {
+                        snap.st.clone_from(st);
+                        snap.reward = reward;
+                        snap.reward_not_ii = reward_not_ii;
+                        snap.n_collections = n_collections;
+                    }
+                    None => c.snaps.push(Snap {
+                        st: st.clone(),
+                        reward,
+                        reward_not_ii,
+                        n_collections,
+                    }),
+                }
             }
             let ti = order[oi];
+            if let Some(c) = ckpt.as_deref_mut() {
+                // Decided again below (a refresh starts from the base's).
+                c.assigned[ti] = false;
+                c.open[ti] = false;
+            }
             let task = &pb.tasks[ti];
             let Target::Poi(poi) = task.target else {
                 continue;

@@ -112,6 +112,15 @@ proptest! {
                     let resumed = ck.resume_at(first);
                     prop_assert!(inc.positions <= n - resumed);
                     prop_assert!(resumed + inc.positions > last.min(n - 1));
+                    // Taking the move: the refreshed snapshots are the
+                    // moved order's own, at the move's cost.
+                    let mut refreshed = ck.clone();
+                    let r = obj.refresh(&moved, &moved_hints, (first, last), base, &mut refreshed);
+                    let mut fresh = Checkpoints::default();
+                    let f = obj.checkpoint(&moved, &moved_hints, every, &mut fresh);
+                    prop_assert_eq!(r.fitness.to_bits(), f.to_bits(), "{} {:?}", kind.name(), e);
+                    prop_assert!(refreshed.agrees_with(&fresh), "{} {:?}", kind.name(), e);
+                    prop_assert_eq!(r.positions, inc.positions);
                 }
             }
         }
@@ -371,6 +380,15 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
                 };
                 let inc = obj.from(&moved, &[], resume, base);
                 assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
+                let mut refreshed = ck.clone();
+                let span = (from.min(to), from.max(to));
+                let r = obj.refresh(&moved, &[], span, base, &mut refreshed);
+                let mut fresh = Checkpoints::default();
+                assert_eq!(
+                    r.fitness.to_bits(),
+                    obj.checkpoint(&moved, &[], 5, &mut fresh).to_bits()
+                );
+                assert!(refreshed.agrees_with(&fresh));
             }
         }
     }
@@ -418,8 +436,9 @@ fn local_moves_decode_only_until_they_rejoin_the_current_order() {
 }
 
 /// Both budget rules stop at the budget; a move costs one call under
-/// `MoveCost::Call` (as many plans evaluated as calls) and a share of one
-/// under `MoveCost::Work` (more plans than calls).
+/// `MoveCost::Call` (at most as many plans evaluated as calls: taking a
+/// move re-takes its snapshots, a call that evaluates no new plan) and a
+/// share of one under `MoveCost::Work` (more plans than calls).
 #[test]
 fn the_budget_counts_moves_as_calls_or_as_decoder_work() {
     use fortune_plan::search::{Fortune, MoveCost};
@@ -440,6 +459,5 @@ fn the_budget_counts_moves_as_calls_or_as_decoder_work() {
             "{cost:?}: {} plans",
             out.evaluated
         );
-        assert!(out.evaluated >= out.calls, "{cost:?}");
     }
 }

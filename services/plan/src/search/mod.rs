@@ -22,12 +22,13 @@
 //!    perturbation of an elite (several random relocations) or from an
 //!    order crossover of two elites.
 //!
-//! The budget counts decoder work: a full decode (a seed, a kick, the
-//! decode that refreshes the snapshots after a move is taken) is one call,
-//! and a move's evaluation the share of the order it decodes — from the
-//! snapshot before the move until its decode rejoins the current order's
-//! (most moves change nothing in the plan, or a few tasks' UAVs, and their
-//! decode stops a few positions after the move). The run reports the
+//! The budget counts decoder work: a full decode (a seed, a kick) is one
+//! call, and a move's evaluation the share of the order it decodes — from
+//! the snapshot before the move until its decode rejoins the current
+//! order's (most moves change nothing in the plan, or a few tasks' UAVs,
+//! and their decode stops a few positions after the move). Taking a move
+//! re-takes the snapshots the same way, over the same share
+//! ([`crate::decoder::Decoder::refresh`]). The run reports the
 //! orders it evaluated apart from the calls, and stops at the call budget
 //! (never past it: a batch starts only if all its moves fit as full
 //! decodes; earlier only on a wall-clock limit, or when no operator has a
@@ -282,6 +283,15 @@ impl Book<'_> {
         self.evaluated += evals.len() as u64;
     }
 
+    /// Count the refresh of the current order's snapshots after a move
+    /// was taken: decoder work, but no new order evaluated.
+    fn refresh(&mut self, eval: &Eval, cost: MoveCost) {
+        self.work += match cost {
+            MoveCost::Call => self.n,
+            MoveCost::Work => eval.positions as u64,
+        };
+    }
+
     fn offer(&mut self, order: &[usize], hints: &[u8], fitness: f64) {
         if fitness > self.best.fitness {
             self.best.order.clear();
@@ -468,12 +478,19 @@ impl Fortune {
                 e.apply(&mut cur.order, &mut cur.hints);
                 book.offer(&cur.order, &cur.hints, f);
                 // The snapshots of the new order, unless the budget is
-                // spent (the order is kept as the best either way).
+                // spent (the order is kept as the best either way), taken
+                // again only where the move changed the decode.
                 if book.remaining(stop) > 0 {
-                    let refreshed = obj.checkpoint(&cur.order, &cur.hints, every, &mut cur.ckpt);
-                    book.full(1);
-                    debug_assert_eq!(refreshed.to_bits(), f.to_bits(), "incremental ≠ full");
-                    cur.fitness = refreshed;
+                    let span = (e.first_changed(), e.last_changed());
+                    let refreshed =
+                        obj.refresh(&cur.order, &cur.hints, span, cur.fitness, &mut cur.ckpt);
+                    book.refresh(&refreshed, self.move_cost);
+                    debug_assert_eq!(
+                        refreshed.fitness.to_bits(),
+                        f.to_bits(),
+                        "incremental ≠ full"
+                    );
+                    cur.fitness = refreshed.fitness;
                     cur.index();
                 } else {
                     cur.fitness = f;

@@ -73,6 +73,36 @@ impl<'a> Objective<'a> {
         })
     }
 
+    /// Re-take `ckpt`, the snapshots of a base order whose fitness is
+    /// `base_fitness` and which agrees with `order` and `hints` outside
+    /// `first..=last`, for `order` ([`Decoder::refresh`]): the fitness and
+    /// snapshots of [`Objective::checkpoint`], at the cost of a move's
+    /// evaluation.
+    pub fn refresh(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        (first, last): (usize, usize),
+        base_fitness: f64,
+        ckpt: &mut Checkpoints,
+    ) -> Eval {
+        BUFFERS.with(|b| {
+            let b = &mut *b.borrow_mut();
+            let plain = self
+                .decoder()
+                .refresh(order, hints, first, last, &mut b.scratch, ckpt);
+            let fitness = if b.scratch.rejoined {
+                base_fitness
+            } else {
+                self.score(plain, b)
+            };
+            Eval {
+                fitness,
+                positions: b.scratch.positions,
+            }
+        })
+    }
+
     /// Fitness of `order` and `hints` with snapshots every `every`
     /// positions in `out`.
     pub fn checkpoint(
