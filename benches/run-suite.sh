@@ -3,14 +3,15 @@
 #
 #   benches/run-suite.sh [OUT.json]      # default results/bench/suite.json
 #
-# Builds in release, in one cargo call, only the packages it runs (benches,
-# the IPC bench, the services, the injector and `fortune`), then runs
-#   target/release/fortune-bench plan --json
-#   target/release/fortune-bench forecast --json
-#   target/release/fortune-bench-ipc --json                       (ipc)
+# Builds in the `suite` profile (release without line tables, into
+# target/suite), in one cargo call, only the packages it runs (benches, the
+# IPC bench, the services, the injector and `fortune`), then runs
+#   target/suite/fortune-bench plan --json
+#   target/suite/fortune-bench forecast --json
+#   target/suite/fortune-bench-ipc --json                         (ipc)
 #   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,0   (ipc_same_cpu)
 #   fortune-bench-ipc --payloads alert --modes waitset --runs 7 --pin 0,1   (ipc_cross_cpu)
-#   target/release/fortune bench alerts --json --presets s3 --rates 100,1000,5000 --duration-s 15
+#   target/suite/fortune bench alerts --json --presets s3 --rates 100,1000,5000 --duration-s 15
 #   the criterion benches adjust (module_c_decision) and forecast     (criterion)
 # and merges their JSON objects into ONE file with the keys "date",
 # "machine", "plan", "forecast", "ipc", "ipc_same_cpu", "ipc_cross_cpu",
@@ -52,9 +53,9 @@ date -u +%Y-%m-%dT%H:%M:%SZ >"$tmp/date"
 
 now() { date +%s.%N; }
 
-# A clean clone has no release build yet: only then is the suite's time the
+# A clean clone has no suite build yet: only then is the suite's time the
 # clean-clone figure.
-if [ -d "$root/target/release/deps" ]; then echo false; else echo true; fi >"$tmp/clean"
+if [ -d "$root/target/suite/deps" ]; then echo false; else echo true; fi >"$tmp/clean"
 # The packages the parts run, not the whole workspace (no tests, no
 # monitor; `fortune` brings the web view and the lab with it).
 packages=(-p fortune-benches -p fortune-bench-ipc -p fortune -p fortune-services -p fortune-inject)
@@ -67,16 +68,16 @@ packages=(-p fortune-benches -p fortune-bench-ipc -p fortune -p fortune-services
 # their default), 73 s of CPU the suite never runs (`cargo build
 # --timings`, 2026-12-22).
 benches=(--bench adjust --bench forecast)
-echo "== build: cargo build --release --bins ${benches[*]} ${packages[*]}" >&2
+echo "== build: cargo build --profile suite --bins ${benches[*]} ${packages[*]}" >&2
 t0=$(now)
-cargo build --release --bins "${benches[@]}" "${packages[@]}" --message-format=json-render-diagnostics >"$tmp/build.jsonl"
+cargo build --profile suite --bins "${benches[@]}" "${packages[@]}" --message-format=json-render-diagnostics >"$tmp/build.jsonl"
 status=$?
 echo "$(now) $t0" | awk '{printf "%.1f\n", $1 - $2}' >"$tmp/build.time"
 if [ $status -ne 0 ]; then
-    echo "run-suite: the release build failed (exit $status)" >&2
+    echo "run-suite: the suite build failed (exit $status)" >&2
     exit $status
 fi
-bin="$root/target/release"
+bin="$root/target/suite"
 
 # run_part NAME CMD...: stdout → $tmp/NAME.json, exit status → $tmp/NAME.rc,
 # elapsed seconds → $tmp/NAME.time; stderr (the tables) passes through.
