@@ -589,8 +589,8 @@ impl<'a> Decoder<'a> {
     /// earlier ones stay) and stops where it rejoins the base's after
     /// `last` (the later ones stay too: the fleet state there is the same
     /// and so is the order after it). The search takes a move and then
-    /// needs the new order's snapshots; a full decode for them cost as
-    /// much as a dozen moves on `stress`, and most moves taken are equal
+    /// needs the new order's snapshots; a full decode for them costs about
+    /// two moves' decoding on `stress`, and most moves taken are equal
     /// moves that change a few positions of the plan or none.
     pub fn refresh(
         &self,

@@ -2,7 +2,7 @@
 //! `R_net`, or the expected `R_net` over window realisations. Both are
 //! evaluated incrementally from [`Checkpoints`] of the current order.
 
-use crate::decoder::{Checkpoints, Decoder, Resume};
+use crate::decoder::{Checkpoints, Decoder, Resume, Scratch};
 use crate::expected::{BUFFERS, Buffers, ExpectedFitness};
 
 /// A move's evaluation: its fitness and the decoder's work for it.
@@ -56,20 +56,8 @@ impl<'a> Objective<'a> {
     /// (the expected objective then skips its evaluations on the
     /// realisations).
     pub fn from(&self, order: &[usize], hints: &[u8], resume: Resume, base_fitness: f64) -> Eval {
-        BUFFERS.with(|b| {
-            let b = &mut *b.borrow_mut();
-            let plain = self
-                .decoder()
-                .fitness_from(order, hints, resume, &mut b.scratch);
-            let fitness = if b.scratch.rejoined {
-                base_fitness
-            } else {
-                self.score(plain, b)
-            };
-            Eval {
-                fitness,
-                positions: b.scratch.positions,
-            }
+        self.resumed(base_fitness, |dec, scratch| {
+            dec.fitness_from(order, hints, resume, scratch)
         })
     }
 
@@ -86,11 +74,22 @@ impl<'a> Objective<'a> {
         base_fitness: f64,
         ckpt: &mut Checkpoints,
     ) -> Eval {
+        self.resumed(base_fitness, |dec, scratch| {
+            dec.refresh(order, hints, first, last, scratch, ckpt)
+        })
+    }
+
+    /// A decode resumed from a base order's snapshots (`decode` runs it):
+    /// one that rejoins the base's has its plan, so its fitness is
+    /// `base_fitness` (the expected objective then skips the realisations).
+    fn resumed(
+        &self,
+        base_fitness: f64,
+        decode: impl FnOnce(&Decoder<'a>, &mut Scratch) -> f64,
+    ) -> Eval {
         BUFFERS.with(|b| {
             let b = &mut *b.borrow_mut();
-            let plain = self
-                .decoder()
-                .refresh(order, hints, first, last, &mut b.scratch, ckpt);
+            let plain = decode(&self.decoder(), &mut b.scratch);
             let fitness = if b.scratch.rejoined {
                 base_fitness
             } else {
