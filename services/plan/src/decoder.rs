@@ -353,6 +353,12 @@ impl Checkpoints {
             && self.eco.to_bits() == o.eco.to_bits()
     }
 
+    /// The decoder's fitness (`R_net`) of the order these snapshots were
+    /// taken of.
+    pub fn fitness(&self) -> f64 {
+        self.fitness
+    }
+
     /// The first position a decode resumed from these snapshots starts at,
     /// for an order unchanged before `changed`.
     pub fn resume_at(&self, changed: usize) -> usize {

@@ -115,12 +115,11 @@ proptest! {
                     // Taking the move: the refreshed snapshots are the
                     // moved order's own, at the move's cost.
                     let mut refreshed = ck.clone();
-                    let r = obj.refresh(&moved, &moved_hints, (first, last), base, &mut refreshed);
+                    let positions = obj.refresh(&moved, &moved_hints, (first, last), &mut refreshed);
                     let mut fresh = Checkpoints::default();
-                    let f = obj.checkpoint(&moved, &moved_hints, every, &mut fresh);
-                    prop_assert_eq!(r.fitness.to_bits(), f.to_bits(), "{} {:?}", kind.name(), e);
+                    obj.checkpoint(&moved, &moved_hints, every, &mut fresh);
                     prop_assert!(refreshed.agrees_with(&fresh), "{} {:?}", kind.name(), e);
-                    prop_assert_eq!(r.positions, inc.positions);
+                    prop_assert_eq!(positions, inc.positions);
                 }
             }
         }
@@ -382,12 +381,9 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
                 assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
                 let mut refreshed = ck.clone();
                 let span = (from.min(to), from.max(to));
-                let r = obj.refresh(&moved, &[], span, base, &mut refreshed);
+                obj.refresh(&moved, &[], span, &mut refreshed);
                 let mut fresh = Checkpoints::default();
-                assert_eq!(
-                    r.fitness.to_bits(),
-                    obj.checkpoint(&moved, &[], 5, &mut fresh).to_bits()
-                );
+                obj.checkpoint(&moved, &[], 5, &mut fresh);
                 assert!(refreshed.agrees_with(&fresh));
             }
         }

@@ -285,10 +285,10 @@ impl Book<'_> {
 
     /// Count the refresh of the current order's snapshots after a move
     /// was taken: decoder work, but no new order evaluated.
-    fn refresh(&mut self, eval: &Eval, cost: MoveCost) {
+    fn refresh(&mut self, positions: usize, cost: MoveCost) {
         self.work += match cost {
             MoveCost::Call => self.n,
-            MoveCost::Work => eval.positions as u64,
+            MoveCost::Work => positions as u64,
         };
     }
 
@@ -482,15 +482,14 @@ impl Fortune {
                 // again only where the move changed the decode.
                 if book.remaining(stop) > 0 {
                     let span = (e.first_changed(), e.last_changed());
-                    let refreshed =
-                        obj.refresh(&cur.order, &cur.hints, span, cur.fitness, &mut cur.ckpt);
-                    book.refresh(&refreshed, self.move_cost);
-                    debug_assert_eq!(
-                        refreshed.fitness.to_bits(),
-                        f.to_bits(),
+                    let positions = obj.refresh(&cur.order, &cur.hints, span, &mut cur.ckpt);
+                    book.refresh(positions, self.move_cost);
+                    debug_assert!(
+                        !matches!(obj, Objective::Plain(_))
+                            || cur.ckpt.fitness().to_bits() == f.to_bits(),
                         "incremental ≠ full"
                     );
-                    cur.fitness = refreshed.fitness;
+                    cur.fitness = f;
                     cur.index();
                 } else {
                     cur.fitness = f;

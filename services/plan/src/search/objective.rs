@@ -2,7 +2,7 @@
 //! `R_net`, or the expected `R_net` over window realisations. Both are
 //! evaluated incrementally from [`Checkpoints`] of the current order.
 
-use crate::decoder::{Checkpoints, Decoder, Resume, Scratch};
+use crate::decoder::{Checkpoints, Decoder, Resume};
 use crate::expected::{BUFFERS, Buffers, ExpectedFitness};
 
 /// A move's evaluation: its fitness and the decoder's work for it.
@@ -56,40 +56,11 @@ impl<'a> Objective<'a> {
     /// (the expected objective then skips its evaluations on the
     /// realisations).
     pub fn from(&self, order: &[usize], hints: &[u8], resume: Resume, base_fitness: f64) -> Eval {
-        self.resumed(base_fitness, |dec, scratch| {
-            dec.fitness_from(order, hints, resume, scratch)
-        })
-    }
-
-    /// Re-take `ckpt`, the snapshots of a base order whose fitness is
-    /// `base_fitness` and which agrees with `order` and `hints` outside
-    /// `first..=last`, for `order` ([`Decoder::refresh`]): the fitness and
-    /// snapshots of [`Objective::checkpoint`], at the cost of a move's
-    /// evaluation.
-    pub fn refresh(
-        &self,
-        order: &[usize],
-        hints: &[u8],
-        (first, last): (usize, usize),
-        base_fitness: f64,
-        ckpt: &mut Checkpoints,
-    ) -> Eval {
-        self.resumed(base_fitness, |dec, scratch| {
-            dec.refresh(order, hints, first, last, scratch, ckpt)
-        })
-    }
-
-    /// A decode resumed from a base order's snapshots (`decode` runs it):
-    /// one that rejoins the base's has its plan, so its fitness is
-    /// `base_fitness` (the expected objective then skips the realisations).
-    fn resumed(
-        &self,
-        base_fitness: f64,
-        decode: impl FnOnce(&Decoder<'a>, &mut Scratch) -> f64,
-    ) -> Eval {
         BUFFERS.with(|b| {
             let b = &mut *b.borrow_mut();
-            let plain = decode(&self.decoder(), &mut b.scratch);
+            let plain = self
+                .decoder()
+                .fitness_from(order, hints, resume, &mut b.scratch);
             let fitness = if b.scratch.rejoined {
                 base_fitness
             } else {
@@ -99,6 +70,27 @@ impl<'a> Objective<'a> {
                 fitness,
                 positions: b.scratch.positions,
             }
+        })
+    }
+
+    /// Re-take `ckpt`, the snapshots of a base order which agrees with
+    /// `order` and `hints` outside `first..=last`, for `order`
+    /// ([`Decoder::refresh`]); returns the positions decoded. The order's
+    /// fitness is not scored again: it is the move's, evaluated before it
+    /// was taken (the expected objective would score it on every
+    /// realisation once more).
+    pub fn refresh(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        (first, last): (usize, usize),
+        ckpt: &mut Checkpoints,
+    ) -> usize {
+        BUFFERS.with(|b| {
+            let b = &mut *b.borrow_mut();
+            self.decoder()
+                .refresh(order, hints, first, last, &mut b.scratch, ckpt);
+            b.scratch.positions
         })
     }
 
