@@ -414,6 +414,24 @@ enum Begin<'a> {
     Refresh { first: usize, last: usize },
 }
 
+impl<'a> Begin<'a> {
+    /// The snapshots the decode starts from and may rejoin (`ckpt` for a
+    /// refresh), with the span `first..=last` the order differs from
+    /// theirs in; `None`: from the first task (also when there are no
+    /// snapshots).
+    fn base<'b>(self, ckpt: Option<&'b Checkpoints>) -> Option<(&'b Checkpoints, usize, usize)>
+    where
+        'a: 'b,
+    {
+        let (base, first, last) = match (self, ckpt) {
+            (Begin::Resume(r), _) => (r.base, r.first, r.last),
+            (Begin::Refresh { first, last }, Some(c)) => (c, first, last),
+            _ => return None,
+        };
+        (!base.snaps.is_empty()).then_some((base, first, last))
+    }
+}
+
 #[derive(Clone, Copy)]
 pub struct Decoder<'a> {
     pub problem: &'a Problem,
@@ -807,19 +825,13 @@ impl<'a> Decoder<'a> {
         scratch.collections.clear();
         let mut from = 0;
         scratch.rejoined = false;
-        // Without snapshots to start from, from the first task.
-        let begin = match (begin, ckpt.as_deref()) {
-            (Begin::Resume(r), _) if r.base.snaps.is_empty() => Begin::First,
-            (Begin::Refresh { .. }, c) if c.is_none_or(|c| c.snaps.is_empty()) => Begin::First,
-            (b, _) => b,
-        };
+        // Without snapshots to start from, from the first task (decided
+        // once: a full decode into `ckpt` takes snapshots as it goes).
+        let base = begin.base(ckpt.as_deref());
+        let rejoin_after = base.map(|(_, _, last)| last);
+        let begin = if base.is_some() { begin } else { Begin::First };
         let refresh = matches!(begin, Begin::Refresh { .. });
-        let restore_from = match (begin, ckpt.as_deref()) {
-            (Begin::Resume(r), _) => Some((r.base, r.first)),
-            (Begin::Refresh { first, .. }, Some(c)) => Some((c, first)),
-            _ => None,
-        };
-        if let Some((base, first)) = restore_from {
+        if let Some((base, first, _)) = base {
             from = base.resume_at(first);
             let snap = &base.snaps[from / base.every];
             st.clear();
@@ -849,13 +861,8 @@ impl<'a> Decoder<'a> {
         // arrays indexed by the same UAV (and task) number.
         #[allow(clippy::needless_range_loop)]
         for oi in from..order.len() {
-            let rejoin_base = match (begin, ckpt.as_deref()) {
-                (Begin::Resume(r), _) => Some((r.base, r.last)),
-                (Begin::Refresh { last, .. }, Some(c)) => Some((c, last)),
-                _ => None,
-            };
-            if let Some((base, last)) = rejoin_base
-                && oi > last
+            if rejoin_after.is_some_and(|last| oi > last)
+                && let Some((base, ..)) = begin.base(ckpt.as_deref())
                 && oi % base.every == 0
                 && base.rejoined(oi, st, reward, reward_not_ii, &scratch.collections)
             {
