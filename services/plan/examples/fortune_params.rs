@@ -65,14 +65,18 @@ fn run() -> Result<(), String> {
         let pb = Problem::new(&sc, sc.offline_tasks()).map_err(|e| format!("{file}: {e}"))?;
         let obj = Objective::Plain(Decoder::new(&pb, decoder_config(Method::Fortune)));
         let t = std::time::Instant::now();
-        let sum: f64 = (0..seeds)
-            .map(|s| f.run(&obj, &stop, s, None, &mut |_| {}).best_fitness)
-            .sum();
+        let (mut sum, mut evaluated) = (0.0, 0);
+        for s in 0..seeds {
+            let r = f.run(&obj, &stop, s, None, &mut |_| {});
+            sum += r.best_fitness;
+            evaluated += r.evaluated;
+        }
         let mean = sum / seeds as f64;
         total += mean;
         println!(
-            "{file}: mean R_net {mean:.2} ({:.2} s)",
-            t.elapsed().as_secs_f64()
+            "{file}: mean R_net {mean:.2} ({:.2} s, {} plans evaluated per run)",
+            t.elapsed().as_secs_f64(),
+            evaluated / seeds
         );
     }
     println!("sum of means {total:.2}");

@@ -295,6 +295,9 @@ pub struct Scratch {
     /// Did the last decode stop where it rejoined its base's
     /// ([`Decoder::fitness_from`])? Then its plan is the base's.
     pub rejoined: bool,
+    /// Did the last decode stop because its fitness would end below its
+    /// floor ([`Decoder::fitness_from_above`])?
+    pub below: bool,
 }
 
 /// The decoder's state before one position of a task order.
@@ -402,13 +405,24 @@ pub struct Resume<'a> {
     pub last: usize,
 }
 
+/// A fitness a decode must reach to matter, and what each task can add to
+/// it at most ([`Decoder::reward_bounds`]): a decode stops as soon as the
+/// reward so far, plus the bounds of the tasks still to come, minus the eco
+/// penalty so far (it only grows), falls below `at_least`.
+#[derive(Clone, Copy, Debug)]
+pub struct Floor<'a> {
+    pub at_least: f64,
+    pub reward_bounds: &'a [f64],
+}
+
 /// Where a decode starts, and whose decode it may rejoin.
 #[derive(Clone, Copy)]
 enum Begin<'a> {
     /// At the first task.
     First,
-    /// From another order's snapshots ([`Decoder::fitness_from`]).
-    Resume(Resume<'a>),
+    /// From another order's snapshots ([`Decoder::fitness_from`]), with a
+    /// floor ([`Decoder::fitness_from_above`]).
+    Resume(Resume<'a>, Option<Floor<'a>>),
     /// From the snapshots it re-takes ([`Decoder::refresh`]): a base
     /// order's, which agrees with this one outside `first..=last`.
     Refresh { first: usize, last: usize },
@@ -424,7 +438,7 @@ impl<'a> Begin<'a> {
         'a: 'b,
     {
         let (base, first, last) = match (self, ckpt) {
-            (Begin::Resume(r), _) => (r.base, r.first, r.last),
+            (Begin::Resume(r, _), _) => (r.base, r.first, r.last),
             (Begin::Refresh { first, last }, Some(c)) => (c, first, last),
             _ => return None,
         };
@@ -652,7 +666,77 @@ impl<'a> Decoder<'a> {
         resume: Resume,
         scratch: &mut Scratch,
     ) -> f64 {
-        self.run_order(order, hints, Begin::Resume(resume), scratch, None, None)
+        self.run_order(
+            order,
+            hints,
+            Begin::Resume(resume, None),
+            scratch,
+            None,
+            None,
+        )
+    }
+
+    /// [`Decoder::fitness_from`], or `f64::NEG_INFINITY` as soon as the
+    /// decode is certain to end below `floor.at_least` (then
+    /// `scratch.below` is set and `scratch.positions` counts the positions
+    /// decoded until then). A local search takes a move only if it is at
+    /// least as good as the current order, so the rest of a worse move's
+    /// decode is of no use; the decodes that go on are `fitness_from`'s to
+    /// the bit.
+    pub fn fitness_from_above(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        resume: Resume,
+        floor: Floor,
+        scratch: &mut Scratch,
+    ) -> f64 {
+        self.run_order(
+            order,
+            hints,
+            Begin::Resume(resume, Some(floor)),
+            scratch,
+            None,
+            None,
+        )
+    }
+
+    /// Per task, the most its assignment can add to the reward: its reward
+    /// and the quality bonus of its most counted slots at the best quality
+    /// any UAV has at its PoI. The slots counted stop when the requirement
+    /// is met, and each adds at least the slowest rate, so there are at
+    /// most `⌈need / rate_min⌉` (and `max_collectors` per slot of the
+    /// window). Slightly enlarged: the decode sums in another order.
+    pub fn reward_bounds(&self) -> Vec<f64> {
+        let pb = self.problem;
+        let p = &pb.scenario.params;
+        let rate_min = pb
+            .scenario
+            .uavs
+            .iter()
+            .map(|u| u.data_rate_mbit)
+            .fold(f64::INFINITY, f64::min);
+        pb.tasks
+            .iter()
+            .enumerate()
+            .map(|(ti, task)| {
+                let Target::Poi(poi) = task.target else {
+                    return 0.0;
+                };
+                let need = self.start.map_or(task.data.0, |st| st.need[ti]);
+                let q_max = (0..pb.n_uav())
+                    .map(|m| pb.quality[pb.uav_poi(m, poi.idx())])
+                    .fold(0.0_f64, f64::max);
+                let window = f64::from(task.end.0.saturating_sub(task.start.0) + 1);
+                let slots = (need.max(0.0) / rate_min)
+                    .ceil()
+                    .min(f64::from(pb.max_collectors) * window);
+                let bonus = (p.delta_r * q_max * slots).max(0.0);
+                // Not finite (no UAV with a positive rate): never stops.
+                let b = (task.reward.max(0.0) + bonus) * (1.0 + 1e-9);
+                if b.is_finite() { b } else { f64::INFINITY }
+            })
+            .collect()
     }
 
     /// UAV `m` in state `us` as a candidate for a task at `at`, or `None`
@@ -842,6 +926,24 @@ impl<'a> Decoder<'a> {
                 .collections
                 .extend_from_slice(&base.collections[..snap.n_collections]);
         }
+        scratch.below = false;
+        let above = match begin {
+            Begin::Resume(_, f) => f,
+            _ => None,
+        };
+        // What the tasks from here on can add at most, and the eco penalty
+        // so far (the decode only adds to it, and the flights home too).
+        let mut still = above.map_or(0.0, |f| {
+            order[from..]
+                .iter()
+                .map(|&t| f.reward_bounds[t])
+                .sum::<f64>()
+        });
+        let mut eco_so_far: f64 = if above.is_some() {
+            st.iter().map(|u| u.eco).sum()
+        } else {
+            0.0
+        };
         let ground = self.ground();
         scratch.air.clear();
         scratch
@@ -898,6 +1000,15 @@ impl<'a> Decoder<'a> {
                 }
             }
             let ti = order[oi];
+            if let Some(f) = above {
+                let most = reward + still - eco_so_far;
+                if most < f.at_least - 1e-9 * (1.0 + f.at_least.abs() + still) {
+                    scratch.positions = oi - from;
+                    scratch.below = true;
+                    return f64::NEG_INFINITY;
+                }
+                still -= f.reward_bounds[ti];
+            }
             if let Some(c) = ckpt.as_deref_mut() {
                 // Decided again below (a refresh starts from the base's).
                 c.assigned[ti] = false;
@@ -1009,9 +1120,11 @@ impl<'a> Decoder<'a> {
                     + c.speed;
                 let hover_slots = (c.first - c.arrive) + c.counted;
                 st[m].energy += pb.leg_energy[li] + hover_j * (hover_slots + c.pre_wait) as f64;
-                st[m].eco += pb.leg_eco[li]
+                let d_eco = pb.leg_eco[li]
                     + pb.eco_hover[k] * hover_slots as f64
                     + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
+                st[m].eco += d_eco;
+                eco_so_far += d_eco;
                 st[m].home_j = c.home_j;
                 st[m].home_eco = c.home_eco;
                 q_sum += pb.quality[k] * c.counted as f64;

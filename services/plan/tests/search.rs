@@ -7,7 +7,9 @@ use fortune_model::evaluate::evaluate;
 use fortune_model::presets::{self, Preset};
 use fortune_model::validate::validate;
 use fortune_model::{PoiKind, Scenario};
-use fortune_plan::decoder::{Checkpoints, Decoder, DecoderConfig, HINT_LEVELS, Resume, Scratch};
+use fortune_plan::decoder::{
+    Checkpoints, Decoder, DecoderConfig, Floor, HINT_LEVELS, Resume, Scratch,
+};
 use fortune_plan::opt::Stopping;
 use fortune_plan::search::operator::{OperatorKind, View};
 use fortune_plan::search::{Objective, priority_of};
@@ -63,8 +65,15 @@ proptest! {
         preset in preset_strategy(),
         seed in 0u64..10_000,
         every in 1usize..12,
+        reduced in any::<bool>(),
     ) {
-        let sc = scenario(preset, seed);
+        let mut sc = scenario(preset, seed);
+        if reduced {
+            // As `fortune vrp reduce` makes them: each task's reward bound
+            // is its reward, so floors stop decodes often.
+            sc.params.delta_r = 0.0;
+            sc.params.eco_eps = 0.0;
+        }
         let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
         let n = pb.tasks.len();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -72,6 +81,7 @@ proptest! {
         let real = realisations(&sc, 4, &mut rng);
         let expected = ExpectedFitness::new(dec, &real, &[]);
         let starts: Vec<u32> = pb.tasks.iter().map(|t| t.start.0).collect();
+        let bounds = dec.reward_bounds();
         for obj in [Objective::Plain(dec), Objective::Expected(&expected)] {
             let order = shuffled(n, &mut rng);
             let hints: Vec<u8> = (0..n).map(|_| rng.random_range(0..HINT_LEVELS)).collect();
@@ -107,6 +117,22 @@ proptest! {
                     let inc = obj.from(&moved, &moved_hints, e.resume(&ck), base);
                     let full = obj.full(&moved, &moved_hints);
                     prop_assert_eq!(inc.fitness.to_bits(), full.to_bits(), "{} {:?}", kind.name(), e);
+                    // With a floor (the search's: the current order's
+                    // fitness; and around the move's own), a decode that
+                    // stops early is certainly below it, and one that goes
+                    // on is the full decode.
+                    for floor in [base, full, full - 1.0, full + 0.5, full + 5.0] {
+                        let floor = Floor { at_least: floor, reward_bounds: &bounds };
+                        let above = obj.from_above(&moved, &moved_hints, e.resume(&ck), base, floor);
+                        if above.fitness == f64::NEG_INFINITY {
+                            prop_assert!(matches!(obj, Objective::Plain(_)));
+                            prop_assert!(full < floor.at_least, "{} {:?}: {full} stopped below {}", kind.name(), e, floor.at_least);
+                            prop_assert!(above.positions <= inc.positions);
+                        } else {
+                            prop_assert_eq!(above.fitness.to_bits(), full.to_bits(), "{} {:?}", kind.name(), e);
+                            prop_assert_eq!(above.positions, inc.positions);
+                        }
+                    }
                     // The decode starts at the snapshot before the move and
                     // goes at least past it.
                     let resumed = ck.resume_at(first);
@@ -361,6 +387,7 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
     let real = realisations(&sc, 4, &mut rng);
     let expected = ExpectedFitness::new(dec, &real, &fixed);
     let n = pb.tasks.len();
+    let bounds = dec.reward_bounds();
     for obj in [Objective::Plain(dec), Objective::Expected(&expected)] {
         for _ in 0..4 {
             let order = shuffled(n, &mut rng);
@@ -378,7 +405,24 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
                     last: from.max(to),
                 };
                 let inc = obj.from(&moved, &[], resume, base);
-                assert_eq!(inc.fitness.to_bits(), obj.full(&moved, &[]).to_bits());
+                let full = obj.full(&moved, &[]);
+                assert_eq!(inc.fitness.to_bits(), full.to_bits());
+                for floor in [base, full, full + 0.5] {
+                    let floor = Floor {
+                        at_least: floor,
+                        reward_bounds: &bounds,
+                    };
+                    let above = obj.from_above(&moved, &[], resume, base, floor);
+                    if above.fitness == f64::NEG_INFINITY {
+                        assert!(
+                            full < floor.at_least,
+                            "{full} stopped below {}",
+                            floor.at_least
+                        );
+                    } else {
+                        assert_eq!(above.fitness.to_bits(), full.to_bits());
+                    }
+                }
                 let mut refreshed = ck.clone();
                 let span = (from.min(to), from.max(to));
                 obj.refresh(&moved, &[], span, &mut refreshed);
@@ -429,6 +473,64 @@ fn local_moves_decode_only_until_they_rejoin_the_current_order() {
     // average half the order.
     let mean = positions as f64 / moves as f64;
     assert!(mean < n as f64 / 3.0, "{mean:.1} positions per move of {n}");
+}
+
+/// A decode with a floor stops as soon as it cannot reach it: above every
+/// task's reward bound summed, at the first position it decodes; and the
+/// search's floor (the current order's fitness) stops some moves on a
+/// reduction without quality and eco terms, where the bounds are the
+/// rewards themselves.
+#[test]
+fn a_decode_stops_once_it_cannot_reach_its_floor() {
+    let mut sc = scenario(Preset::Stress, 3);
+    // As `fortune vrp reduce` makes them: no quality bonus, no eco penalty.
+    sc.params.delta_r = 0.0;
+    sc.params.eco_eps = 0.0;
+    let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+    let n = pb.tasks.len();
+    let dec = Decoder::new(&pb, DecoderConfig::ES2A);
+    let obj = Objective::Plain(dec);
+    let bounds = dec.reward_bounds();
+    assert_eq!(bounds.len(), n);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let order = shuffled(n, &mut rng);
+    let mut ck = Checkpoints::default();
+    let base = obj.checkpoint(&order, &[], 8, &mut ck);
+    let total: f64 = bounds.iter().sum();
+    assert!(
+        total >= base,
+        "the bounds sum to {total}, below a decode's {base}"
+    );
+    let (mut stopped, mut moves) = (0, 0);
+    for _ in 0..100 {
+        let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
+        if from == to {
+            continue;
+        }
+        let mut moved = order.clone();
+        let t = moved.remove(from);
+        moved.insert(to, t);
+        let resume = Resume {
+            base: &ck,
+            first: from.min(to),
+            last: from.max(to),
+        };
+        let floor = |at_least| Floor {
+            at_least,
+            reward_bounds: &bounds,
+        };
+        let high = obj.from_above(&moved, &[], resume, base, floor(total + 1.0));
+        assert_eq!(high.fitness, f64::NEG_INFINITY);
+        assert_eq!(high.positions, 0);
+        let at_base = obj.from_above(&moved, &[], resume, base, floor(base));
+        stopped += usize::from(at_base.fitness == f64::NEG_INFINITY);
+        moves += 1;
+    }
+    eprintln!("{stopped} of {moves} moves stopped below the base order's fitness");
+    assert!(
+        stopped > 0,
+        "no move stopped below the base order's fitness"
+    );
 }
 
 /// Both budget rules stop at the budget; a move costs one call under

@@ -26,9 +26,13 @@
 //! call, and a move's evaluation the share of the order it decodes — from
 //! the snapshot before the move until its decode rejoins the current
 //! order's (most moves change nothing in the plan, or a few tasks' UAVs,
-//! and their decode stops a few positions after the move). Taking a move
-//! re-takes the snapshots the same way, over the same share
-//! ([`crate::decoder::Decoder::refresh`]). The run reports the
+//! and their decode stops a few positions after the move), or sooner, once
+//! the reward so far plus what the tasks still to come can add at most
+//! falls below the current order's fitness: such a move is never taken,
+//! so the search is the same, at less work
+//! ([`crate::decoder::Decoder::fitness_from_above`]; on the plain objective
+//! only). Taking a move re-takes the snapshots the same way, over the same
+//! share ([`crate::decoder::Decoder::refresh`]). The run reports the
 //! orders it evaluated apart from the calls, and stops at the call budget
 //! (never past it: a batch starts only if all its moves fit as full
 //! decodes; earlier only on a wall-clock limit, or when no operator has a
@@ -47,7 +51,7 @@ mod relocate;
 mod reverse;
 mod swap;
 
-use crate::decoder::{Checkpoints, Choice, weight_of_hint};
+use crate::decoder::{Checkpoints, Choice, Floor, weight_of_hint};
 use crate::opt::{GenStats, RunResult, Stopping};
 use edit::Edit;
 pub use objective::{Eval, Objective};
@@ -419,6 +423,9 @@ impl Fortune {
             .map(|t| t.start.0)
             .collect();
         starts.shrink_to_fit();
+        // A move below the current order is never taken: its decode stops
+        // once it is certain to end there.
+        let bounds = obj.decoder().reward_bounds();
         let mut moves: Vec<(usize, Edit)> = Vec::with_capacity(self.batch);
         loop {
             let left = book.remaining(stop);
@@ -451,7 +458,11 @@ impl Fortune {
                 .map(|(_, e)| {
                     let (mut o, mut h) = (cur.order.clone(), cur.hints.clone());
                     e.apply(&mut o, &mut h);
-                    obj.from(&o, &h, e.resume(&cur.ckpt), cur.fitness)
+                    let floor = Floor {
+                        at_least: cur.fitness,
+                        reward_bounds: &bounds,
+                    };
+                    obj.from_above(&o, &h, e.resume(&cur.ckpt), cur.fitness, floor)
                 })
                 .collect();
             book.moves(&evals, self.move_cost);

@@ -2,7 +2,7 @@
 //! `R_net`, or the expected `R_net` over window realisations. Both are
 //! evaluated incrementally from [`Checkpoints`] of the current order.
 
-use crate::decoder::{Checkpoints, Decoder, Resume};
+use crate::decoder::{Checkpoints, Decoder, Floor, Resume};
 use crate::expected::{BUFFERS, Buffers, ExpectedFitness};
 
 /// A move's evaluation: its fitness and the decoder's work for it.
@@ -68,6 +68,37 @@ impl<'a> Objective<'a> {
             };
             Eval {
                 fitness,
+                positions: b.scratch.positions,
+            }
+        })
+    }
+
+    /// [`Objective::from`] for a search that only takes a move at least as
+    /// good as `floor.at_least` (its base's fitness): on the plain
+    /// objective a decode stops as soon as it is certain to end below it
+    /// ([`Decoder::fitness_from_above`]) and the move's fitness is then
+    /// `f64::NEG_INFINITY`. The expected objective is not the decode's
+    /// fitness, so its decodes go on as `from`'s.
+    pub fn from_above(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        resume: Resume,
+        base_fitness: f64,
+        floor: Floor,
+    ) -> Eval {
+        let Objective::Plain(d) = self else {
+            return self.from(order, hints, resume, base_fitness);
+        };
+        BUFFERS.with(|b| {
+            let b = &mut *b.borrow_mut();
+            let plain = d.fitness_from_above(order, hints, resume, floor, &mut b.scratch);
+            Eval {
+                fitness: if b.scratch.rejoined {
+                    base_fitness
+                } else {
+                    plain
+                },
                 positions: b.scratch.positions,
             }
         })
