@@ -533,6 +533,74 @@ fn a_decode_stops_once_it_cannot_reach_its_floor() {
     );
 }
 
+/// No decode stops below a floor it reaches: with the floor at the move's
+/// own fitness, on scenarios without quality and eco terms (where the
+/// bounds are tight enough to stop decodes), with many UAVs still on the
+/// ground late in a decode (s3), and with a fleet of 4 (all in the air
+/// early, so tasks go out of reach).
+#[test]
+fn a_decode_never_stops_below_a_floor_it_reaches() {
+    let mut stops = 0;
+    for (preset, seed, uavs) in [
+        (Preset::S1, 5, 20),
+        (Preset::S3, 2, 40),
+        (Preset::Stress, 7, 20),
+        (Preset::Stress, 8, 4),
+    ] {
+        let mut sc = scenario(preset, seed);
+        sc.params.delta_r = 0.0;
+        sc.params.eco_eps = 0.0;
+        sc.uavs.truncate(uavs);
+        let pb = Problem::new(&sc, sc.offline_tasks()).unwrap();
+        let n = pb.tasks.len();
+        let dec = Decoder::new(&pb, DecoderConfig::ES2A);
+        let obj = Objective::Plain(dec);
+        let bounds = dec.reward_bounds();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for _ in 0..20 {
+            // Orders by window start, a little shuffled: plans that
+            // complete most tasks, as the search's current orders do.
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by_key(|&t| (pb.tasks[t].start.0, t));
+            for _ in 0..n / 4 {
+                let (a, b) = (rng.random_range(0..n), rng.random_range(0..n));
+                order.swap(a, b);
+            }
+            let mut ck = Checkpoints::default();
+            let base = obj.checkpoint(&order, &[], 4, &mut ck);
+            for _ in 0..20 {
+                let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
+                let mut moved = order.clone();
+                let t = moved.remove(from);
+                moved.insert(to, t);
+                let resume = Resume {
+                    base: &ck,
+                    first: from.min(to),
+                    last: from.max(to),
+                };
+                let full = obj.full(&moved, &[]);
+                for at_least in [full, full - 1e-6, base] {
+                    let floor = Floor {
+                        at_least,
+                        reward_bounds: &bounds,
+                    };
+                    let above = obj.from_above(&moved, &[], resume, base, floor);
+                    if above.fitness == f64::NEG_INFINITY {
+                        assert!(
+                            full < at_least,
+                            "{preset:?}: {full} stopped below {at_least}"
+                        );
+                        stops += 1;
+                    } else {
+                        assert_eq!(above.fitness.to_bits(), full.to_bits());
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{stops} decodes stopped below the base order's fitness");
+}
+
 /// Both budget rules stop at the budget; a move costs one call under
 /// `MoveCost::Call` (at most as many plans evaluated as calls: taking a
 /// move re-takes its snapshots, a call that evaluates no new plan) and a
