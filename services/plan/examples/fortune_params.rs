@@ -9,7 +9,8 @@
 //!
 //! Parameters: `batch`, `patience`, `elites`, `kick_min`, `kick_share`,
 //! `every` (checkpoint spacing), `seeds` (search seeds 0.., default 3),
-//! `calls` (budget, default 15 050). Scenario files: `fortune scenario` or
+//! `calls` (budget, default 15 050), `trace=1` (each run's best at every
+//! tenth of the budget). Scenario files: `fortune scenario` or
 //! `fortune vrp reduce`.
 
 use fortune_model::Scenario;
@@ -32,6 +33,7 @@ fn main() -> ExitCode {
 fn run() -> Result<(), String> {
     let mut f = Fortune::default();
     let (mut seeds, mut calls) = (3u64, Stopping::default().max_calls);
+    let mut trace = false;
     let mut files = Vec::new();
     for a in std::env::args().skip(1) {
         let Some((k, v)) = a.split_once('=') else {
@@ -48,6 +50,7 @@ fn run() -> Result<(), String> {
             "every" => f.checkpoint_every = v.parse().map_err(|e| bad(&e))?,
             "seeds" => seeds = v.parse().map_err(|e| bad(&e))?,
             "calls" => calls = v.parse().map_err(|e| bad(&e))?,
+            "trace" => trace = v == "1",
             _ => return Err(format!("unknown parameter '{k}'")),
         }
     }
@@ -68,6 +71,16 @@ fn run() -> Result<(), String> {
         let (mut sum, mut evaluated) = (0.0, 0);
         for s in 0..seeds {
             let r = f.run(&obj, &stop, s, None, &mut |_| {});
+            if trace {
+                let at: Vec<String> = (1..=10)
+                    .map(|d| {
+                        let c = calls * d / 10;
+                        let best = r.trace.iter().take_while(|g| g.calls <= c).last();
+                        best.map_or("-".into(), |g| format!("{:.2}", g.best))
+                    })
+                    .collect();
+                println!("  seed {s}: {}", at.join(" "));
+            }
             sum += r.best_fitness;
             evaluated += r.evaluated;
         }
