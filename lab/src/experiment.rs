@@ -320,7 +320,8 @@ pub fn run_offline(
          - **equal calls**: every searching method (the population methods and `fortune`) gets the same \
          budget of {} decoder calls. A full decode is one call; a `fortune` move evaluated from a \
          snapshot counts the share of the order it decodes until its decode rejoins the current \
-         order's, so `fortune` evaluates more plans than it has calls: both counts are in the table. \
+         order's or is certain to end below its fitness, so `fortune` evaluates more plans than it \
+         has calls: both counts are in the table. \
          A position a move decodes is not cheaper than one of a full decode (it is later in the order, \
          where more UAVs are in the air to rank): compare the runtimes, and the equal-time rows.\n\
          - **equal time** (if run): on each scenario every searching method gets the wall time \
