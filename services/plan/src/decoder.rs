@@ -295,9 +295,6 @@ pub struct Scratch {
     /// Did the last decode stop where it rejoined its base's
     /// ([`Decoder::fitness_from`])? Then its plan is the base's.
     pub rejoined: bool,
-    /// Did the last decode stop because its fitness would end below its
-    /// floor ([`Decoder::fitness_from_above`])?
-    pub below: bool,
 }
 
 /// The decoder's state before one position of a task order.
@@ -678,8 +675,7 @@ impl<'a> Decoder<'a> {
 
     /// [`Decoder::fitness_from`], or `f64::NEG_INFINITY` as soon as the
     /// decode is certain to end below `floor.at_least` (then
-    /// `scratch.below` is set and `scratch.positions` counts the positions
-    /// decoded until then). A local search takes a move only if it is at
+    /// `scratch.positions` counts the positions decoded until then). A local search takes a move only if it is at
     /// least as good as the current order, so the rest of a worse move's
     /// decode is of no use; the decodes that go on are `fitness_from`'s to
     /// the bit.
@@ -926,7 +922,6 @@ impl<'a> Decoder<'a> {
                 .collections
                 .extend_from_slice(&base.collections[..snap.n_collections]);
         }
-        scratch.below = false;
         let above = match begin {
             Begin::Resume(_, f) => f,
             _ => None,
@@ -1004,7 +999,6 @@ impl<'a> Decoder<'a> {
                 let most = reward + still - eco_so_far;
                 if most < f.at_least - 1e-9 * (1.0 + f.at_least.abs() + still) {
                     scratch.positions = oi - from;
-                    scratch.below = true;
                     return f64::NEG_INFINITY;
                 }
                 still -= f.reward_bounds[ti];

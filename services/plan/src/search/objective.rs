@@ -56,21 +56,7 @@ impl<'a> Objective<'a> {
     /// (the expected objective then skips its evaluations on the
     /// realisations).
     pub fn from(&self, order: &[usize], hints: &[u8], resume: Resume, base_fitness: f64) -> Eval {
-        BUFFERS.with(|b| {
-            let b = &mut *b.borrow_mut();
-            let plain = self
-                .decoder()
-                .fitness_from(order, hints, resume, &mut b.scratch);
-            let fitness = if b.scratch.rejoined {
-                base_fitness
-            } else {
-                self.score(plain, b)
-            };
-            Eval {
-                fitness,
-                positions: b.scratch.positions,
-            }
-        })
+        self.resumed(order, hints, resume, base_fitness, None)
     }
 
     /// [`Objective::from`] for a search that only takes a move at least as
@@ -87,18 +73,34 @@ impl<'a> Objective<'a> {
         base_fitness: f64,
         floor: Floor,
     ) -> Eval {
-        let Objective::Plain(d) = self else {
-            return self.from(order, hints, resume, base_fitness);
-        };
+        let floor = matches!(self, Objective::Plain(_)).then_some(floor);
+        self.resumed(order, hints, resume, base_fitness, floor)
+    }
+
+    fn resumed(
+        &self,
+        order: &[usize],
+        hints: &[u8],
+        resume: Resume,
+        base_fitness: f64,
+        floor: Option<Floor>,
+    ) -> Eval {
         BUFFERS.with(|b| {
             let b = &mut *b.borrow_mut();
-            let plain = d.fitness_from_above(order, hints, resume, floor, &mut b.scratch);
+            let d = self.decoder();
+            let plain = match floor {
+                Some(f) => d.fitness_from_above(order, hints, resume, f, &mut b.scratch),
+                None => d.fitness_from(order, hints, resume, &mut b.scratch),
+            };
+            // A decode stopped below its floor (plain objective only) is
+            // its own score: −∞.
+            let fitness = if b.scratch.rejoined {
+                base_fitness
+            } else {
+                self.score(plain, b)
+            };
             Eval {
-                fitness: if b.scratch.rejoined {
-                    base_fitness
-                } else {
-                    plain
-                },
+                fitness,
                 positions: b.scratch.positions,
             }
         })
