@@ -53,6 +53,52 @@ fn shuffled(n: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
     o
 }
 
+/// `order` with the task at `from` moved to `to`, and where a decode of it
+/// may resume from `base`'s snapshots.
+fn relocated<'a>(
+    order: &[usize],
+    from: usize,
+    to: usize,
+    base: &'a Checkpoints,
+) -> (Vec<usize>, Resume<'a>) {
+    let mut moved = order.to_vec();
+    let t = moved.remove(from);
+    moved.insert(to, t);
+    let resume = Resume {
+        base,
+        first: from.min(to),
+        last: from.max(to),
+    };
+    (moved, resume)
+}
+
+/// The evaluation of `moved` from `resume` with a floor at `at_least`: if
+/// it stopped, `full` (the full decode's fitness) is below the floor;
+/// otherwise it is the full decode's, to the bit. Returns whether it
+/// stopped.
+fn stops_only_below(
+    obj: &Objective,
+    moved: &[usize],
+    resume: Resume,
+    base: f64,
+    full: f64,
+    at_least: f64,
+    reward_bounds: &[f64],
+) -> bool {
+    let floor = Floor {
+        at_least,
+        reward_bounds,
+    };
+    let above = obj.from_above(moved, &[], resume, base, floor);
+    if above.fitness == f64::NEG_INFINITY {
+        assert!(full < at_least, "{full} stopped below {at_least}");
+        true
+    } else {
+        assert_eq!(above.fitness.to_bits(), full.to_bits());
+        false
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(16))]
 
@@ -396,32 +442,12 @@ fn incremental_evaluation_from_a_replan_start_equals_the_full_decode() {
             assert_eq!(base.to_bits(), obj.full(&order, &[]).to_bits());
             for _ in 0..20 {
                 let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
-                let mut moved = order.clone();
-                let t = moved.remove(from);
-                moved.insert(to, t);
-                let resume = Resume {
-                    base: &ck,
-                    first: from.min(to),
-                    last: from.max(to),
-                };
+                let (moved, resume) = relocated(&order, from, to, &ck);
                 let inc = obj.from(&moved, &[], resume, base);
                 let full = obj.full(&moved, &[]);
                 assert_eq!(inc.fitness.to_bits(), full.to_bits());
                 for floor in [base, full, full + 0.5] {
-                    let floor = Floor {
-                        at_least: floor,
-                        reward_bounds: &bounds,
-                    };
-                    let above = obj.from_above(&moved, &[], resume, base, floor);
-                    if above.fitness == f64::NEG_INFINITY {
-                        assert!(
-                            full < floor.at_least,
-                            "{full} stopped below {}",
-                            floor.at_least
-                        );
-                    } else {
-                        assert_eq!(above.fitness.to_bits(), full.to_bits());
-                    }
+                    stops_only_below(&obj, &moved, resume, base, full, floor, &bounds);
                 }
                 let mut refreshed = ck.clone();
                 let span = (from.min(to), from.max(to));
@@ -507,23 +533,18 @@ fn a_decode_stops_once_it_cannot_reach_its_floor() {
         if from == to {
             continue;
         }
-        let mut moved = order.clone();
-        let t = moved.remove(from);
-        moved.insert(to, t);
-        let resume = Resume {
-            base: &ck,
-            first: from.min(to),
-            last: from.max(to),
-        };
-        let floor = |at_least| Floor {
-            at_least,
+        let (moved, resume) = relocated(&order, from, to, &ck);
+        let floor = Floor {
+            at_least: total + 1.0,
             reward_bounds: &bounds,
         };
-        let high = obj.from_above(&moved, &[], resume, base, floor(total + 1.0));
+        let high = obj.from_above(&moved, &[], resume, base, floor);
         assert_eq!(high.fitness, f64::NEG_INFINITY);
         assert_eq!(high.positions, 0);
-        let at_base = obj.from_above(&moved, &[], resume, base, floor(base));
-        stopped += usize::from(at_base.fitness == f64::NEG_INFINITY);
+        let full = obj.full(&moved, &[]);
+        stopped += usize::from(stops_only_below(
+            &obj, &moved, resume, base, full, base, &bounds,
+        ));
         moves += 1;
     }
     eprintln!("{stopped} of {moves} moves stopped below the base order's fitness");
@@ -537,7 +558,7 @@ fn a_decode_stops_once_it_cannot_reach_its_floor() {
 /// own fitness, on scenarios without quality and eco terms (where the
 /// bounds are tight enough to stop decodes), with many UAVs still on the
 /// ground late in a decode (s3), and with a fleet of 4 (all in the air
-/// early, so tasks go out of reach).
+/// early).
 #[test]
 fn a_decode_never_stops_below_a_floor_it_reaches() {
     let mut stops = 0;
@@ -570,30 +591,12 @@ fn a_decode_never_stops_below_a_floor_it_reaches() {
             let base = obj.checkpoint(&order, &[], 4, &mut ck);
             for _ in 0..20 {
                 let (from, to) = (rng.random_range(0..n), rng.random_range(0..n));
-                let mut moved = order.clone();
-                let t = moved.remove(from);
-                moved.insert(to, t);
-                let resume = Resume {
-                    base: &ck,
-                    first: from.min(to),
-                    last: from.max(to),
-                };
+                let (moved, resume) = relocated(&order, from, to, &ck);
                 let full = obj.full(&moved, &[]);
                 for at_least in [full, full - 1e-6, base] {
-                    let floor = Floor {
-                        at_least,
-                        reward_bounds: &bounds,
-                    };
-                    let above = obj.from_above(&moved, &[], resume, base, floor);
-                    if above.fitness == f64::NEG_INFINITY {
-                        assert!(
-                            full < at_least,
-                            "{preset:?}: {full} stopped below {at_least}"
-                        );
-                        stops += 1;
-                    } else {
-                        assert_eq!(above.fitness.to_bits(), full.to_bits());
-                    }
+                    stops += usize::from(stops_only_below(
+                        &obj, &moved, resume, base, full, at_least, &bounds,
+                    ));
                 }
             }
         }
