@@ -50,7 +50,13 @@ fn run() -> Result<(), String> {
             "every" => f.checkpoint_every = v.parse().map_err(|e| bad(&e))?,
             "seeds" => seeds = v.parse().map_err(|e| bad(&e))?,
             "calls" => calls = v.parse().map_err(|e| bad(&e))?,
-            "trace" => trace = v == "1",
+            "trace" => {
+                trace = match v {
+                    "1" => true,
+                    "0" => false,
+                    _ => return Err(bad(&"expected 0 or 1")),
+                }
+            }
             _ => return Err(format!("unknown parameter '{k}'")),
         }
     }

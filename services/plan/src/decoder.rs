@@ -675,10 +675,10 @@ impl<'a> Decoder<'a> {
 
     /// [`Decoder::fitness_from`], or `f64::NEG_INFINITY` as soon as the
     /// decode is certain to end below `floor.at_least` (then
-    /// `scratch.positions` counts the positions decoded until then). A local search takes a move only if it is at
-    /// least as good as the current order, so the rest of a worse move's
-    /// decode is of no use; the decodes that go on are `fitness_from`'s to
-    /// the bit.
+    /// `scratch.positions` counts the positions decoded until then). A
+    /// local search takes a move only if it is at least as good as the
+    /// current order, so the rest of a worse move's decode is of no use;
+    /// the decodes that go on are `fitness_from`'s to the bit.
     pub fn fitness_from_above(
         &self,
         order: &[usize],
@@ -728,9 +728,7 @@ impl<'a> Decoder<'a> {
                     .ceil()
                     .min(f64::from(pb.max_collectors) * window);
                 let bonus = (p.delta_r * q_max * slots).max(0.0);
-                // Not finite (no UAV with a positive rate): never stops.
-                let b = (task.reward.max(0.0) + bonus) * (1.0 + 1e-9);
-                if b.is_finite() { b } else { f64::INFINITY }
+                (task.reward.max(0.0) + bonus) * (1.0 + 1e-9)
             })
             .collect()
     }

@@ -453,15 +453,15 @@ impl Fortune {
             if moves.is_empty() {
                 break; // one task, or no move changes anything
             }
+            let floor = Floor {
+                at_least: cur.fitness,
+                reward_bounds: &bounds,
+            };
             let evals: Vec<Eval> = moves
                 .par_iter()
                 .map(|(_, e)| {
                     let (mut o, mut h) = (cur.order.clone(), cur.hints.clone());
                     e.apply(&mut o, &mut h);
-                    let floor = Floor {
-                        at_least: cur.fitness,
-                        reward_bounds: &bounds,
-                    };
                     obj.from_above(&o, &h, e.resume(&cur.ckpt), cur.fitness, floor)
                 })
                 .collect();
