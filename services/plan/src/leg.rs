@@ -104,6 +104,9 @@ pub struct Scratch {
     segments: Vec<Segment>,
     /// Per slot: airborne seconds and ∫ h dt.
     slots: Vec<(f64, f64)>,
+    /// Calls of [`layout_cost`] with this scratch (what pricing saves is
+    /// counted in these).
+    pub layouts: u64,
 }
 
 impl Scratch {
@@ -133,7 +136,9 @@ pub fn layout_cost(
         corners,
         segments,
         slots,
+        layouts,
     } = scratch;
+    *layouts += 1;
     let k = slot_distances(p, g, v, caps, dists)?;
     if k == 0 {
         return Some((0, 0.0, 0.0));

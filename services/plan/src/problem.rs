@@ -520,10 +520,45 @@ enum Search {
 #[derive(Default)]
 struct Priced {
     costs: Vec<Option<(u32, f64, f64)>>,
+    /// Which levels were laid out: a level whose cost bound showed it
+    /// cannot be the candidate's least is not, until the leg is chosen.
+    laid: Vec<bool>,
     segments: Vec<Vec<fortune_model::plan::Segment>>,
+    /// (cost bound, level), least first: the order levels are laid out in.
+    order: Vec<(f64, usize)>,
 }
 
 impl Priced {
+    /// Lay the leg `g` out at speed level `level` (what `layout_cost`
+    /// gives, its segments kept).
+    fn lay(
+        &mut self,
+        p: &Params,
+        g: &LegGeometry,
+        level: usize,
+        scratch: &mut leg::Scratch,
+    ) -> Option<(u32, f64, f64)> {
+        let c = leg::layout_cost(p, g, p.speeds[level], scratch);
+        match c {
+            // Nothing to fly: `layout_cost` built no segments.
+            Some((0, _, _)) => self.segments[level].clear(),
+            Some(_) => scratch.swap_segments(&mut self.segments[level]),
+            None => {}
+        }
+        self.costs[level] = c;
+        self.laid[level] = true;
+        c
+    }
+
+    /// Lay out the levels pricing skipped (the leg `g` was chosen).
+    fn complete(&mut self, p: &Params, g: &LegGeometry, scratch: &mut leg::Scratch) {
+        for level in 0..self.laid.len() {
+            if !self.laid[level] {
+                self.lay(p, g, level, scratch);
+            }
+        }
+    }
+
     fn profiles(&self) -> Vec<Option<LegProfile>> {
         self.costs
             .iter()
@@ -938,27 +973,40 @@ fn cheap_cost_bound(
     length: f64,
     end: LegEnd,
 ) -> f64 {
+    level_cost_bounds(p, power, from, to, h, length, end)
+        .flatten()
+        .fold(f64::INFINITY, f64::min)
+        * (1.0 - 1e-9)
+}
+
+/// [`cheap_cost_bound`] level by level (before its shrink for round-off):
+/// a bound on what the leg costs at each speed level, `None` where
+/// [`leg::min_slots_at`] finds no slot count.
+fn level_cost_bounds<'a>(
+    p: &'a Params,
+    power: &'a LevelPower,
+    from: &Stop,
+    to: &Stop,
+    h: f64,
+    length: f64,
+    end: LegEnd,
+) -> impl Iterator<Item = Option<f64>> + 'a {
     let (h_from, h_to) = (from.h, to.h);
     let vertical_s = ((h - h_from).abs() + (h - h_to).abs()) / p.v_vertical;
     let climb_j = physics::climb_energy_j(p, h - h_from) + physics::climb_energy_j(p, h_to - h);
     let f_low = physics::eco_penalty(p, h_from.max(h).max(h_to));
-    p.speeds
-        .iter()
-        .zip(&power.level_w)
-        .filter_map(|(&v, &w)| {
-            let k = leg::min_slots_at(p, length, v, vertical_s)?;
-            let full_slots = match end {
-                LegEnd::Hover => k,
-                LegEnd::Land => k.saturating_sub(1),
-            };
-            let cruise_s = length / v;
-            let airborne_s = (f64::from(full_slots) * p.dt_s).max(cruise_s + vertical_s);
-            let energy_j = w * cruise_s + power.hover_w * (airborne_s - cruise_s) + climb_j;
-            let eco = f_low * f64::from(full_slots);
-            Some(p.gamma1 * eco + p.gamma2_per_j() * energy_j)
-        })
-        .fold(f64::INFINITY, f64::min)
-        * (1.0 - 1e-9)
+    p.speeds.iter().zip(&power.level_w).map(move |(&v, &w)| {
+        let k = leg::min_slots_at(p, length, v, vertical_s)?;
+        let full_slots = match end {
+            LegEnd::Hover => k,
+            LegEnd::Land => k.saturating_sub(1),
+        };
+        let cruise_s = length / v;
+        let airborne_s = (f64::from(full_slots) * p.dt_s).max(cruise_s + vertical_s);
+        let energy_j = w * cruise_s + power.hover_w * (airborne_s - cruise_s) + climb_j;
+        let eco = f_low * f64::from(full_slots);
+        Some(p.gamma1 * eco + p.gamma2_per_j() * energy_j)
+    })
 }
 
 /// Strategy 1: among {h_ct, h_limit, h_eco, h_mid}, the cruise altitude
@@ -998,31 +1046,44 @@ fn best_leg(
     let n_speeds = p.speeds.len();
     let mut priced = std::mem::take(&mut geo.ws.priced);
     priced.resize_with(n + 1, Priced::default);
-    // The least `γ1·eco + γ2·energy` over the speed levels; the first level
-    // of equal ones, as a `min_by` over the profiles would pick it.
+    let power: &LevelPower = &geo.shared.power;
+    // The least `γ1·eco + γ2·energy` over the speed levels, or `None` if
+    // it is no less than `cutoff` (such a candidate never wins: the best
+    // leg so far costs `cutoff`). Levels are laid out by their cost bound,
+    // the least first, until the next bound is no less than the least cost
+    // found: the least is then exact, and a losing altitude is not laid
+    // out at every level. What is skipped is laid out if the leg is chosen
+    // (`Priced::complete`), so its profiles are the same.
     let price = |path: &[Point2<f64>],
                  length: f64,
                  h: f64,
+                 cutoff: f64,
                  scratch: &mut leg::Scratch,
                  out: &mut Priced| {
         let g = leg_geometry(from, to, path, length, h, end);
         out.costs.clear();
+        out.costs.resize(n_speeds, None);
+        out.laid.clear();
+        out.laid.resize(n_speeds, false);
         out.segments.resize_with(n_speeds, Vec::new);
-        for (i, &v) in p.speeds.iter().enumerate() {
-            let c = leg::layout_cost(p, &g, v, scratch);
-            match c {
-                // Nothing to fly: `layout_cost` built no segments.
-                Some((0, _, _)) => out.segments[i].clear(),
-                Some(_) => scratch.swap_segments(&mut out.segments[i]),
-                None => {}
+        out.order.clear();
+        // A level without a bound is laid out whatever the cutoff.
+        let bounds = level_cost_bounds(p, power, from, to, h, length, end)
+            .map(|b| b.map_or(f64::NEG_INFINITY, |b| b * (1.0 - 1e-9)));
+        out.order.extend(bounds.enumerate().map(|(i, b)| (b, i)));
+        out.order
+            .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut least = f64::INFINITY;
+        for k in 0..out.order.len() {
+            let (bound, level) = out.order[k];
+            if bound >= least.min(cutoff) {
+                break;
             }
-            out.costs.push(c);
+            if let Some((_, energy_j, eco)) = out.lay(p, &g, level, scratch) {
+                least = least.min(p.gamma1 * eco + p.gamma2_per_j() * energy_j);
+            }
         }
-        out.costs
-            .iter()
-            .flatten()
-            .map(|&(_, energy_j, eco)| p.gamma1 * eco + p.gamma2_per_j() * energy_j)
-            .min_by(|a, b| a.total_cmp(b))
+        (least < cutoff).then_some(least)
     };
     // The candidates are tried by the cost of their straight line, the
     // least first, and one is skipped if that is no less than the best cost
@@ -1061,10 +1122,12 @@ fn best_leg(
                 break; // every unpriced one comes after the least priced
             }
             unpriced.pop();
+            let cutoff = best.as_ref().map_or(f64::INFINITY, |(bj, _)| *bj);
             if let Some(j) = price(
                 &straight,
                 straight_m,
                 cands[i],
+                cutoff,
                 &mut geo.ws.scratch,
                 &mut priced[i],
             ) {
@@ -1091,10 +1154,12 @@ fn best_leg(
         let (j, at) = if path.points[..] == straight[..] && path.length == straight_m {
             (bound, i)
         } else {
+            let cutoff = best.as_ref().map_or(f64::INFINITY, |(bj, _)| *bj);
             match price(
                 &path.points,
                 path.length,
                 h,
+                cutoff,
                 &mut geo.ws.scratch,
                 &mut priced[n],
             ) {
@@ -1103,6 +1168,8 @@ fn best_leg(
             }
         };
         if best.as_ref().is_none_or(|(bj, _)| j < *bj) {
+            let g = leg_geometry(from, to, &path.points, path.length, h, end);
+            priced[at].complete(p, &g, &mut geo.ws.scratch);
             let profiles: Vec<Option<LegProfile>> = priced[at].profiles();
             // Least energy (not least cost) is what the flight home uses.
             let cheapest = profiles
@@ -1341,12 +1408,30 @@ mod tests {
                         }
                         for path in paths {
                             let g = leg_geometry(&from, &to, &path.points, path.length, h, end);
-                            let Some(cost) = p
+                            let costs: Vec<Option<f64>> = p
                                 .speeds
                                 .iter()
-                                .filter_map(|&v| leg::layout_cost(p, &g, v, &mut geo.ws.scratch))
-                                .map(|(_, e, eco)| p.gamma1 * eco + p.gamma2_per_j() * e)
-                                .min_by(f64::total_cmp)
+                                .map(|&v| leg::layout_cost(p, &g, v, &mut geo.ws.scratch))
+                                .map(|c| c.map(|(_, e, eco)| p.gamma1 * eco + p.gamma2_per_j() * e))
+                                .collect();
+                            // Level by level too: pricing skips a level on
+                            // its own bound. A level without one cannot be
+                            // flown.
+                            let levels =
+                                level_cost_bounds(p, &geo.power, &from, &to, h, path.length, end);
+                            for (level, (bound, cost)) in levels.zip(&costs).enumerate() {
+                                match (bound, cost) {
+                                    (Some(b), Some(c)) => assert!(
+                                        b * (1.0 - 1e-9) <= *c,
+                                        "{preset}: level {level} at {h} ({end:?}): bound {b} > cost {c}"
+                                    ),
+                                    (None, Some(c)) => {
+                                        panic!("{preset}: level {level} at {h}: no bound, cost {c}")
+                                    }
+                                    (_, None) => {}
+                                }
+                            }
+                            let Some(cost) = costs.into_iter().flatten().min_by(f64::total_cmp)
                             else {
                                 continue;
                             };
@@ -1371,6 +1456,40 @@ mod tests {
             );
             assert!(ratios.len() >= 500, "{preset}: {} layouts", ratios.len());
             assert!(median >= 0.9, "{preset}: bound / cost median {median}");
+        }
+    }
+
+    /// Pricing lays a candidate altitude out only at the levels whose cost
+    /// bound leaves them a chance to be its least, or the leg's (the legs
+    /// themselves are `adhoc_legs_through_trees_equal_a_star_legs`'s): far
+    /// fewer layouts than every straight line at every level.
+    #[test]
+    fn pricing_skips_levels_that_cannot_win() {
+        for (preset, seed) in [(Preset::S3, 7), (Preset::City, 3)] {
+            let sc = presets::generate(preset, seed, None).expect("preset");
+            let pb = Problem::new(&sc, sc.offline_tasks()).expect("problem");
+            let p = pb.params();
+            let mut geo = pb.geo.cache();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut laid, mut every) = (0, 0);
+            for legs in random_adhoc_legs(&sc, &pb, &mut rng, 200) {
+                for (from, to, end) in legs {
+                    if (to.pos - from.pos).norm() <= 1e-9 {
+                        continue;
+                    }
+                    let tallest = geo.tallest_on(from.pos, to.pos);
+                    every += cruise_candidates(p, &from, &to, tallest).len() * p.speeds.len();
+                    let before = geo.ws.scratch.layouts;
+                    best_leg(p, &from, &to, end, &mut geo, Search::Trees);
+                    laid += geo.ws.scratch.layouts - before;
+                }
+            }
+            eprintln!("{preset}: {laid} layouts, {every} straight lines × levels");
+            assert!(every >= 1000, "{preset}: {every}");
+            assert!(
+                (laid as f64) < 0.7 * every as f64,
+                "{preset}: {laid} layouts of {every}"
+            );
         }
     }
 
