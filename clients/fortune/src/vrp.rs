@@ -372,7 +372,7 @@ fn fastest(pb: &Problem, from: usize, to: usize) -> Option<(u32, usize)> {
     let li = pb.leg_index(from, to)?;
     (0..pb.n_speeds)
         .filter_map(|j| {
-            let s = pb.leg_slots[li * pb.n_speeds + j];
+            let s = pb.leg_levels[li * pb.n_speeds + j].slots;
             (s != u32::MAX).then_some((s, j))
         })
         .min()
@@ -426,8 +426,9 @@ fn check_reduced(sc: &Scenario, pb: &Problem) -> Result<(), String> {
     // slot, so this bounds the energy of any route within the horizon.
     let per_slot = (0..pb.legs.len())
         .flat_map(|li| (0..pb.n_speeds).map(move |j| li * pb.n_speeds + j))
-        .filter(|&k| pb.leg_slots[k] != u32::MAX && pb.leg_slots[k] > 0)
-        .map(|k| pb.leg_energy[k] / pb.leg_slots[k] as f64)
+        .map(|k| pb.leg_levels[k])
+        .filter(|l| l.slots != u32::MAX && l.slots > 0)
+        .map(|l| l.energy_j / l.slots as f64)
         .fold(pb.hover_slot_j, f64::max);
     let need = per_slot * p.slots as f64;
     for (m, u) in sc.uavs.iter().enumerate() {

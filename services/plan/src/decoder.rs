@@ -761,7 +761,8 @@ impl<'a> Decoder<'a> {
         let li = pb.leg_index(us.stop, to)?;
         let hi = pb.leg_index(to, pb.end_stop[m])?;
         let hc = hi * ns + pb.leg_cheapest[hi] as usize;
-        let (home_slots, home_j, home_eco) = (pb.leg_slots[hc], pb.leg_energy[hc], pb.leg_eco[hc]);
+        let home = pb.leg_levels[hc];
+        let (home_slots, home_j, home_eco) = (home.slots, home.energy_j, home.eco);
         if home_slots == u32::MAX {
             return None;
         }
@@ -769,7 +770,8 @@ impl<'a> Decoder<'a> {
         let pre_base = us.free;
         let mut best: Option<(f64, usize, u32, u32)> = None;
         for j in 0..ns {
-            let slots = pb.leg_slots[li * ns + j];
+            let level = &pb.leg_levels[li * ns + j];
+            let slots = level.slots;
             if slots == u32::MAX {
                 continue;
             }
@@ -785,14 +787,14 @@ impl<'a> Decoder<'a> {
             let pre = if us.airborne { depart - pre_base } else { 0 };
             let wait = s.saturating_sub(arrive) + pre;
             let late = arrive.saturating_sub(s);
-            let jv =
-                g2 * (pb.leg_energy[li * ns + j] + hover_j * wait as f64) + p.omega * late as f64;
+            let jv = g2 * (level.energy_j + hover_j * wait as f64) + p.omega * late as f64;
             if best.is_none_or(|b| jv < b.0) {
                 best = Some((jv, j, depart, arrive));
             }
         }
         let (_, j, depart, arrive) = best?;
-        let (leg_j, leg_eco) = (pb.leg_energy[li * ns + j], pb.leg_eco[li * ns + j]);
+        let level = &pb.leg_levels[li * ns + j];
+        let (leg_j, leg_eco) = (level.energy_j, level.eco);
         let first = arrive.max(s);
         let pre_wait = if us.airborne { depart - us.free } else { 0 };
         let wait = first - arrive + pre_wait;
@@ -879,7 +881,7 @@ impl<'a> Decoder<'a> {
                         .leg_index(u.stop, pb.end_stop[m])
                         .map(|hi| hi * pb.n_speeds + pb.leg_cheapest[hi] as usize);
                     let (home_j, home_eco) = match (u.airborne, home) {
-                        (true, Some(hc)) => (pb.leg_energy[hc], pb.leg_eco[hc]),
+                        (true, Some(hc)) => (pb.leg_levels[hc].energy_j, pb.leg_levels[hc].eco),
                         _ => (0.0, 0.0),
                     };
                     // A start without a way home takes no work (and is not
@@ -1111,8 +1113,9 @@ impl<'a> Decoder<'a> {
                 let li = pb.leg_index(st[m].stop, to).expect("candidate leg exists") * pb.n_speeds
                     + c.speed;
                 let hover_slots = (c.first - c.arrive) + c.counted;
-                st[m].energy += pb.leg_energy[li] + hover_j * (hover_slots + c.pre_wait) as f64;
-                let d_eco = pb.leg_eco[li]
+                let level = &pb.leg_levels[li];
+                st[m].energy += level.energy_j + hover_j * (hover_slots + c.pre_wait) as f64;
+                let d_eco = level.eco
                     + pb.eco_hover[k] * hover_slots as f64
                     + pb.stop_eco[st[m].stop] * c.pre_wait as f64;
                 st[m].eco += d_eco;

@@ -84,6 +84,24 @@ pub struct Leg {
     pub cheapest: usize,
 }
 
+/// A leg flown at one speed level, as the decoder reads it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LevelCost {
+    pub energy_j: f64,
+    pub eco: f64,
+    /// `u32::MAX` if the leg cannot be flown at this level.
+    pub slots: u32,
+}
+
+impl LevelCost {
+    /// A level the leg cannot be flown at.
+    pub const NONE: Self = Self {
+        energy_j: f64::INFINITY,
+        eco: f64::INFINITY,
+        slots: u32::MAX,
+    };
+}
+
 pub struct Problem {
     pub scenario: Scenario,
     pub tasks: Vec<Task>,
@@ -104,11 +122,12 @@ pub struct Problem {
     /// `leg_of[from * n_stops + to]` → index into `legs`, `u32::MAX` if none.
     leg_of: Vec<u32>,
     pub legs: Vec<Leg>,
-    /// Flat per-(leg, speed) tables for the decoder's hot loop, indexed
-    /// `leg * n_speeds + speed`: slots (`u32::MAX` if not flyable), energy, eco.
-    pub leg_slots: Vec<u32>,
-    pub leg_energy: Vec<f64>,
-    pub leg_eco: Vec<f64>,
+    /// Flat per-(leg, speed) table for the decoder's hot loop, indexed
+    /// `leg * n_speeds + speed`. One record per level, not one array per
+    /// field: the decoder reads a leg's slots and energy together, and at
+    /// 200 UAVs its tables are far beyond the caches, so each array read
+    /// was a miss of its own.
+    pub leg_levels: Vec<LevelCost>,
     pub n_speeds: usize,
     /// `Leg::cheapest` per leg, flat.
     pub leg_cheapest: Vec<u8>,
@@ -169,9 +188,7 @@ impl Problem {
             stop_eco: self.stop_eco.clone(),
             leg_of: self.leg_of.clone(),
             legs: self.legs.clone(),
-            leg_slots: self.leg_slots.clone(),
-            leg_energy: self.leg_energy.clone(),
-            leg_eco: self.leg_eco.clone(),
+            leg_levels: self.leg_levels.clone(),
             n_speeds: self.n_speeds,
             leg_cheapest: self.leg_cheapest.clone(),
             hover_slot_j: self.hover_slot_j,
@@ -311,24 +328,22 @@ impl Problem {
         drop(geo);
         let stop_eco = stops.iter().map(|s| physics::eco_penalty(p, s.h)).collect();
         let n_speeds = p.speeds.len();
-        let mut leg_slots = vec![u32::MAX; legs.len() * n_speeds];
-        let mut leg_energy = vec![f64::INFINITY; legs.len() * n_speeds];
-        let mut leg_eco = vec![f64::INFINITY; legs.len() * n_speeds];
+        let mut leg_levels = vec![LevelCost::NONE; legs.len() * n_speeds];
         for (li, l) in legs.iter().enumerate() {
             for (j, pr) in l.profiles.iter().enumerate() {
                 if let Some(pr) = pr {
-                    leg_slots[li * n_speeds + j] = pr.slots;
-                    leg_energy[li * n_speeds + j] = pr.energy_j;
-                    leg_eco[li * n_speeds + j] = pr.eco;
+                    leg_levels[li * n_speeds + j] = LevelCost {
+                        energy_j: pr.energy_j,
+                        eco: pr.eco,
+                        slots: pr.slots,
+                    };
                 }
             }
         }
         let leg_cheapest = legs.iter().map(|l| l.cheapest as u8).collect();
         Ok(Self {
             leg_cheapest,
-            leg_slots,
-            leg_energy,
-            leg_eco,
+            leg_levels,
             n_speeds,
             stop_eco,
             scenario: sc.clone(),
