@@ -1126,6 +1126,9 @@ fn best_leg(
             // Skipped whenever they come: their straight line costs no less.
             unpriced.retain(|&(cheap, _)| cheap < *bj);
         }
+        // What a layout must beat to matter; `best` changes only at the
+        // end of a round.
+        let cutoff = best.as_ref().map_or(f64::INFINITY, |(bj, _)| *bj);
         let least = |known: &[(f64, usize)]| {
             known
                 .iter()
@@ -1137,7 +1140,6 @@ fn best_leg(
                 break; // every unpriced one comes after the least priced
             }
             unpriced.pop();
-            let cutoff = best.as_ref().map_or(f64::INFINITY, |(bj, _)| *bj);
             if let Some(j) = price(
                 &straight,
                 straight_m,
@@ -1153,7 +1155,7 @@ fn best_leg(
             break;
         };
         priced_at.retain(|&(_, k)| k != i);
-        if best.as_ref().is_some_and(|(bj, _)| bound >= *bj) {
+        if bound >= cutoff {
             continue;
         }
         let h = cands[i];
@@ -1169,7 +1171,6 @@ fn best_leg(
         let (j, at) = if path.points[..] == straight[..] && path.length == straight_m {
             (bound, i)
         } else {
-            let cutoff = best.as_ref().map_or(f64::INFINITY, |(bj, _)| *bj);
             match price(
                 &path.points,
                 path.length,
