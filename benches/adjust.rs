@@ -10,15 +10,16 @@
 //! the alerts `fortune bench alerts` measures end to end.
 //!
 //! `module_c_backlog_s3`: 8 of those injected alerts waiting at once,
-//! decided one after the other (per batch), alone or with the backlog
+//! decided (per batch) one after the other alone, with the backlog
 //! prefetch ([`Adjuster::prefetch`]) laying out the legs of the waiting
-//! ones on a second thread, as `fortune-adjust --realtime` does: what the
-//! prefetch gains when a second core is free.
+//! ones on a second thread, or on two threads ([`Lookahead`], the adjuster
+//! and a replica taking the alerts in turn), as `fortune-adjust --realtime
+//! --backlog MODE` does: what each gains when a second core is free.
 //!
 //! Run: `cargo bench -p fortune-benches --bench adjust`.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod};
+use fortune_adjust::{Adjuster, AdjusterConfig, Backlog, Lookahead, OnlineMethod};
 use fortune_model::alerts::random_alert;
 use fortune_model::presets::{self, Preset};
 use fortune_model::{Alert, AlertId};
@@ -111,12 +112,15 @@ fn decision(c: &mut Criterion) {
         .build()
         .expect("prefetch thread");
     let batches: Vec<&[Alert]> = injected.chunks(8).collect();
-    for prefetch in [false, true] {
+    // Kept from batch to batch, as the service keeps it: its replica is
+    // copied anew only after a batch changed the routes.
+    let mut look = Lookahead::new();
+    for mode in Backlog::ALL {
         let mut i = 0;
-        let name = if prefetch {
-            "batch8_prefetch"
-        } else {
-            "batch8_alone"
+        let name = match mode {
+            Backlog::Sequential => "batch8_alone",
+            Backlog::Prefetch => "batch8_prefetch",
+            Backlog::Lookahead => "batch8_lookahead",
         };
         g.bench_function(name, |b| {
             b.iter_batched_ref(
@@ -125,12 +129,19 @@ fn decision(c: &mut Criterion) {
                     (adj.clone(), batches[i])
                 },
                 |(adj, batch)| {
-                    if prefetch {
+                    if mode == Backlog::Prefetch {
                         let job = adj.prefetch(batch, mid);
                         pool.spawn(move || job.run(pb));
                     }
-                    for a in batch.iter() {
-                        black_box(adj.decide(a, mid));
+                    if mode == Backlog::Lookahead {
+                        look.decide_backlog(adj, batch, mid, &pool, &mut |_, _, d| {
+                            black_box(d);
+                            true
+                        });
+                    } else {
+                        for a in batch.iter() {
+                            black_box(adj.decide(a, mid));
+                        }
                     }
                     adj.end_prefetch()
                 },

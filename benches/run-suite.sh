@@ -133,10 +133,11 @@ for line in open(sys.argv[1]):
             rc=1
             continue
         fi
-        # The adjust bench's one-decision group only: its backlog group
-        # (the prefetch, off by default) cost 37 s of a 15.3-minute suite.
+        # The adjust bench's one-decision group, and of its backlog group
+        # the default mode against one after the other (the whole group,
+        # with the prefetch, cost 37 s of a 15.3-minute suite).
         filter=()
-        [ "$name" = adjust ] && filter=(module_c_decision)
+        [ "$name" = adjust ] && filter=('module_c_decision|batch8_alone|batch8_lookahead')
         CRITERION_HOME="$crit" "$exe" --bench --noplot "${filter[@]}" >&2 || rc=$?
     done
     echo $rc >"$tmp/criterion.rc"

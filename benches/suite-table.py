@@ -65,11 +65,13 @@ def table(s):
             "%s / %s" % (fmt_us(inj[0] / 1000), fmt_us(inj[1] / 1000)),
             "≤ 200 µs — %s" % verdict(max(inj) / 1000 <= 200),
         )
-    batch = [crit.get("module_c_backlog_s3/batch8_%s" % k, {}).get("median_ns") for k in ["alone", "prefetch"]]
-    if None not in batch:
+    names = [("alone", "alone"), ("prefetch", "the backlog prefetch on a second thread"), ("lookahead", "two at a time (lookahead)")]
+    batch = [(what, crit.get("module_c_backlog_s3/batch8_%s" % k, {}).get("median_ns")) for k, what in names]
+    batch = [(what, ns) for what, ns in batch if ns is not None]
+    if len(batch) > 1:
         row(
-            "8 of the injector's alerts waiting, s3, per decision: alone vs the backlog prefetch on a second thread (criterion median / 8)",
-            "%s vs %s" % (fmt_us(batch[0] / 8000), fmt_us(batch[1] / 8000)),
+            "8 of the injector's alerts waiting, s3, per decision: %s (criterion median / 8)" % " vs ".join(w for w, _ in batch),
+            " vs ".join(fmt_us(ns / 8000) for _, ns in batch),
             "—",
         )
 
@@ -105,13 +107,14 @@ def table(s):
     alerts = s.get("alerts") or {}
     goals = {100: 1000.0, 1000: 2000.0}
     rows = alerts.get("alerts", [])
-    plain = {(r.get("preset"), r.get("rate_per_s")) for r in rows if not r.get("prefetch")}
+    # Runs before the backlog modes have "prefetch" (a bool) instead.
+    mode = lambda r: r.get("backlog") or ("prefetch" if r.get("prefetch") else "sequential")
+    first = rows[0] if rows else {}
+    shown = mode(first)
     for r in rows:
-        if r.get("prefetch") and (r.get("preset"), r.get("rate_per_s")) in plain:
-            continue  # a --compare-prefetch run's second row: the table shows the default
         rate = r.get("rate_per_s")
-        if r.get("prefetch"):
-            r = dict(r, preset="%s, backlog prefetch on" % r.get("preset"))
+        if mode(r) != shown:
+            r = dict(r, preset="%s, backlog %s" % (r.get("preset"), mode(r)))
         lat = (r.get("latency_us") or {}).get("all") or {}
         p50, p99 = lat.get("p50"), lat.get("p99")
         parts = []

@@ -350,9 +350,9 @@ pub struct AlertsRun {
     /// How the alerts reached the adjuster: "iceoryx2" (same host) or
     /// "zenoh bridge" (`fortune bench alerts --bridge`).
     pub carrier: &'static str,
-    /// The adjuster laid out the legs of alerts waiting behind the one it
-    /// decided on another thread (`fortune up --prefetch`).
-    pub prefetch: bool,
+    /// How the adjuster decided a backlog (`fortune up --backlog`):
+    /// sequential, prefetch or lookahead.
+    pub backlog: &'static str,
     pub sent: serde_json::Value,
     pub decided: serde_json::Value,
     pub missing: serde_json::Value,

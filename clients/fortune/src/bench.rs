@@ -57,10 +57,17 @@ struct AlertsArgs {
     /// blocking, in a window that adapts to the gaps between alerts.
     #[arg(long, default_value_t = 500, value_name = "US")]
     spin_us: u64,
-    /// Run every rate also with the adjuster's backlog prefetch on
-    /// (`fortune up --prefetch`), after the run with it off.
-    #[arg(long)]
-    compare_prefetch: bool,
+    /// How the adjuster decides a backlog (`fortune up --backlog`:
+    /// lookahead, prefetch, sequential): every rate runs once per mode
+    /// given, in this order; the first is the one the 100/s target is read
+    /// from.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "lookahead",
+        value_name = "MODES"
+    )]
+    backlogs: Vec<fortune_adjust::Backlog>,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Offline method of the plan the adjuster works on.
@@ -181,15 +188,10 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
         let horizon_s = (sc.params.slots - sc.params.t0) as f64 * sc.params.dt_s;
         let speedup = horizon_s / (a.duration_s + 10.0);
         for &rate in &a.rates {
-            let prefetching: &[bool] = if a.compare_prefetch {
-                &[false, true]
-            } else {
-                &[false]
-            };
-            for &prefetch in prefetching {
+            for &backlog in &a.backlogs {
                 for carrier in carriers {
                     rows.push(one_run(
-                        &me, &path, &sc, *preset, rate, speedup, &a, *carrier, prefetch,
+                        &me, &path, &sc, *preset, rate, speedup, &a, *carrier, backlog,
                     )?);
                 }
             }
@@ -203,7 +205,7 @@ fn alerts(a: AlertsArgs) -> Result<ExitCode> {
             r.preset == "s3"
                 && r.rate_per_s == 100.0
                 && r.carrier == Carrier::Local.name()
-                && !r.prefetch
+                && Some(r.backlog) == a.backlogs.first().map(|b| b.name())
         })
         .map(|r| {
             let p99 = r.latency_us["all"]["p99"].as_f64().unwrap_or(f64::NAN);
@@ -261,16 +263,15 @@ fn one_run(
     speedup: f64,
     a: &AlertsArgs,
     carrier: Carrier,
-    prefetch: bool,
+    backlog: fortune_adjust::Backlog,
 ) -> Result<AlertsRun> {
     eprintln!(
-        "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s over {}, speed-up {speedup:.1} ({:.2} s per slot), backlog prefetch {} ...",
+        "bench alerts: {} ({} UAVs), {rate} alerts/s for {} s over {}, speed-up {speedup:.1} ({:.2} s per slot), backlog {backlog} ...",
         preset.name(),
         sc.uavs.len(),
         a.duration_s,
         carrier.name(),
         sc.params.dt_s / speedup,
-        if prefetch { "on" } else { "off" }
     );
     let mut up = Command::new(me);
     up.args(["up", "--scenario"])
@@ -280,9 +281,7 @@ fn one_run(
         .args(["--realtime", "--speedup", &speedup.to_string()])
         .args(["--spin-us", &a.spin_us.to_string(), "--json"])
         .stderr(Stdio::inherit());
-    if prefetch {
-        up.arg("--prefetch");
-    }
+    up.args(["--backlog", backlog.name()]);
     let inj: Value = match (carrier, &a.bridge) {
         (Carrier::Local, _) | (Carrier::Bridge, None) => {
             let out = up
@@ -363,7 +362,7 @@ fn one_run(
         speedup,
         spin_us: a.spin_us,
         carrier: carrier.name(),
-        prefetch,
+        backlog: backlog.name(),
         sent: inj["sent"].clone(),
         decided: inj["decided"].clone(),
         missing: inj["missing"].clone(),

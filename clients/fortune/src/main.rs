@@ -701,7 +701,7 @@ fn cmd_demo(a: DemoArgs) -> Result<ExitCode> {
         rate_count: None,
         pace_ms: 0,
         spin_us: None,
-        prefetch: false,
+        backlog: fortune_adjust::Backlog::default(),
         out: Some(out.join("record.json")),
         latencies: None,
         alert_log: None,

@@ -12,6 +12,7 @@
 use crate::bad;
 use anyhow::{Context, Result};
 use clap::Args;
+use fortune_adjust::Backlog;
 use fortune_fleet::mission::MissionRecord;
 use fortune_forecast::ForecasterKind;
 use fortune_interfaces::iceoryx2::prelude::*;
@@ -118,11 +119,11 @@ pub struct UpArgs {
     /// lock-step, 500 in real time).
     #[arg(long, value_name = "US")]
     pub spin_us: Option<u64>,
-    /// Real time: the adjuster lays out, on a thread at idle priority, the
-    /// legs of the alerts waiting behind the one it decides (same
-    /// decisions; off by default, see `fortune-adjust --help`).
-    #[arg(long)]
-    pub prefetch: bool,
+    /// Real time: how the adjuster decides alerts waiting behind the one
+    /// it decides: lookahead, prefetch or sequential (the same decisions;
+    /// see `fortune-adjust --help`).
+    #[arg(long, default_value_t = Backlog::default(), value_name = "MODE")]
+    pub backlog: Backlog,
     /// Write the mission record here.
     #[arg(short, long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -390,7 +391,7 @@ pub fn run(a: UpArgs) -> Result<ExitCode> {
         realtime: a.realtime,
         spin_us: a.spin_us.unwrap_or(if a.realtime { 500 } else { 0 }),
         journal: Some(journal),
-        prefetch: a.prefetch,
+        backlog: a.backlog,
     };
     let fleet_args = FleetArgs {
         common,

@@ -213,6 +213,16 @@ pub struct Adjuster<'a> {
     audit: Option<PruneAudit>,
     /// What the running batch's [`Prefetch`] found ([`Adjuster::prefetch`]).
     memo: Option<Arc<Memo>>,
+    /// Drawn anew whenever the routes change (an accepted alert, an adopted
+    /// re-plan), from a counter of the process: a replica copied at another
+    /// generation is out of step ([`crate::Lookahead`]), also when it is
+    /// asked to follow a clone that went its own way.
+    generation: u64,
+}
+
+fn next_generation() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 /// What the screen discarded, checked exactly ([`Adjuster::with_prune_audit`]).
@@ -270,6 +280,7 @@ impl<'a> Adjuster<'a> {
             prune: true,
             audit: None,
             memo: None,
+            generation: next_generation(),
         };
         a.refresh_supply();
         a
@@ -366,6 +377,7 @@ impl<'a> Adjuster<'a> {
         self.routes = routes;
         self.tasks = tasks;
         self.refresh_supply();
+        self.generation = next_generation();
     }
 
     /// One UAV's current route.
@@ -395,13 +407,61 @@ impl<'a> Adjuster<'a> {
             m.begin(alert.id);
         }
         let decision = self.decide_inner(alert, now);
-        if self.forget && !matches!(decision, Decision::Accepted { .. }) {
+        if matches!(decision, Decision::Accepted { .. }) {
+            self.generation = next_generation();
+        } else if self.forget {
             self.forget(alert.id.0);
         }
         self.made.clear();
         let rec = DecisionRecord::new(alert.id, now, decision);
         self.decided.insert(alert.id, rec.clone());
         rec
+    }
+
+    /// Whether a rejected decision leaves this adjuster as it found it, so
+    /// that the next alert can be decided on a replica meanwhile
+    /// ([`crate::Lookahead`]): not for `random`, whose screen draws from
+    /// the RNG whatever it decides, nor while a prefetch or an audit counts.
+    pub(crate) fn can_look_ahead(&self) -> bool {
+        self.method != OnlineMethod::Random && self.memo.is_none() && self.audit.is_none()
+    }
+
+    /// A copy to decide on speculatively: the routes, supplies and every
+    /// cache, without the records of the decisions taken (they grow with
+    /// the mission, and the caller answers repeats from them first).
+    pub(crate) fn replica(&mut self) -> Self {
+        let decided = std::mem::take(&mut self.decided);
+        let copy = self.clone();
+        self.decided = decided;
+        copy
+    }
+
+    /// Take the decision state of `other`, a replica that decided one
+    /// alert more, and leave it this one's: the records of the decisions
+    /// stay where they were.
+    pub(crate) fn take_state_of(&mut self, other: &mut Self) {
+        std::mem::swap(self, other);
+        std::mem::swap(&mut self.decided, &mut other.decided);
+    }
+
+    pub(crate) fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    /// Record a decision a replica took (see [`Adjuster::take_state_of`]).
+    pub(crate) fn record(&mut self, rec: DecisionRecord) {
+        self.decided.insert(rec.alert, rec);
+    }
+
+    /// Forget the record of a decision that was taken ahead on a state
+    /// that did not hold (see [`crate::Lookahead`]).
+    pub(crate) fn unrecord(&mut self, alert: fortune_model::AlertId) {
+        self.decided.remove(&alert);
+    }
+
+    /// Forget the records of the decisions taken (a replica's).
+    pub(crate) fn clear_records(&mut self) {
+        self.decided.clear();
     }
 
     /// Drop what was laid out for an alert that no route visits: no later

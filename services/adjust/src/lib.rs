@@ -11,6 +11,7 @@
 //! (`dist`, `reward`, `random`, `none`) share the same feasibility rules.
 
 mod adjuster;
+mod lookahead;
 mod prefetch;
 
 pub use adjuster::{Adjuster, AdjusterConfig, OnlineMethod};
@@ -18,4 +19,5 @@ pub use fortune_model::alerts::{
     AlertCheck, AlertLine, LineError, alerts_from_lines, check_alert, parse_alert_lines,
 };
 pub use fortune_model::decision::{Decision, DecisionRecord, RejectReason};
+pub use lookahead::{Backlog, Lookahead, LookaheadStats};
 pub use prefetch::{Prefetch, PrefetchStats};

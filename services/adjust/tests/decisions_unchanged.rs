@@ -9,9 +9,12 @@
 //! preset's alerts plus 60 drawn as the injector draws them: every decision
 //! record, and a digest of every UAV's flown segments. The same with a
 //! prefetch ([`Adjuster::prefetch`]) laying out each boundary's legs
-//! first, and beside the decisions on another thread.
+//! first, and beside the decisions on another thread; and with each
+//! boundary decided on two threads ([`Lookahead`]).
 
-use fortune_adjust::{Adjuster, AdjusterConfig, OnlineMethod, PrefetchStats};
+use fortune_adjust::{
+    Adjuster, AdjusterConfig, Lookahead, LookaheadStats, OnlineMethod, PrefetchStats,
+};
 use fortune_model::alerts::random_alert;
 use fortune_model::presets::{self, Preset};
 use fortune_model::{AlertId, UavId};
@@ -36,9 +39,23 @@ enum Prefetching {
     First,
     /// The prefetch runs on another thread while the batch is decided.
     Beside,
+    /// On two threads, the adjuster and a replica ([`Lookahead`]).
+    Pairs,
 }
 
 fn record(prefetching: Prefetching, stats: &mut PrefetchStats) -> Vec<String> {
+    record_with(prefetching, stats, &mut LookaheadStats::default())
+}
+
+fn record_with(
+    prefetching: Prefetching,
+    stats: &mut PrefetchStats,
+    ahead: &mut LookaheadStats,
+) -> Vec<String> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a thread");
     let mut out = Vec::new();
     for preset in [Preset::S1, Preset::S3, Preset::City] {
         let sc = presets::generate(preset, 2, None).expect("preset");
@@ -55,6 +72,9 @@ fn record(prefetching: Prefetching, stats: &mut PrefetchStats) -> Vec<String> {
                 alerts.push(random_alert(&mut rng, &sc, AlertId(500_000 + i), at));
             }
             alerts.sort_by_key(|a| (a.start, a.id.0));
+            // Patient: every second decision is the replica's, however busy
+            // the machine running the tests is.
+            let mut look = Lookahead::new().patient();
             for batch in alerts.chunk_by(|a, b| a.start == b.start) {
                 let now = batch[0].start;
                 let mut decide = |adj: &mut Adjuster| {
@@ -68,6 +88,18 @@ fn record(prefetching: Prefetching, stats: &mut PrefetchStats) -> Vec<String> {
                 };
                 match prefetching {
                     Prefetching::Off => decide(&mut adj),
+                    Prefetching::Pairs => {
+                        let mut rec =
+                            |_: &Adjuster, _: usize, d: fortune_adjust::DecisionRecord| {
+                                out.push(format!(
+                                    "{preset} {method} {}",
+                                    serde_json::to_string(&d).expect("json")
+                                ));
+                                true
+                            };
+                        let n = look.decide_backlog(&mut adj, batch, now, &pool, &mut rec);
+                        assert_eq!(n, batch.len());
+                    }
                     Prefetching::First => {
                         adj.prefetch(batch, now).run(&pb);
                         decide(&mut adj);
@@ -86,6 +118,7 @@ fn record(prefetching: Prefetching, stats: &mut PrefetchStats) -> Vec<String> {
                     *stats += st;
                 }
             }
+            *ahead += look.stats;
             for m in 0..pb.n_uav() {
                 let segs = serde_json::to_string(&adj.segments_of(UavId(m as u32))).expect("json");
                 out.push(format!(
@@ -149,4 +182,25 @@ fn decisions_with_a_prefetch_equal_the_reference() {
     let mut beside = PrefetchStats::default();
     assert_same(&want, &record(Prefetching::Beside, &mut beside));
     eprintln!("prefetch laid out first: {first:?}\nbeside: {beside:?}");
+}
+
+/// Decided on two threads, the adjuster and a replica taking the alerts of
+/// a boundary in turn: the same decisions and routes, and the replica
+/// takes many of them (else the test would not test it; patient: it takes
+/// one in every round, however busy the machine is). `random` is decided
+/// one at a time (its screen draws from the RNG).
+#[test]
+fn decisions_on_two_threads_equal_the_reference() {
+    let want = reference();
+    let mut ahead = LookaheadStats::default();
+    assert_same(
+        &want,
+        &record_with(
+            Prefetching::Pairs,
+            &mut PrefetchStats::default(),
+            &mut ahead,
+        ),
+    );
+    eprintln!("on two threads: {ahead:?}");
+    assert!(ahead.by_replica > 10 && ahead.rounds > 10, "{ahead:?}");
 }

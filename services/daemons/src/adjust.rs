@@ -22,7 +22,9 @@ use crate::wire::{
     decision_to_msg, msg_to_alert, msgs_to_plan, msgs_to_windows, same_alert, segment_to_msg,
 };
 use anyhow::{Context, Result};
-use fortune_adjust::{AdjusterConfig, OnlineMethod, PrefetchStats};
+use fortune_adjust::{
+    AdjusterConfig, Backlog, Lookahead, LookaheadStats, OnlineMethod, PrefetchStats,
+};
 use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_lands};
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
@@ -49,10 +51,9 @@ pub struct AdjustConfig {
     pub spin: Duration,
     pub journal: Option<PathBuf>,
     pub adjuster: AdjusterConfig,
-    /// Real time: while a backlog of alerts is decided, lay out the legs
-    /// the waiting ones will ask for on another thread (same decisions;
-    /// `fortune-adjust --prefetch`, off by default).
-    pub prefetch: bool,
+    /// Real time: how a backlog of alerts is decided (the same decisions
+    /// in every mode; `fortune-adjust --backlog`).
+    pub backlog: Backlog,
 }
 
 /// One journal line.
@@ -287,7 +288,7 @@ pub fn serve<S: Transport>(
         segments = revision.plan.uavs.iter().map(|u| u.segments.len()).sum::<usize>(),
         "plan adopted"
     );
-    // Shared with the backlog prefetch's thread (`prefetch_pool`).
+    // Shared with the backlog prefetch's thread (`backlog_pool`).
     let pb = Arc::new(pb);
     let mut mission = Mission::with_decider(
         sc,
@@ -375,13 +376,20 @@ pub fn serve<S: Transport>(
         update_routes_out: &mut update_routes_out,
         journal: &mut journal,
         plan_revision,
-        prefetch: if cfg.realtime && cfg.prefetch {
-            Some((Arc::clone(&pb), prefetch_pool()?))
+        backlog: if cfg.realtime {
+            cfg.backlog
         } else {
-            None
+            Backlog::Sequential
         },
+        pool: match (cfg.realtime, cfg.backlog) {
+            (true, Backlog::Prefetch) => Some(backlog_pool(Backlog::Prefetch)?),
+            (true, Backlog::Lookahead) => Some(backlog_pool(Backlog::Lookahead)?),
+            _ => None,
+        },
+        pb: Arc::clone(&pb),
         prefetched: PrefetchStats::default(),
     };
+    let mut look = Lookahead::new();
     let mut spin = fortune_interfaces::Spin::new(cfg.spin);
     let mut connected_at = Instant::now();
     let mut received: HashMap<u32, std::collections::HashSet<u32>> = HashMap::new();
@@ -503,7 +511,9 @@ pub fn serve<S: Transport>(
             // A boundary close that arrives meanwhile is answered first: the
             // fleet waits for it, the queued alerts can wait for the next
             // boundary.
-            let n = ctx.decide_all(&mut mission, &mut pending, open, &|| clock_in.has_samples())?;
+            let n = ctx.decide_all(&mut mission, &mut look, &mut pending, open, &|| {
+                clock_in.has_samples()
+            })?;
             let e = per_slot.entry(open).or_default();
             e.0 += n.0;
             e.1 += n.1;
@@ -549,7 +559,7 @@ pub fn serve<S: Transport>(
                 // fleet has its answer — but at a boundary that adopted a
                 // re-plan they were held for it and are decided now.
                 if (!cfg.realtime || due(b) || c.alerts > 0) && !pending.is_empty() {
-                    let n = ctx.decide_all(&mut mission, &mut pending, b, &|| false)?;
+                    let n = ctx.decide_all(&mut mission, &mut look, &mut pending, b, &|| false)?;
                     let e = per_slot.entry(b).or_default();
                     e.0 += n.0;
                     e.1 += n.1;
@@ -570,8 +580,12 @@ pub fn serve<S: Transport>(
         if cfg.realtime {
             // Move the fleet state to the open boundary now, while idle,
             // rather than in front of its first alert (it is the state that
-            // alert is decided on either way).
+            // alert is decided on either way), and copy the lookahead's
+            // replica if an accepted alert put it out of step.
             advance_to(&mut mission, open);
+            if ctx.backlog == Backlog::Lookahead && pending.is_empty() {
+                mission.prepare_lookahead(&mut look);
+            }
         }
         if fortune_wire::gate::control_requests(&control, &mut g_control)?.shutdown {
             break;
@@ -607,7 +621,20 @@ pub fn serve<S: Transport>(
             "latency-mode polls"
         );
     }
-    if ctx.prefetch.is_some() {
+    if ctx.backlog == Backlog::Lookahead {
+        let l: LookaheadStats = look.stats;
+        tracing::info!(
+            rounds = l.rounds,
+            by_adjuster = l.by_adjuster,
+            by_replica = l.by_replica,
+            dropped = l.dropped,
+            taken_over = l.taken_over,
+            copies = l.copies,
+            copy_us = l.copy_ns / 1000,
+            "backlog lookahead"
+        );
+    }
+    if ctx.backlog == Backlog::Prefetch {
         let p = ctx.prefetched;
         tracing::info!(
             laid_out = p.laid_out,
@@ -625,20 +652,23 @@ pub fn serve<S: Transport>(
     Ok(())
 }
 
-/// One thread for the backlog prefetch, at idle priority: it computes
-/// ahead on a CPU nothing else wants, and gives way to the injector, the
-/// fleet and the decisions themselves on a 2-core ground station.
-fn prefetch_pool() -> Result<rayon::ThreadPool> {
+/// One thread for the backlog. The prefetch's runs at idle priority: it
+/// computes ahead on a CPU nothing else wants, and gives way to the
+/// injector, the fleet and the decisions themselves on a 2-core ground
+/// station. The lookahead's decides alerts whose answers are kept, so it
+/// keeps normal priority.
+fn backlog_pool(mode: Backlog) -> Result<rayon::ThreadPool> {
+    let idle = mode == Backlog::Prefetch;
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)
-        .thread_name(|_| "adjust-prefetch".into())
-        .start_handler(|_| {
-            if let Err(e) = fortune_interfaces::spin::only_when_idle() {
+        .thread_name(move |_| format!("adjust-{mode}"))
+        .start_handler(move |_| {
+            if idle && let Err(e) = fortune_interfaces::spin::only_when_idle() {
                 tracing::warn!("the prefetch thread keeps normal priority: {e}");
             }
         })
         .build()
-        .context("starting the prefetch thread")
+        .with_context(|| format!("starting the {mode} thread"))
 }
 
 /// Where a decision's time went on the adjuster (the injector splits the
@@ -658,8 +688,12 @@ struct Ctx<'a, S: Transport> {
     update_routes_out: &'a mut fortune_interfaces::Out<S, [RouteStepMsg], UpdateHeader>,
     journal: &'a mut Journal,
     plan_revision: u64,
-    /// The problem and the thread a backlog is prefetched on.
-    prefetch: Option<(Arc<Problem>, rayon::ThreadPool)>,
+    /// How a backlog is decided, and the thread that helps (none when
+    /// sequential).
+    backlog: Backlog,
+    pool: Option<rayon::ThreadPool>,
+    /// Shared with the prefetch's thread.
+    pb: Arc<Problem>,
     prefetched: PrefetchStats,
 }
 
@@ -686,9 +720,10 @@ impl<S: Transport> Ctx<'_, S> {
     /// Decide `pending` at boundary `now` in the method's order until
     /// `interrupt` says stop (the rest stays pending); returns (decisions,
     /// updates).
-    fn decide_all(
+    fn decide_all<'m>(
         &mut self,
-        mission: &mut Mission<'_>,
+        mission: &mut Mission<'m>,
+        look: &mut Lookahead<'m>,
         pending: &mut Vec<AlertMsg>,
         now: u32,
         interrupt: &dyn Fn() -> bool,
@@ -699,14 +734,52 @@ impl<S: Transport> Ctx<'_, S> {
         advance_to(mission, now);
         // A backlog: the decisions are sequential, the legs they need are
         // not (the prefetch stops when the last is decided).
-        if let Some((pb, pool)) = &self.prefetch
+        if self.backlog == Backlog::Prefetch
+            && let Some(pool) = &self.pool
             && order.len() > 1
             && let Some(job) = mission.prefetch(&order)
         {
-            let pb = Arc::clone(pb);
+            let pb = Arc::clone(&self.pb);
             pool.spawn(move || job.run(&pb));
         }
         let mut n = (0, 0);
+        if self.backlog == Backlog::Lookahead
+            && order.len() > 1
+            && let Some(pool) = self.pool.take()
+        {
+            // A decision's compute is the time from when it could begin
+            // (its arrival, or the one before it handed out) to its
+            // answer: on two threads they overlap.
+            let mut last = now_ns();
+            let mut failed = None;
+            let decided = mission
+                .decide_backlog(&order, look, &pool, &mut |a, d| {
+                    let m = &batch[&a.id.0];
+                    let received_ns = self.arrived.remove(&m.id).unwrap_or(0);
+                    let begun = received_ns.max(last);
+                    let timing = Timing {
+                        received_ns,
+                        queued_ns: begun.saturating_sub(received_ns),
+                        compute_ns: now_ns().saturating_sub(begun),
+                    };
+                    n.0 += 1;
+                    n.1 += u32::from(d.record.accepted());
+                    if let Err(e) = self.answer(m, d, now, timing) {
+                        failed.get_or_insert(e);
+                        return false;
+                    }
+                    last = now_ns();
+                    !interrupt()
+                })
+                .map_err(|e| anyhow::anyhow!("deciding a backlog of {}: {e}", order.len()));
+            self.pool = Some(pool);
+            if let Some(e) = failed {
+                return Err(e);
+            }
+            let decided = decided?;
+            pending.extend(order[decided..].iter().map(|a| batch[&a.id.0]));
+            return Ok(n);
+        }
         for (k, a) in order.iter().enumerate() {
             if k > 0 && interrupt() {
                 pending.extend(order[k..].iter().map(|a| batch[&a.id.0]));
@@ -724,27 +797,32 @@ impl<S: Transport> Ctx<'_, S> {
                 queued_ns: started_ns.saturating_sub(received_ns),
                 compute_ns: clock.elapsed().as_nanos() as u64,
             };
-            self.journal.append(&Entry::Decide {
-                id: m.id,
-                x: m.x,
-                y: m.y,
-                h: m.h,
-                start: m.start,
-                end: m.end,
-                data: m.data_mbit,
-                reward: m.reward,
-                now,
-            })?;
             n.0 += 1;
             if d.record.accepted() {
                 n.1 += 1;
             }
-            self.publish(&d, &m.header, timing)?;
+            self.answer(m, &d, now, timing)?;
         }
         if let Some(st) = mission.end_prefetch() {
             self.prefetched += st;
         }
         Ok(n)
+    }
+
+    /// Journal a decision taken at `now`, then publish it.
+    fn answer(&mut self, m: &AlertMsg, d: &Decided, now: u32, timing: Timing) -> Result<()> {
+        self.journal.append(&Entry::Decide {
+            id: m.id,
+            x: m.x,
+            y: m.y,
+            h: m.h,
+            start: m.start,
+            end: m.end,
+            data: m.data_mbit,
+            reward: m.reward,
+            now,
+        })?;
+        self.publish(d, &m.header, timing)
     }
 
     /// Publish a decision (an accepted one's new routes and paths first, so

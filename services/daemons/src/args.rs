@@ -5,7 +5,7 @@
 
 use crate::common::CommonArgs;
 use clap::Parser;
-use fortune_adjust::OnlineMethod;
+use fortune_adjust::{Backlog, OnlineMethod};
 use fortune_forecast::ForecasterKind;
 use fortune_plan::Method;
 use std::ffi::OsString;
@@ -205,13 +205,15 @@ pub struct AdjustArgs {
     /// Decision journal (append-only JSONL) replayed on restart.
     #[arg(long, value_name = "FILE")]
     pub journal: Option<PathBuf>,
-    /// Real time: lay out, on a thread at idle priority, the legs that
-    /// alerts waiting behind the one being decided will need (the same
-    /// decisions either way). Off by default: on 2 cores it gained nothing
-    /// measurable (benches/README.md, "A backlog's legs on a second
-    /// thread").
-    #[arg(long)]
-    pub prefetch: bool,
+    /// Real time: how alerts waiting behind the one being decided are
+    /// decided, the same decisions in every mode: `lookahead` decides the
+    /// next one on a second thread meanwhile and keeps it when the one
+    /// before is rejected; `prefetch` lays out the legs the waiting ones
+    /// will need on a thread at idle priority; `sequential`, one after the
+    /// other on one thread (benches/README.md, "A backlog decided two at a
+    /// time").
+    #[arg(long, default_value_t = Backlog::default(), value_name = "MODE")]
+    pub backlog: Backlog,
 }
 
 impl AdjustArgs {
@@ -224,7 +226,7 @@ impl AdjustArgs {
             .switch("--realtime", self.realtime)
             .display("--spin-us", self.spin_us)
             .path("--journal", self.journal.as_ref())
-            .switch("--prefetch", self.prefetch);
+            .display("--backlog", self.backlog);
         a.0
     }
 }
@@ -397,7 +399,7 @@ mod tests {
                 realtime: false,
                 spin_us: 0,
                 journal: None,
-                prefetch: false,
+                backlog: Backlog::Sequential,
             },
             AdjustArgs {
                 common: common("up-7"),
@@ -406,7 +408,7 @@ mod tests {
                 realtime: true,
                 spin_us: 500,
                 journal: Some("/tmp/j.jsonl".into()),
-                prefetch: true,
+                backlog: Backlog::Prefetch,
             },
         ] {
             assert_eq!(parse::<AdjustArgs>(x.to_args()), x);

@@ -84,7 +84,7 @@ fn services_on_local_transport_reproduce_the_in_process_mission() {
                 spin: Duration::ZERO,
                 journal: None,
                 adjuster: Default::default(),
-                prefetch: true,
+                backlog: fortune_adjust::Backlog::Prefetch,
             };
             crate::adjust::serve(&node, &loaded(), &cfg)
         }),

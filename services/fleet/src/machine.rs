@@ -17,7 +17,7 @@ use crate::executor::Fleet;
 use crate::mission::{
     MissionError, MissionRecord, OfflineSummary, RecordLabels, Timings, finish_record,
 };
-use fortune_adjust::{Adjuster, AdjusterConfig, Decision, DecisionRecord, OnlineMethod};
+use fortune_adjust::{Adjuster, AdjusterConfig, Decision, DecisionRecord, Lookahead, OnlineMethod};
 use fortune_model::Task;
 use fortune_model::plan::{Plan, Segment};
 use fortune_model::state::FleetState;
@@ -150,6 +150,65 @@ pub struct Mission<'a> {
     decided: HashMap<AlertId, usize>,
     /// Re-plans adopted, in order.
     replans: Vec<ReplanSummary>,
+}
+
+/// A decision `adj` just took on `alert`, with the routes and paths of its
+/// group as `adj` has them now.
+fn decided_by(
+    adj: &Adjuster,
+    alert: &Alert,
+    record: DecisionRecord,
+) -> Result<Decided, MissionError> {
+    let mut updates = Vec::new();
+    if let Decision::Accepted { group, .. } = &record.decision {
+        for &uav in group {
+            let route = adj.route(uav).cloned().ok_or(MissionError::MissingPath {
+                alert: alert.id,
+                uav,
+            })?;
+            updates.push(PathUpdate {
+                uav,
+                route,
+                segments: adj.segments_of(uav),
+            });
+        }
+    }
+    Ok(Decided {
+        record,
+        updates,
+        repeat: false,
+    })
+}
+
+/// Apply a decision to the fleet and log it ([`Mission::commit`], on the
+/// fields it changes).
+fn commit_to(
+    fleet: &mut Fleet<'_>,
+    routes: &mut [Route],
+    decided: &mut HashMap<AlertId, usize>,
+    decisions: &mut Vec<LoggedDecision>,
+    alert: &Alert,
+    d: &Decided,
+) -> Result<(), MissionError> {
+    let now = fleet.slot();
+    for u in &d.updates {
+        fleet
+            .apply_update(u.uav, now, u.segments.clone())
+            .map_err(|source| MissionError::Update {
+                alert: alert.id,
+                source,
+            })?;
+        if let Some(r) = routes.get_mut(u.uav.idx()) {
+            *r = u.route.clone();
+        }
+    }
+    decided.insert(alert.id, decisions.len());
+    decisions.push(LoggedDecision {
+        record: d.record.clone(),
+        alert: alert.clone(),
+        flown: true,
+    });
+    Ok(())
 }
 
 impl<'a> Mission<'a> {
@@ -303,25 +362,70 @@ impl<'a> Mission<'a> {
             });
         }
         let record = adj.decide(alert, slot);
-        let mut updates = Vec::new();
-        if let Decision::Accepted { group, .. } = &record.decision {
-            for &uav in group {
-                let route = adj.route(uav).cloned().ok_or(MissionError::MissingPath {
-                    alert: alert.id,
-                    uav,
-                })?;
-                updates.push(PathUpdate {
-                    uav,
-                    route,
-                    segments: adj.segments_of(uav),
-                });
+        self.apply_decided(alert, record)
+    }
+
+    /// Decide `alerts` at the current boundary in their order, on this
+    /// thread and a thread of `pool` ([`Lookahead::decide_backlog`]), and
+    /// apply the outcomes: the same as `decide` on each in turn. Each one
+    /// is handed to `emit` once applied, in order; when `emit` returns
+    /// `false` no further alert is taken (those being decided are still
+    /// handed out). Returns how many were decided, a prefix of `alerts`.
+    /// `look` must be used with this mission's adjuster only.
+    pub fn decide_backlog(
+        &mut self,
+        alerts: &[Alert],
+        look: &mut Lookahead<'a>,
+        pool: &rayon::ThreadPool,
+        emit: &mut dyn FnMut(&Alert, &Decided) -> bool,
+    ) -> Result<usize, MissionError> {
+        let Mission {
+            decider,
+            fleet,
+            routes,
+            decided,
+            decisions,
+            ..
+        } = self;
+        let (_, adj) = decider.as_mut().ok_or(MissionError::NoDecider)?;
+        let now = fleet.slot();
+        let mut failed = None;
+        let n = look.decide_backlog(adj, alerts, now, pool, &mut |adj, i, record| {
+            let alert = &alerts[i];
+            let d = decided_by(adj, alert, record).and_then(|d| {
+                commit_to(fleet, routes, decided, decisions, alert, &d)?;
+                Ok(d)
+            });
+            match d {
+                Ok(d) => failed.is_none() && emit(alert, &d),
+                Err(e) => {
+                    failed.get_or_insert(e);
+                    false
+                }
             }
+        });
+        match failed {
+            Some(e) => Err(e),
+            None => Ok(n),
         }
-        let d = Decided {
-            record,
-            updates,
-            repeat: false,
-        };
+    }
+
+    /// Bring `look`'s replica in step with this instance's adjuster now
+    /// ([`Lookahead::prepare`]), while nothing waits.
+    pub fn prepare_lookahead(&mut self, look: &mut Lookahead<'a>) {
+        if let Some((_, adj)) = self.decider.as_mut() {
+            look.prepare(adj);
+        }
+    }
+
+    /// A new decision of this instance's adjuster, applied.
+    fn apply_decided(
+        &mut self,
+        alert: &Alert,
+        record: DecisionRecord,
+    ) -> Result<Decided, MissionError> {
+        let (_, adj) = self.decider.as_ref().ok_or(MissionError::NoDecider)?;
+        let d = decided_by(adj, alert, record)?;
         self.commit(alert, &d)?;
         Ok(d)
     }
@@ -405,25 +509,14 @@ impl<'a> Mission<'a> {
     }
 
     fn commit(&mut self, alert: &Alert, d: &Decided) -> Result<(), MissionError> {
-        let now = self.slot();
-        for u in &d.updates {
-            self.fleet
-                .apply_update(u.uav, now, u.segments.clone())
-                .map_err(|source| MissionError::Update {
-                    alert: alert.id,
-                    source,
-                })?;
-            if let Some(r) = self.routes.get_mut(u.uav.idx()) {
-                *r = u.route.clone();
-            }
-        }
-        self.decided.insert(alert.id, self.decisions.len());
-        self.decisions.push(LoggedDecision {
-            record: d.record.clone(),
-            alert: alert.clone(),
-            flown: true,
-        });
-        Ok(())
+        commit_to(
+            &mut self.fleet,
+            &mut self.routes,
+            &mut self.decided,
+            &mut self.decisions,
+            alert,
+            d,
+        )
     }
 
     /// Re-plan what is not yet flown at the current boundary (SPEC §7): the

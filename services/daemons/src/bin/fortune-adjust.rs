@@ -29,7 +29,7 @@ fn main() -> ExitCode {
             spin: Duration::from_micros(a.spin_us),
             journal: a.journal.clone(),
             adjuster: Default::default(),
-            prefetch: a.prefetch,
+            backlog: a.backlog,
         };
         let node = dep.node::<fortune_interfaces::Ipc>("adjust")?;
         fortune_services::adjust::serve(&node, &loaded, &cfg)

@@ -1,0 +1,169 @@
+//! A backlog on two threads ([`Lookahead`]): the adjuster and a replica
+//! take the waiting alerts in turn until one is accepted. The records and
+//! the routes must be those of deciding one after the other, for every
+//! online method, whatever mix of single decisions and backlogs a driver
+//! makes (a single accepted decision puts the replica out of step), and
+//! when the driver stops a backlog part way.
+
+mod common;
+
+use common::{planned, random_alerts};
+use fortune_adjust::{
+    Adjuster, AdjusterConfig, DecisionRecord, Lookahead, LookaheadStats, OnlineMethod,
+};
+use fortune_model::presets::Preset;
+use fortune_model::{Alert, UavId};
+use proptest::prelude::*;
+
+/// Random alerts in boundaries of up to `size` (a backlog), each
+/// boundary's alerts sharing its first one's start.
+fn backlogs(preset: Preset, seed: u64, n: usize, size: usize) -> Vec<Vec<Alert>> {
+    let (sc, _, _) = planned(preset);
+    random_alerts(sc, seed, n)
+        .chunks(size)
+        .map(|c| {
+            c.iter()
+                .map(|a| Alert {
+                    start: c[0].start,
+                    end: c[0].start + (a.end - a.start),
+                    ..a.clone()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// How a driver takes one boundary.
+#[derive(Clone, Copy, Debug)]
+enum Take {
+    /// One `decide` after the other.
+    Single,
+    /// `decide_backlog`, stopped after this many are handed out (then the
+    /// rest in a second call).
+    Backlog { stop_after: usize },
+}
+
+fn check(
+    preset: Preset,
+    method: OnlineMethod,
+    seed: u64,
+    takes: &[Take],
+    patient: bool,
+    stats: &mut LookaheadStats,
+) -> Result<usize, TestCaseError> {
+    let (sc, pb, routes) = planned(preset);
+    let new = || Adjuster::new(pb, routes.clone(), method, AdjusterConfig::default(), seed);
+    let (mut one, mut two) = (new(), new());
+    let mut look = if patient {
+        Lookahead::new().patient()
+    } else {
+        Lookahead::new()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a thread");
+    let mut accepted = 0;
+    let mut take = takes.iter().cycle();
+    for batch in backlogs(preset, seed, 60, 6) {
+        let now = batch[0].due_slot(sc.params.t0);
+        let mut got: Vec<(usize, DecisionRecord)> = Vec::new();
+        match *take.next().unwrap_or(&Take::Single) {
+            Take::Single => {
+                for (i, a) in batch.iter().enumerate() {
+                    got.push((i, two.decide(a, now)));
+                }
+            }
+            Take::Backlog { stop_after } => {
+                let mut done = 0;
+                while done < batch.len() {
+                    let mut seen = 0;
+                    let n = look.decide_backlog(
+                        &mut two,
+                        &batch[done..],
+                        now,
+                        &pool,
+                        &mut |adj, i, d| {
+                            // The adjuster is in the state after the decision.
+                            assert_eq!(adj.decided(d.alert), Some(&d));
+                            got.push((done + i, d));
+                            seen += 1;
+                            seen < stop_after
+                        },
+                    );
+                    prop_assert!(n >= stop_after.min(batch.len() - done) && n > 0);
+                    prop_assert_eq!(n, seen);
+                    done += n;
+                }
+            }
+        }
+        prop_assert_eq!(got.len(), batch.len());
+        for (k, (i, d)) in got.into_iter().enumerate() {
+            prop_assert_eq!(i, k, "handed out in order");
+            let a = &batch[i];
+            prop_assert_eq!(&d, &one.decide(a, now), "alert {:?}", a);
+            prop_assert_eq!(two.decided(a.id), Some(&d));
+            accepted += usize::from(d.accepted());
+        }
+    }
+    for m in 0..pb.n_uav() {
+        let u = UavId(m as u32);
+        prop_assert_eq!(one.route(u), two.route(u));
+        prop_assert_eq!(one.segments_of(u), two.segments_of(u));
+    }
+    *stats += look.stats;
+    Ok(accepted)
+}
+
+fn takes() -> impl Strategy<Value = Vec<Take>> {
+    proptest::collection::vec(
+        prop_oneof![
+            Just(Take::Single),
+            (1usize..8).prop_map(|stop_after| Take::Backlog { stop_after }),
+        ],
+        1..5,
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+
+    #[test]
+    fn backlogs_decide_as_one_after_the_other(
+        seed in 0u64..1_000,
+        takes in takes(),
+        patient in any::<bool>(),
+    ) {
+        let mut stats = LookaheadStats::default();
+        for preset in [Preset::S1, Preset::S3] {
+            for method in OnlineMethod::ALL {
+                check(preset, method, seed, &takes, patient, &mut stats)?;
+            }
+        }
+        if takes.iter().any(|t| matches!(t, Take::Backlog { .. })) {
+            prop_assert!(stats.rounds > 0, "{:?}", stats);
+        }
+    }
+}
+
+/// The paths through a round are all taken over these runs (patient: the
+/// replica takes an alert in every round): decisions handed out from both
+/// threads, decisions after an accepted one dropped, accepted ones the
+/// replica took (the adjuster takes its routes), the replica copied anew.
+#[test]
+fn every_outcome_of_a_round_is_exercised() {
+    let mut stats = LookaheadStats::default();
+    let mut accepted = 0;
+    for seed in 0..4 {
+        for method in [OnlineMethod::Greedy, OnlineMethod::Dist] {
+            let all = [Take::Backlog { stop_after: 100 }];
+            accepted += check(Preset::S3, method, seed, &all, true, &mut stats).expect("same");
+        }
+    }
+    eprintln!("{accepted} accepted; {stats:?}");
+    assert!(
+        stats.by_replica > 0 && stats.by_adjuster > 0 && stats.dropped > 0 && stats.taken_over > 0,
+        "{stats:?}"
+    );
+    assert!(stats.copies > 1, "{stats:?}");
+}
