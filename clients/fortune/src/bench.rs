@@ -381,14 +381,17 @@ fn one_run(
 }
 
 fn mean_compute(inj: &Value) -> f64 {
-    // The report has percentiles per class; the mean is approximated from
-    // class sizes and medians (the compute distribution is narrow).
+    // Per class: the mean (an injector before it reported only
+    // percentiles: then the median, which is near the mean only when the
+    // decisions are one after the other; on two threads half of them are
+    // answered at once after the one before).
     let mut num = 0.0;
     let mut den = 0.0;
     for class in ["accepted", "rejected"] {
         let c = &inj["compute_us"][class];
-        if let (Some(n), Some(p50)) = (c["n"].as_f64(), c["p50"].as_f64()) {
-            num += n * p50;
+        let mean = c["mean"].as_f64().or(c["p50"].as_f64());
+        if let (Some(n), Some(mean)) = (c["n"].as_f64(), mean) {
+            num += n * mean;
             den += n;
         }
     }

@@ -987,7 +987,8 @@ fn percentiles(mut v: Vec<f64>) -> Value {
     let q = |pct: f64| {
         fortune_model::stats::nearest_rank(&v, pct).map(|x| (x * 1000.0).round() / 1000.0)
     };
-    json!({"n": v.len(), "p50": q(50.0), "p90": q(90.0), "p99": q(99.0), "p999": q(99.9), "max": q(100.0)})
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    json!({"n": v.len(), "mean": (mean * 1000.0).round() / 1000.0, "p50": q(50.0), "p90": q(90.0), "p99": q(99.0), "p999": q(99.9), "max": q(100.0)})
 }
 
 fn report(inj: &Injector, sending_s: f64) -> Value {

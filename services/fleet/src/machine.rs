@@ -379,6 +379,17 @@ impl<'a> Mission<'a> {
         pool: &rayon::ThreadPool,
         emit: &mut dyn FnMut(&Alert, &Decided) -> bool,
     ) -> Result<usize, MissionError> {
+        // Repeats are answered from the records, not applied again.
+        let (_, adj) = self.decider.as_ref().ok_or(MissionError::NoDecider)?;
+        if alerts.iter().any(|a| adj.decided(a.id).is_some()) {
+            for (k, a) in alerts.iter().enumerate() {
+                let d = self.decide(a)?;
+                if !emit(a, &d) {
+                    return Ok(k + 1);
+                }
+            }
+            return Ok(alerts.len());
+        }
         let Mission {
             decider,
             fleet,
@@ -772,6 +783,70 @@ mod tests {
         let reference = run_mission(&s.sc, s.sc.offline_tasks(), &cfg, &mut |_| {}).unwrap();
         let rec = exe.finish(&s.sc, Timings::default());
         assert_eq!(rec.without_timings(), reference.without_timings());
+    }
+
+    /// A backlog decided on two threads (each boundary's alerts, with the
+    /// preset's and more drawn on top, the driver stopping after two and
+    /// asking again) ends in the same state and snapshot as one decision
+    /// after the other, each handed out once, applied, in order; an
+    /// executor fed its outputs follows (same routes and decision log).
+    #[test]
+    fn a_backlog_on_two_threads_decides_as_one_after_the_other() {
+        let s = setup(3);
+        let mut alerts = s.sc.alerts.clone();
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+        for i in 0..80 {
+            let at = s.sc.params.t0 + (i % 20) * 4;
+            alerts.push(fortune_model::alerts::random_alert(
+                &mut rng,
+                &s.sc,
+                AlertId(900_000 + i),
+                at,
+            ));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let mut look = Lookahead::new().patient();
+        let (mut one, mut two) = (decider(&s, 3), decider(&s, 3));
+        let mut exe = executor(&s);
+        let mut accepted = 0;
+        while !two.is_over() {
+            let due = two.due_in_order(&alerts);
+            let mut done = 0;
+            while done < due.len() {
+                let mut handed = Vec::new();
+                let n = two
+                    .decide_backlog(&due[done..], &mut look, &pool, &mut |a, d| {
+                        handed.push((a.id, d.clone()));
+                        handed.len() < 2
+                    })
+                    .unwrap();
+                assert_eq!(n, handed.len());
+                for (k, (id, d)) in handed.into_iter().enumerate() {
+                    let a = &due[done + k];
+                    assert_eq!(id, a.id, "in order");
+                    assert_eq!(one.decide(a).unwrap(), d);
+                    exe.apply(a, &d).unwrap();
+                    accepted += d.record.accepted() as usize;
+                }
+                done += n;
+            }
+            assert_eq!(two.state(), one.state());
+            assert_eq!(exe.state(), two.state());
+            one.advance();
+            two.advance();
+            exe.advance();
+        }
+        assert!(
+            accepted > 0 && look.stats.by_replica > 0,
+            "{accepted} {:?}",
+            look.stats
+        );
+        assert_eq!(two.snapshot(), one.snapshot());
+        assert_eq!(exe.routes(), two.routes());
+        assert_eq!(exe.decisions(), two.decisions());
     }
 
     /// A snapshot taken mid-mission, serialized and restored, carries on to
