@@ -436,9 +436,9 @@ impl<'a> Adjuster<'a> {
         copy
     }
 
-    /// Take the decision state of `other`, a replica that decided one
-    /// alert more, and leave it this one's: the records of the decisions
-    /// stay where they were.
+    /// Take the decision state of `other`, a replica that decided an alert
+    /// this adjuster did not (see [`crate::Lookahead`]), and leave it this
+    /// one's: the records of the decisions stay where they were.
     pub(crate) fn take_state_of(&mut self, other: &mut Self) {
         std::mem::swap(self, other);
         std::mem::swap(&mut self.decided, &mut other.decided);

@@ -22,9 +22,7 @@ use crate::wire::{
     decision_to_msg, msg_to_alert, msgs_to_plan, msgs_to_windows, same_alert, segment_to_msg,
 };
 use anyhow::{Context, Result};
-use fortune_adjust::{
-    AdjusterConfig, Backlog, Lookahead, LookaheadStats, OnlineMethod, PrefetchStats,
-};
+use fortune_adjust::{AdjusterConfig, Backlog, Lookahead, OnlineMethod, PrefetchStats};
 use fortune_fleet::mission::{OfflineSummary, RecordLabels, replan_lands};
 use fortune_fleet::{Decided, Mission, PathUpdate, PlanRevision, Replanned};
 use fortune_interfaces::{
@@ -622,7 +620,7 @@ pub fn serve<S: Transport>(
         );
     }
     if ctx.backlog == Backlog::Lookahead {
-        let l: LookaheadStats = look.stats;
+        let l = look.stats;
         tracing::info!(
             rounds = l.rounds,
             by_adjuster = l.by_adjuster,
@@ -754,6 +752,11 @@ impl<S: Transport> Ctx<'_, S> {
             let mut failed = None;
             let decided = mission
                 .decide_backlog(&order, look, &pool, &mut |a, d| {
+                    // After a failed answer the adjuster stops; those still
+                    // handed out are not answered (nor journaled).
+                    if failed.is_some() {
+                        return false;
+                    }
                     let m = &batch[&a.id.0];
                     let received_ns = self.arrived.remove(&m.id).unwrap_or(0);
                     let begun = received_ns.max(last);
