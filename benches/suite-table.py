@@ -65,7 +65,7 @@ def table(s):
             "%s / %s" % (fmt_us(inj[0] / 1000), fmt_us(inj[1] / 1000)),
             "≤ 200 µs — %s" % verdict(max(inj) / 1000 <= 200),
         )
-    names = [("alone", "alone"), ("prefetch", "the backlog prefetch on a second thread"), ("lookahead", "two at a time (lookahead)")]
+    names = [("alone", "alone"), ("prefetch", "the backlog prefetch on a second thread"), ("lookahead", "on two threads (lookahead)")]
     batch = [(what, crit.get("module_c_backlog_s3/batch8_%s" % k, {}).get("median_ns")) for k, what in names]
     batch = [(what, ns) for what, ns in batch if ns is not None]
     if len(batch) > 1:

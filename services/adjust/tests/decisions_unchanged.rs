@@ -40,7 +40,7 @@ enum Prefetching {
     /// The prefetch runs on another thread while the batch is decided.
     Beside,
     /// On two threads, the adjuster and a replica ([`Lookahead`]).
-    Pairs,
+    TwoThreads,
 }
 
 fn record(prefetching: Prefetching, stats: &mut PrefetchStats) -> Vec<String> {
@@ -88,7 +88,7 @@ fn record_with(
                 };
                 match prefetching {
                     Prefetching::Off => decide(&mut adj),
-                    Prefetching::Pairs => {
+                    Prefetching::TwoThreads => {
                         let mut rec =
                             |_: &Adjuster, _: usize, d: fortune_adjust::DecisionRecord| {
                                 out.push(format!(
@@ -196,7 +196,7 @@ fn decisions_on_two_threads_equal_the_reference() {
     assert_same(
         &want,
         &record_with(
-            Prefetching::Pairs,
+            Prefetching::TwoThreads,
             &mut PrefetchStats::default(),
             &mut ahead,
         ),
