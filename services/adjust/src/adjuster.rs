@@ -448,6 +448,12 @@ impl<'a> Adjuster<'a> {
         self.generation
     }
 
+    /// Take `generation`, an adjuster's whose routes this one has just
+    /// made again by the same decision ([`crate::Lookahead`]'s catch-up).
+    pub(crate) fn follow(&mut self, generation: u64) {
+        self.generation = generation;
+    }
+
     /// Record a decision a replica took (see [`Adjuster::take_state_of`]).
     pub(crate) fn record(&mut self, rec: DecisionRecord) {
         self.decided.insert(rec.alert, rec);

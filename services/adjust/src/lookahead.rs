@@ -11,9 +11,16 @@
 //! alert: both take the next alert not yet taken, on two threads. The
 //! decisions are handed out in order; at the first accepted one, the
 //! decisions taken after it (on the state before it) are dropped, the
-//! adjuster takes the state of whichever decided it, and the replica is
-//! copied anew. `random` is never decided ahead: its screen draws from the
-//! RNG whatever it decides.
+//! adjuster takes the state of whichever decided it, and the other is
+//! left in the state before it. That one becomes the replica and catches
+//! up by deciding the accepted alert itself (the decision is
+//! deterministic), on the replica's thread at the start of the next round
+//! while the adjuster's thread goes on: a fraction of a copy of the routes
+//! and caches (0.6–1 ms on s3), and off the adjuster's path. It is copied
+//! anew only when that cannot be (it accepted an alert after the accepted
+//! one, or the adjuster's routes changed meanwhile by another call).
+//! `random` is never decided ahead: its screen draws from the RNG whatever
+//! it decides.
 
 use crate::adjuster::Adjuster;
 use fortune_model::Alert;
@@ -87,9 +94,15 @@ pub struct LookaheadStats {
     /// Accepted decisions the replica took: the adjuster took its routes.
     pub taken_over: usize,
     /// Replicas copied (at the first round, and after the adjuster's routes
-    /// changed), and the time the copies took, ns.
+    /// changed other than by a round's accepted alert), and the time the
+    /// copies took, ns.
     pub copies: usize,
     pub copy_ns: u64,
+    /// Replicas brought in step by deciding the accepted alert of the round
+    /// before, and the time that took (on the replica's thread, or on the
+    /// caller's while idle), ns.
+    pub catch_ups: usize,
+    pub catch_up_ns: u64,
 }
 
 impl std::ops::AddAssign for LookaheadStats {
@@ -101,21 +114,58 @@ impl std::ops::AddAssign for LookaheadStats {
         self.taken_over += o.taken_over;
         self.copies += o.copies;
         self.copy_ns += o.copy_ns;
+        self.catch_ups += o.catch_ups;
+        self.catch_up_ns += o.catch_up_ns;
     }
 }
 
 /// The replica a backlog is decided on beside the adjuster (see the module
 /// docs). One per adjuster: it is kept in step with the adjuster it was
-/// copied from, and copied anew when it falls out of step (the adjuster's
-/// routes changed in between, by whatever call).
+/// copied from, catches up on the accepted alert that ended a round, and
+/// is copied anew when it cannot (the adjuster's routes changed in
+/// between, by whatever other call).
 #[derive(Default)]
 pub struct Lookahead<'a> {
     /// `None`: never copied, or out of step and dropped.
     replica: Option<Adjuster<'a>>,
+    /// The accepted alert that ended the last round, which the replica (in
+    /// the state before it) has still to decide to be in step again.
+    behind: Option<Behind>,
     /// Test hook: in every round the adjuster's thread waits until the
     /// replica has taken an alert, however busy the machine is.
     patient: bool,
+    /// Test hook: the replica's decisions panic.
+    failing: bool,
     pub stats: LookaheadStats,
+}
+
+/// An accepted alert a replica missed, and the adjuster's generation once
+/// it was accepted: the replica is in step after deciding it only if the
+/// adjuster has not moved on since and the decision comes out the same.
+struct Behind {
+    alert: Alert,
+    now: u32,
+    record: DecisionRecord,
+    generation: u64,
+}
+
+impl Behind {
+    /// Decide the missed alert on `replica`: whether it is in step now (if
+    /// not, it is to be dropped).
+    fn catch_up(&self, replica: &mut Adjuster<'_>, stats: &mut LookaheadStats) -> bool {
+        let clock = Instant::now();
+        let d = replica.decide(&self.alert, self.now);
+        replica.clear_records();
+        stats.catch_ups += 1;
+        stats.catch_up_ns += clock.elapsed().as_nanos() as u64;
+        // The same decision on the same routes makes the same routes: the
+        // replica follows the adjuster again.
+        let same = d == self.record;
+        if same {
+            replica.follow(self.generation);
+        }
+        same
+    }
 }
 
 /// Who decided an alert of a round.
@@ -136,13 +186,42 @@ impl<'a> Lookahead<'a> {
         self
     }
 
-    /// Copy the replica now if it is out of step with `adj` (a driver
-    /// calls this while idle, so that the next backlog does not wait for
-    /// the copy).
+    #[doc(hidden)]
+    pub fn failing_replica(mut self) -> Self {
+        self.failing = true;
+        self
+    }
+
+    /// Bring the replica in step with `adj` now, by catching up or by a
+    /// copy (a driver calls this while idle, so that the next backlog does
+    /// not start behind).
     pub fn prepare(&mut self, adj: &mut Adjuster<'a>) {
         if !adj.can_look_ahead() {
             return;
         }
+        if let Some(b) = self.behind(adj)
+            && let Some(r) = self.replica.as_mut()
+            && !b.catch_up(r, &mut self.stats)
+        {
+            self.replica = None;
+        }
+        self.copy_if_out_of_step(adj);
+    }
+
+    /// The accepted alert the replica is to catch up on, if it still can:
+    /// the adjuster's routes have not changed since (otherwise the replica
+    /// is dropped).
+    fn behind(&mut self, adj: &Adjuster<'a>) -> Option<Behind> {
+        let b = self.behind.take()?;
+        if b.generation == adj.generation() && self.replica.is_some() {
+            Some(b)
+        } else {
+            self.replica = None;
+            None
+        }
+    }
+
+    fn copy_if_out_of_step(&mut self, adj: &mut Adjuster<'a>) {
         if self
             .replica
             .as_ref()
@@ -209,9 +288,14 @@ impl<'a> Lookahead<'a> {
         pool: &rayon::ThreadPool,
         emit: &mut dyn FnMut(&Adjuster<'a>, usize, DecisionRecord) -> bool,
     ) -> (usize, bool) {
-        self.prepare(adj);
+        // A replica behind by the last round's accepted alert catches up
+        // on its own thread, first thing; otherwise it is copied here.
+        let behind = self.behind(adj);
+        if behind.is_none() {
+            self.copy_if_out_of_step(adj);
+        }
         let Some(replica) = self.replica.as_mut() else {
-            unreachable!("copied by prepare")
+            unreachable!("in step, behind or copied")
         };
         self.stats.rounds += 1;
         let n = alerts.len();
@@ -222,6 +306,10 @@ impl<'a> Lookahead<'a> {
         let accepted = AtomicUsize::new(usize::MAX);
         let halt = AtomicBool::new(false);
         let replica_done = AtomicBool::new(false);
+        // The replica's state holds an accepted alert of this round, or
+        // its catch-up failed: it cannot stay the replica.
+        let replica_spoilt = AtomicBool::new(false);
+        let mut catching_up = LookaheadStats::default();
         let results: Mutex<Vec<Option<(DecisionRecord, By)>>> = Mutex::new(vec![None; n]);
         // The caller's thread sleeps while it waits for the replica's next
         // decision (a spin would take the CPU the injector and the fleet
@@ -243,22 +331,39 @@ impl<'a> Lookahead<'a> {
             let i = next.fetch_add(1, Ordering::AcqRel);
             (i < n && i < accepted.load(Ordering::Acquire)).then_some(i)
         };
-        let patient = self.patient;
+        let (patient, failing) = (self.patient, self.failing);
         let mut handed = 0;
         let mut go_on = true;
         let mut by = (0, 0);
+        // Whether this thread accepted an alert (it takes none after).
+        let mut mine_accepted = false;
+        let replica_panicked = AtomicBool::new(false);
         pool.in_place_scope(|s| {
             s.spawn(|_| {
-                while let Some(i) = take() {
-                    let d = replica.decide(&alerts[i], now);
-                    let acc = d.accepted();
-                    store(i, d, By::Replica);
-                    if acc {
-                        break;
+                // Done however the task ends: a decision that panics on the
+                // replica's thread must not leave this one waiting for it
+                // (the scope hands the panic on once the loop below ends).
+                let _done = Done {
+                    done: &replica_done,
+                    panicked: &replica_panicked,
+                    caller: &caller,
+                };
+                if let Some(b) = &behind
+                    && !b.catch_up(replica, &mut catching_up)
+                {
+                    replica_spoilt.store(true, Ordering::Release);
+                } else {
+                    while let Some(i) = take() {
+                        assert!(!failing, "the replica's decision failed (test hook)");
+                        let d = replica.decide(&alerts[i], now);
+                        let acc = d.accepted();
+                        store(i, d, By::Replica);
+                        if acc {
+                            replica_spoilt.store(true, Ordering::Release);
+                            break;
+                        }
                     }
                 }
-                replica_done.store(true, Ordering::Release);
-                caller.unpark();
             });
             while patient
                 && next.load(Ordering::Acquire) == 0
@@ -266,7 +371,6 @@ impl<'a> Lookahead<'a> {
             {
                 std::thread::yield_now();
             }
-            let mut mine_accepted = false;
             loop {
                 // Hand out, in order, the rejections decided so far (an
                 // accepted one waits for the end of the round: its routes
@@ -296,7 +400,9 @@ impl<'a> Lookahead<'a> {
                     .load(Ordering::Acquire)
                     .min(n)
                     .min(accepted.load(Ordering::Acquire));
-                if handed >= limit && replica_done.load(Ordering::Acquire) {
+                if replica_done.load(Ordering::Acquire)
+                    && (handed >= limit || replica_panicked.load(Ordering::Acquire))
+                {
                     break;
                 }
                 match if mine_accepted { None } else { take() } {
@@ -327,6 +433,8 @@ impl<'a> Lookahead<'a> {
         replica.clear_records();
         self.stats.by_adjuster += by.0;
         self.stats.by_replica += by.1;
+        self.stats += catching_up;
+        let spoilt = replica_spoilt.into_inner();
         if cut < n {
             debug_assert_eq!(
                 cut, handed,
@@ -335,22 +443,55 @@ impl<'a> Lookahead<'a> {
             let Some((d, who)) = results[cut].take() else {
                 unreachable!("an accepted alert's decision is stored")
             };
-            if who == By::Replica {
+            // The one that did not decide it is the replica now: in the
+            // state before it, unless it accepted an alert after it.
+            let in_step_before = if who == By::Replica {
                 // The adjuster may have accepted one after it meanwhile:
                 // the replica's state is the one to go on from.
                 adj.take_state_of(replica);
                 adj.record(d.clone());
                 self.stats.taken_over += 1;
                 self.stats.by_replica += 1;
+                !mine_accepted
             } else {
                 self.stats.by_adjuster += 1;
-            }
+                !spoilt
+            };
             handed += 1;
-            // Whoever did not decide it is out of step.
-            self.replica = None;
+            if in_step_before {
+                self.behind = Some(Behind {
+                    alert: alerts[cut].clone(),
+                    now,
+                    record: d.clone(),
+                    generation: adj.generation(),
+                });
+            } else {
+                self.replica = None;
+            }
             go_on = emit(adj, cut, d) && go_on;
+        } else if spoilt {
+            // Its catch-up came out another way (never seen): a copy next.
+            self.replica = None;
         }
         (handed, go_on)
+    }
+}
+
+/// Marks the replica's task of a round done when it ends, by returning or
+/// by a panic, and wakes the caller's thread.
+struct Done<'r> {
+    done: &'r AtomicBool,
+    panicked: &'r AtomicBool,
+    caller: &'r std::thread::Thread,
+}
+
+impl Drop for Done<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.panicked.store(true, Ordering::Release);
+        }
+        self.done.store(true, Ordering::Release);
+        self.caller.unpark();
     }
 }
 

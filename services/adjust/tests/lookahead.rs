@@ -149,7 +149,8 @@ proptest! {
 /// The paths through a round are all taken over these runs (patient: the
 /// replica takes an alert in every round): decisions handed out from both
 /// threads, decisions after an accepted one dropped, accepted ones the
-/// replica took (the adjuster takes its routes), the replica copied anew.
+/// replica took (the adjuster takes its routes), the replica catching up on
+/// an accepted alert, and copied anew.
 #[test]
 fn every_outcome_of_a_round_is_exercised() {
     let mut stats = LookaheadStats::default();
@@ -165,5 +166,37 @@ fn every_outcome_of_a_round_is_exercised() {
         stats.by_replica > 0 && stats.by_adjuster > 0 && stats.dropped > 0 && stats.taken_over > 0,
         "{stats:?}"
     );
-    assert!(stats.copies > 1, "{stats:?}");
+    // Replicas caught up on accepted alerts, and copied when they could
+    // not (they accepted one after it, or a last alert decided alone was).
+    assert!(stats.catch_ups > 0 && stats.copies > 1, "{stats:?}");
+}
+
+/// A decision that panics on the replica's thread reaches the caller as a
+/// panic once the round ends: it never leaves the caller waiting for it.
+#[test]
+fn a_panic_on_the_replica_reaches_the_caller() {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let (sc, pb, routes) = planned(Preset::S1);
+        let mut adj = Adjuster::new(
+            pb,
+            routes.clone(),
+            OnlineMethod::Greedy,
+            AdjusterConfig::default(),
+            1,
+        );
+        let batch = &backlogs(Preset::S1, 1, 6, 6)[0];
+        let now = batch[0].due_slot(sc.params.t0);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("a thread");
+        let mut look = Lookahead::new().patient().failing_replica();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            look.decide_backlog(&mut adj, batch, now, &pool, &mut |_, _, _| true)
+        }));
+        let _ = tx.send(r.is_err());
+    });
+    let got = rx.recv_timeout(std::time::Duration::from_secs(120));
+    assert_eq!(got, Ok(true), "the caller saw the panic (not a hang)");
 }

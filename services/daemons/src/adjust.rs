@@ -629,6 +629,8 @@ pub fn serve<S: Transport>(
             taken_over = l.taken_over,
             copies = l.copies,
             copy_us = l.copy_ns / 1000,
+            catch_ups = l.catch_ups,
+            catch_up_us = l.catch_up_ns / 1000,
             "backlog lookahead"
         );
     }
