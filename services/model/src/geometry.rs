@@ -9,8 +9,7 @@
 //! more than the validator so their paths pass it robustly.
 
 use nalgebra::{Point2, Point3};
-use std::cmp::{Ordering, Reverse};
-use std::collections::BinaryHeap;
+use std::cmp::Ordering;
 
 /// An axis-aligned rectangle in the horizontal plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -353,6 +352,40 @@ pub enum TreePath {
     Tie,
 }
 
+/// The first window of lengths [`VisibilityGraph::path_via`] orders (then
+/// twice as wide each time): on s3 the first corner visible from a point
+/// is most often within a few hundred metres of the shortest way round.
+const WINDOW_M: f64 = 128.0;
+
+std::thread_local! {
+    /// The corners [`VisibilityGraph::path_via`] orders, kept between calls.
+    static THROUGH: std::cell::RefCell<Vec<Through>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// What one point sees of a graph's corners ([`VisibilityGraph::sight`]):
+/// its distance to each, and, once tested, whether each is visible from it.
+#[derive(Clone, Debug)]
+pub struct Sight {
+    other: Point2<f64>,
+    end: TreeEnd,
+    dist: Vec<f64>,
+    seen: Vec<Seen>,
+}
+
+impl Sight {
+    /// The point seen from.
+    pub fn point(&self) -> Point2<f64> {
+        self.other
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Seen {
+    Unknown,
+    Visible,
+    Hidden,
+}
+
 /// A corner `.1` and the length `.0` of the path through it, ordered by
 /// length (total order), then corner.
 #[derive(Clone, Copy, Debug)]
@@ -468,6 +501,43 @@ impl VisibilityGraph {
     /// Costs `other`'s visibility to the few corners that could be on the
     /// path instead of a search.
     pub fn path_via(&self, tree: &PathTree, other: Point2<f64>) -> TreePath {
+        self.path_via_sight(tree, &mut self.sight(other, tree.end))
+    }
+
+    /// What `other` sees of this graph's corners, for the paths of many
+    /// trees whose paths `end` there ([`TreeEnd::Start`]: they start at
+    /// the root and end at `other`): [`VisibilityGraph::path_via_sight`].
+    pub fn sight(&self, other: Point2<f64>, end: TreeEnd) -> Sight {
+        let dist = self
+            .nodes
+            .iter()
+            .map(|&c| match end {
+                TreeEnd::Start => (other - c).norm(),
+                TreeEnd::End => (c - other).norm(),
+            })
+            .collect();
+        Sight {
+            other,
+            end,
+            dist,
+            seen: vec![Seen::Unknown; self.nodes.len()],
+        }
+    }
+
+    /// [`VisibilityGraph::path_via`] to or from `sight`'s point, with what
+    /// it has seen of the corners: a Module C decision asks for the paths
+    /// between one alert and many stops, and the corners an alert sees and
+    /// their distances to it are the same for every stop (the same answer
+    /// as `path_via`, bit for bit).
+    ///
+    /// # Panics
+    /// If `sight` is of another graph or another end than `tree`.
+    pub fn path_via_sight(&self, tree: &PathTree, sight: &mut Sight) -> TreePath {
+        assert!(
+            sight.end == tree.end && sight.dist.len() == self.nodes.len(),
+            "a sight of another graph or end"
+        );
+        let other = sight.other;
         let (a, b) = match tree.end {
             TreeEnd::Start => (tree.root, other),
             TreeEnd::End => (other, tree.root),
@@ -487,42 +557,85 @@ impl VisibilityGraph {
             return TreePath::Found(Some(Path2::straight(a, b)));
         }
         // The length through each corner next to `other`; the corners are
-        // tested for visibility from `other` in increasing order of it,
-        // until one is visible and none other within TIE_M can be.
-        // A heap, not a scan per look: a few looks each time, over every
-        // corner. Popped by length, then index: the order in which a
-        // repeated `min_by` (first of equal minima) would visit them.
-        let mut through: BinaryHeap<Reverse<Through>> = self
-            .nodes
-            .iter()
-            .zip(&tree.dist)
-            .enumerate()
-            // A corner the root cannot reach is never on the path.
-            .filter(|(_, (_, d))| d.is_finite())
-            .map(|(j, (&c, &d))| {
-                let len = match tree.end {
-                    TreeEnd::Start => d + (b - c).norm(),
-                    TreeEnd::End => (c - a).norm() + d,
-                };
-                Reverse(Through(len, j))
-            })
-            .collect();
-        let mut found: Option<(f64, usize)> = None;
-        while let Some(Reverse(Through(len, j))) = through.pop() {
-            if found.is_some_and(|(best, _)| len > best + TIE_M) {
-                break;
-            }
-            let visible = match tree.end {
-                TreeEnd::Start => self.is_free(self.nodes[j], b),
-                TreeEnd::End => self.is_free(a, self.nodes[j]),
-            };
-            if visible {
-                if found.is_some() {
-                    return TreePath::Tie;
+        // tested for visibility from `other` in increasing order of it
+        // (then of index: the order in which a repeated `min_by`, first of
+        // equal minima, would visit them), until one is visible and none
+        // other within TIE_M can be. A few looks each time, over every
+        // corner: the order is made a window of lengths at a time, so that
+        // the many corners never looked at are never ordered (a heap of
+        // them all was a quarter of a Module C decision). A corner `other`
+        // does not see changes nothing: it is left out.
+        let found = THROUGH.with_borrow_mut(|all| {
+            all.clear();
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (j, (&d, &e)) in tree.dist.iter().zip(&sight.dist).enumerate() {
+                // A corner the root cannot reach is never on the path.
+                if !d.is_finite() || sight.seen[j] == Seen::Hidden {
+                    continue;
                 }
-                found = Some((len, j));
+                let len = match tree.end {
+                    TreeEnd::Start => d + e,
+                    TreeEnd::End => e + d,
+                };
+                lo = lo.min(len);
+                hi = hi.max(len);
+                all.push(Through(len, j));
             }
-        }
+            let mut found: Option<(f64, usize)> = None;
+            let mut rest = &mut all[..];
+            let mut width = WINDOW_M;
+            while !rest.is_empty() {
+                // The corners up to `limit` to the front, in order; the
+                // last window takes the rest (whatever its lengths are).
+                let limit = lo + width;
+                let k = if limit >= hi {
+                    rest.len()
+                } else {
+                    let mut k = 0;
+                    for i in 0..rest.len() {
+                        if rest[i].0 <= limit {
+                            rest.swap(i, k);
+                            k += 1;
+                        }
+                    }
+                    k
+                };
+                let (window, later) = std::mem::take(&mut rest).split_at_mut(k);
+                window.sort_unstable();
+                for &Through(len, j) in window.iter() {
+                    if found.is_some_and(|(best, _)| len > best + TIE_M) {
+                        return Some(found);
+                    }
+                    let visible = match sight.seen[j] {
+                        Seen::Visible => true,
+                        Seen::Hidden => false,
+                        Seen::Unknown => {
+                            // Tested in the direction A* tests it.
+                            let v = match tree.end {
+                                TreeEnd::Start => self.is_free(self.nodes[j], b),
+                                TreeEnd::End => self.is_free(a, self.nodes[j]),
+                            };
+                            sight.seen[j] = if v { Seen::Visible } else { Seen::Hidden };
+                            v
+                        }
+                    };
+                    if visible {
+                        if found.is_some() {
+                            return None;
+                        }
+                        found = Some((len, j));
+                    }
+                }
+                rest = later;
+                lo = limit;
+                width *= 2.0;
+            }
+            Some(found)
+        });
+        // Two visible corners within TIE_M: a tie.
+        let Some(found) = found else {
+            return TreePath::Tie;
+        };
         let Some((_, u)) = found else {
             return TreePath::Found(None);
         };
@@ -751,6 +864,38 @@ mod tests {
             for &root in pts.iter().take(3).chain(g.nodes.iter().take(2)) {
                 check_trees(&g, root, &pts);
                 check_trees(&g, root, &g.nodes[..g.nodes.len().min(6)]);
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(128))]
+
+        /// One point's sight, shared by the trees of many roots and used in
+        /// any order, answers as a fresh one does for each (what it has
+        /// seen of the corners changes no path, and no tie).
+        #[test]
+        fn a_shared_sight_answers_as_a_fresh_one(
+            seed in proptest::prelude::any::<u64>(),
+            boxes in 1usize..14,
+            grid in proptest::prelude::any::<bool>(),
+            pts in proptest::collection::vec((-20.0f64..1020.0, -20.0f64..1020.0), 3..10),
+        ) {
+            let (rects, bounds) = layout(seed, boxes, grid);
+            let g = VisibilityGraph::new(rects, bounds, 1.0);
+            let snap = |v: f64| if grid { (v / 10.0).round() * 10.0 } else { v };
+            let pts: Vec<Point2<f64>> = pts.iter().map(|&(x, y)| p(snap(x), snap(y))).collect();
+            let (other, roots) = (pts[0], &pts[1..]);
+            for end in [TreeEnd::Start, TreeEnd::End] {
+                let mut sight = g.sight(other, end);
+                for &root in roots.iter().chain(g.nodes.iter().take(3)).chain(roots.iter().rev()) {
+                    let tree = g.tree(root, end);
+                    proptest::prop_assert_eq!(
+                        g.path_via_sight(&tree, &mut sight),
+                        g.path_via(&tree, other),
+                        "{:?} {} {}", end, root, other
+                    );
+                }
             }
         }
     }

@@ -6,7 +6,7 @@
 
 use crate::leg::{self, LegEnd, LegGeometry, LegProfile};
 use fortune_model::geometry::{
-    Obstacle, Path2, PathTree, Rect, TreeEnd, TreePath, VisibilityGraph, segment_hits_rect,
+    Obstacle, Path2, PathTree, Rect, Sight, TreeEnd, TreePath, VisibilityGraph, segment_hits_rect,
 };
 use fortune_model::physics;
 use fortune_model::{Params, PoiId, Scenario, Target, Task};
@@ -625,7 +625,17 @@ struct Workspace {
     /// The last detours found, by (band, ends, search): a few, so the
     /// cache stays small over a long mission.
     recent: VecDeque<(DetourKey, Option<Path2>)>,
+    /// What the last points asked for sees of a band's corners, by (band,
+    /// point, end held fixed): the detours of a Module C decision join one
+    /// alert to many stops.
+    sights: VecDeque<(SightKey, Sight)>,
 }
+
+type SightKey = (usize, (u64, u64), TreeEnd);
+
+/// How many points' [`Sight`]s a [`GeometryCache`] keeps (an alert's place
+/// at a decision's few collection altitudes, at both ends).
+const SIGHTS: usize = 8;
 
 /// The shared geometry and one caller's workspace, given back on drop.
 struct GeometryCache<'g> {
@@ -819,7 +829,7 @@ impl GeometryCache<'_> {
     }
 
     fn find_detour(
-        &self,
+        &mut self,
         a: Point2<f64>,
         b: Point2<f64>,
         h: f64,
@@ -839,7 +849,19 @@ impl GeometryCache<'_> {
             };
             if let Some((root, other, end)) = root {
                 let (tree, _) = self.shared.tree(&g, band, root, end);
-                if let TreePath::Found(path) = g.path_via(&tree, other) {
+                let sights = &mut self.ws.sights;
+                let key = (band, pos_key(other), end);
+                let at = match sights.iter().position(|(k, _)| *k == key) {
+                    Some(i) => i,
+                    None => {
+                        if sights.len() == SIGHTS {
+                            sights.pop_front();
+                        }
+                        sights.push_back((key, g.sight(other, end)));
+                        sights.len() - 1
+                    }
+                };
+                if let TreePath::Found(path) = g.path_via_sight(&tree, &mut sights[at].1) {
                     return path;
                 }
             }
