@@ -259,7 +259,22 @@ impl<'a> Lookahead<'a> {
             ids.windows(2).any(|w| w[0] == w[1]) || ids.iter().any(|&id| adj.decided(id).is_some());
         while done < alerts.len() {
             if repeats || !adj.can_look_ahead() || done + 1 == alerts.len() {
+                let before = adj.generation();
+                let in_step = self
+                    .replica
+                    .as_ref()
+                    .is_some_and(|r| r.generation() == before);
                 let d = adj.decide(&alerts[done], now);
+                // Accepted here (not answered from the records): a replica
+                // in step before it can catch up on it too.
+                if in_step && adj.can_look_ahead() && adj.generation() != before {
+                    self.behind = Some(Behind {
+                        alert: alerts[done].clone(),
+                        now,
+                        record: d.clone(),
+                        generation: adj.generation(),
+                    });
+                }
                 done += 1;
                 self.stats.by_adjuster += 1;
                 if !emit(adj, done - 1, d) {

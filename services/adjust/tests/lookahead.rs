@@ -41,6 +41,9 @@ enum Take {
     /// `decide_backlog`, stopped after this many are handed out (then the
     /// rest in a second call).
     Backlog { stop_after: usize },
+    /// `decide_backlog` on the boundary's alerts, then on re-sends of the
+    /// alerts accepted so far, one at a time (answered from the records).
+    Resent,
 }
 
 fn check(
@@ -65,13 +68,32 @@ fn check(
         .expect("a thread");
     let mut accepted = 0;
     let mut take = takes.iter().cycle();
-    for batch in backlogs(preset, seed, 60, 6) {
+    let mut taken: Vec<Alert> = Vec::new();
+    for mut batch in backlogs(preset, seed, 60, 6) {
         let now = batch[0].due_slot(sc.params.t0);
         let mut got: Vec<(usize, DecisionRecord)> = Vec::new();
         match *take.next().unwrap_or(&Take::Single) {
             Take::Single => {
                 for (i, a) in batch.iter().enumerate() {
                     got.push((i, two.decide(a, now)));
+                }
+            }
+            Take::Resent => {
+                let fresh = batch.len();
+                batch.extend(taken.iter().cloned());
+                let n =
+                    look.decide_backlog(&mut two, &batch[..fresh], now, &pool, &mut |_, i, d| {
+                        got.push((i, d));
+                        true
+                    });
+                prop_assert_eq!(n, fresh);
+                for i in fresh..batch.len() {
+                    let n =
+                        look.decide_backlog(&mut two, &batch[i..=i], now, &pool, &mut |_, _, d| {
+                            got.push((i, d));
+                            true
+                        });
+                    prop_assert_eq!(n, 1);
                 }
             }
             Take::Backlog { stop_after } => {
@@ -103,7 +125,10 @@ fn check(
             let a = &batch[i];
             prop_assert_eq!(&d, &one.decide(a, now), "alert {:?}", a);
             prop_assert_eq!(two.decided(a.id), Some(&d));
-            accepted += usize::from(d.accepted());
+            if d.accepted() && !taken.iter().any(|t| t.id == a.id) {
+                accepted += 1;
+                taken.push(a.clone());
+            }
         }
     }
     for m in 0..pb.n_uav() {
@@ -120,6 +145,7 @@ fn takes() -> impl Strategy<Value = Vec<Take>> {
         prop_oneof![
             Just(Take::Single),
             (1usize..8).prop_map(|stop_after| Take::Backlog { stop_after }),
+            Just(Take::Resent),
         ],
         1..5,
     )
@@ -157,7 +183,7 @@ fn every_outcome_of_a_round_is_exercised() {
     let mut accepted = 0;
     for seed in 0..4 {
         for method in [OnlineMethod::Greedy, OnlineMethod::Dist] {
-            let all = [Take::Backlog { stop_after: 100 }];
+            let all = [Take::Backlog { stop_after: 100 }, Take::Resent];
             accepted += check(Preset::S3, method, seed, &all, true, &mut stats).expect("same");
         }
     }
