@@ -150,6 +150,16 @@ struct Behind {
 }
 
 impl Behind {
+    /// `adj` has just accepted `alert` at `now`, deciding `record`.
+    fn after(adj: &Adjuster<'_>, alert: &Alert, now: u32, record: &DecisionRecord) -> Self {
+        Self {
+            alert: alert.clone(),
+            now,
+            record: record.clone(),
+            generation: adj.generation(),
+        }
+    }
+
     /// Decide the missed alert on `replica`: whether it is in step now (if
     /// not, it is to be dropped).
     fn catch_up(&self, replica: &mut Adjuster<'_>, stats: &mut LookaheadStats) -> bool {
@@ -268,12 +278,7 @@ impl<'a> Lookahead<'a> {
                 // Accepted here (not answered from the records): a replica
                 // in step before it can catch up on it too.
                 if in_step && adj.can_look_ahead() && adj.generation() != before {
-                    self.behind = Some(Behind {
-                        alert: alerts[done].clone(),
-                        now,
-                        record: d.clone(),
-                        generation: adj.generation(),
-                    });
+                    self.behind = Some(Behind::after(adj, &alerts[done], now, &d));
                 }
                 done += 1;
                 self.stats.by_adjuster += 1;
@@ -474,12 +479,7 @@ impl<'a> Lookahead<'a> {
             };
             handed += 1;
             if in_step_before {
-                self.behind = Some(Behind {
-                    alert: alerts[cut].clone(),
-                    now,
-                    record: d.clone(),
-                    generation: adj.generation(),
-                });
+                self.behind = Some(Behind::after(adj, &alerts[cut], now, &d));
             } else {
                 self.replica = None;
             }

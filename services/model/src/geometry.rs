@@ -372,13 +372,6 @@ pub struct Sight {
     seen: Vec<Seen>,
 }
 
-impl Sight {
-    /// The point seen from.
-    pub fn point(&self) -> Point2<f64> {
-        self.other
-    }
-}
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Seen {
     Unknown,
